@@ -1,0 +1,43 @@
+# The two commands of the README: `make demo` and `make test`. Both set up .venv on a fresh machine.
+PY ?= python3.11
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: demo test setup system-deps clean
+
+setup: $(STAMP)
+
+# open3d's wheel links against libGL and libusb, which Debian must provide.
+system-deps:
+	@missing=""; \
+	for lib in libGL.so.1 libusb-1.0.so.0; do \
+	  ldconfig -p 2>/dev/null | grep -q "$$lib" || missing="$$missing $$lib"; \
+	done; \
+	if [ -n "$$missing" ]; then \
+	  if [ "$$(id -u)" = "0" ] && command -v apt-get >/dev/null; then \
+	    echo "installing libgl1 libusb-1.0-0 (missing:$$missing)"; \
+	    apt-get install -y -q libgl1 libusb-1.0-0 >/dev/null 2>&1 || \
+	      { apt-get update -q >/dev/null && apt-get install -y -q libgl1 libusb-1.0-0 >/dev/null; }; \
+	  else \
+	    echo "error: missing$$missing; run: sudo apt-get install libgl1 libusb-1.0-0" >&2; exit 2; \
+	  fi; \
+	fi
+
+$(STAMP): pyproject.toml | system-deps
+	@command -v $(PY) >/dev/null || { echo "error: $(PY) not found (skincal needs Python 3.11)" >&2; exit 2; }
+	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	# torch pinned first (CPU build) so nothing later pulls a CUDA build
+	$(BIN)/python -m pip install -q torch==2.13.0
+	$(BIN)/python -m pip install -q -e .[dev]
+	@touch $(STAMP)
+
+test: system-deps $(STAMP)
+	$(BIN)/python -m pytest -q
+
+demo: system-deps $(STAMP)
+	$(BIN)/skincal demo --out demo-output
+
+clean:
+	rm -rf $(VENV) demo-output .pytest_cache

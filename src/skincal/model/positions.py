@@ -1,0 +1,226 @@
+"""Taxel positions files, as skinManager / skinDynLib read them.
+
+Format::
+
+    name            <link frame>
+    spatial_sampling taxel
+    taxel2Repr      ( r0 r1 ... )          one entry per row: -1 unused, -2 thermal pad,
+                                           else the id of the module's centre taxel
+    [calibration]
+    x y z nx ny nz                         one row per taxel id (metres); all-zero = no taxel
+
+Extra header keys are kept in order. Values round-trip exactly: the writer prints each number
+with 6 decimals when that is exact, else with the shortest text that reads back the same.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from skincal.errors import PositionsError
+from skincal.fileio import atomic_write_text
+
+UNUSED = -1
+THERMAL = -2
+
+
+@dataclass(frozen=True)
+class PositionsFile:
+    """A positions file: ``positions`` (N, 3) metres and ``normals`` (N, 3) per taxel row.
+
+    ``taxel2repr`` (K,) int (K usually N; the linter reports when not); ``header`` keeps the
+    other ``key value`` lines in order; ``row_lines`` (N,) the 1-based line of each row.
+    """
+
+    name: str
+    spatial_sampling: str
+    taxel2repr: np.ndarray
+    positions: np.ndarray
+    normals: np.ndarray
+    header: tuple[tuple[str, str], ...] = ()
+    path: Path | None = None
+    row_lines: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+
+    @property
+    def n_rows(self) -> int:
+        return len(self.positions)
+
+    @property
+    def used_rows(self) -> np.ndarray:
+        """(N,) bool: rows that hold a taxel (not all six values zero)."""
+        return np.any(np.c_[self.positions, self.normals] != 0.0, axis=1)
+
+    @property
+    def module_ids(self) -> np.ndarray:
+        """Sorted module ids (row // 12) with at least one used row."""
+        return np.unique(np.flatnonzero(self.used_rows) // 12)
+
+
+def _strip_comment(line: str) -> str:
+    for marker in ("//", "#"):
+        index = line.find(marker)
+        if index >= 0:
+            line = line[:index]
+    return line
+
+
+def read_positions(path: str | Path) -> PositionsFile:
+    """Parse a positions file; raises ``PositionsError`` naming file, line and field."""
+    path = Path(path)
+    try:
+        lines = path.read_text(encoding="utf-8", errors="replace").splitlines()
+    except FileNotFoundError:
+        raise PositionsError("positions file not found", path=path) from None
+    except OSError as exc:
+        raise PositionsError(f"cannot read positions file: {exc.strerror}", path=path) from None
+
+    name = None
+    sampling = None
+    repr_tokens: list[str] | None = None
+    repr_line = None
+    header: list[tuple[str, str]] = []
+    rows: list[list[float]] = []
+    row_lines: list[int] = []
+    in_calibration = False
+    index = 0
+    while index < len(lines):
+        number = index + 1
+        text = _strip_comment(lines[index]).strip()
+        index += 1
+        if not text:
+            continue
+        if text.startswith("["):
+            section = text.strip("[] \t")
+            if section != "calibration":
+                raise PositionsError(
+                    f"unexpected section [{section}], expected [calibration]",
+                    path=path, line=number, field="section",
+                )
+            in_calibration = True
+            continue
+        if in_calibration:
+            tokens = text.split()
+            if len(tokens) != 6:
+                raise PositionsError(
+                    f"calibration row has {len(tokens)} values, expected 6 (x y z nx ny nz)",
+                    path=path, line=number, field="row",
+                )
+            try:
+                values = [float(t) for t in tokens]
+            except ValueError:
+                bad = next(t for t in tokens if not _is_float(t))
+                column = ("x", "y", "z", "nx", "ny", "nz")[tokens.index(bad)]
+                raise PositionsError(
+                    f"expected a number, got '{bad}'", path=path, line=number, field=column
+                ) from None
+            if not np.all(np.isfinite(values)):
+                raise PositionsError("non-finite value", path=path, line=number, field="row")
+            rows.append(values)
+            row_lines.append(number)
+            continue
+        key, rest = (text.split(None, 1) + [""])[:2]
+        rest = rest.strip()
+        if key == "taxel2Repr":
+            repr_line = number
+            body = rest
+            # The list may span lines until its closing parenthesis.
+            while ")" not in body and index < len(lines):
+                body += " " + _strip_comment(lines[index])
+                index += 1
+            if not body.startswith("(") or ")" not in body:
+                raise PositionsError(
+                    "taxel2Repr must be a list in parentheses: ( a b c ... )",
+                    path=path, line=number, field="taxel2Repr",
+                )
+            repr_tokens = body[1 : body.index(")")].split()
+        elif key == "name":
+            name = rest
+        elif key == "spatial_sampling":
+            sampling = rest
+        else:
+            header.append((key, rest))
+
+    if name is None:
+        raise PositionsError("missing header key 'name' (the link frame)", path=path, field="name")
+    if not in_calibration:
+        raise PositionsError("missing [calibration] section", path=path, field="[calibration]")
+    if not rows:
+        raise PositionsError("[calibration] has no rows", path=path, field="[calibration]")
+    taxel2repr = np.zeros(0, dtype=int)
+    if repr_tokens is not None:
+        try:
+            taxel2repr = np.array([int(t) for t in repr_tokens], dtype=int)
+        except ValueError:
+            bad = next(t for t in repr_tokens if not t.lstrip("-").isdigit())
+            raise PositionsError(
+                f"taxel2Repr entries must be integers, got '{bad}'",
+                path=path, line=repr_line, field="taxel2Repr",
+            ) from None
+    data = np.array(rows, dtype=float)
+    return PositionsFile(
+        name=name,
+        spatial_sampling=sampling or "taxel",
+        taxel2repr=taxel2repr,
+        positions=data[:, :3].copy(),
+        normals=data[:, 3:].copy(),
+        header=tuple(header),
+        path=path,
+        row_lines=np.array(row_lines, dtype=int),
+    )
+
+
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def format_value(value: float) -> str:
+    """Six decimals when exact (the robot files' style), else the shortest exact text."""
+    text = f"{value:.6f}"
+    if float(text) == value:
+        return text
+    return np.format_float_positional(value, unique=True, trim="-")
+
+
+def positions_text(positions_file: PositionsFile) -> str:
+    """The file's text, in the robot's format."""
+    pf = positions_file
+    lines = [f"name\t{pf.name}", f"spatial_sampling\t{pf.spatial_sampling}"]
+    for key, value in pf.header:
+        lines.append(f"{key}\t{value}")
+    lines.append("taxel2Repr ( " + " ".join(str(int(v)) for v in pf.taxel2repr) + " )")
+    lines.append("")
+    lines.append("[calibration]")
+    for p, n in zip(pf.positions, pf.normals):
+        lines.append(" ".join(format_value(float(v)) for v in (*p, *n)))
+    return "\n".join(lines) + "\n"
+
+
+def write_positions(
+    positions_file: PositionsFile, path: str | Path, *, protect: tuple[Path, ...] = ()
+) -> Path:
+    """Write atomically; ``protect`` lists input files that must never be overwritten."""
+    pf = positions_file
+    if pf.positions.shape != pf.normals.shape or pf.positions.ndim != 2:
+        raise PositionsError("positions and normals must both be (N, 3)", path=path)
+    return atomic_write_text(path, positions_text(pf), protect=protect)
+
+
+def taxel2repr_for(n_rows: int, module_ids, taxel_pads, thermal_pads, centre_pad: int) -> np.ndarray:
+    """The ``taxel2Repr`` the robot expects: -1 unused, -2 thermal, else the centre taxel id."""
+    out = np.full(n_rows, UNUSED, dtype=int)
+    for module in module_ids:
+        base = int(module) * 12
+        for pad in taxel_pads:
+            if base + pad < n_rows:
+                out[base + pad] = base + centre_pad
+        for pad in thermal_pads:
+            if base + pad < n_rows:
+                out[base + pad] = THERMAL
+    return out
