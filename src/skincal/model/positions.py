@@ -210,17 +210,3 @@ def write_positions(
     if pf.positions.shape != pf.normals.shape or pf.positions.ndim != 2:
         raise PositionsError("positions and normals must both be (N, 3)", path=path)
     return atomic_write_text(path, positions_text(pf), protect=protect)
-
-
-def taxel2repr_for(n_rows: int, module_ids, taxel_pads, thermal_pads, centre_pad: int) -> np.ndarray:
-    """The ``taxel2Repr`` the robot expects: -1 unused, -2 thermal, else the centre taxel id."""
-    out = np.full(n_rows, UNUSED, dtype=int)
-    for module in module_ids:
-        base = int(module) * 12
-        for pad in taxel_pads:
-            if base + pad < n_rows:
-                out[base + pad] = base + centre_pad
-        for pad in thermal_pads:
-            if base + pad < n_rows:
-                out[base + pad] = THERMAL
-    return out

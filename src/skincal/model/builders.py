@@ -1,0 +1,295 @@
+"""Building ``SkinModel``s: flat from a layout, in 3D from module frames (URDF) plus the layout,
+from a positions file, and mirrored to the other body side."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from skincal.errors import ModelError
+from skincal.geometry.fit import fit_plane
+from skincal.model.findings import Finding, Severity
+from skincal.model.layout import SkinLayout
+from skincal.model.module_geometry import (
+    GUI_UNIT_M,
+    MODULE_GEOMETRIES,
+    PADS_PER_MODULE,
+    PadKind,
+    TRIANGLE_10PAD,
+    ModuleGeometry,
+)
+from skincal.model.placement import layout_handedness, resolve_in_plane_angles
+from skincal.model.positions import PositionsFile
+from skincal.model.skin_model import ModulePlacement, SkinModel
+
+# Above this neighbour misfit (GUI units ~ mm) a module's placement is reported as doubtful.
+NEIGHBOUR_MISFIT_GUI = 3.0
+
+
+def _rows_for_module(module_id: int, geometry: ModuleGeometry):
+    pads = np.arange(geometry.n_pads)
+    thermal = np.array([k is PadKind.THERMAL for k in geometry.kinds])
+    return module_id * PADS_PER_MODULE + pads, pads, thermal
+
+
+def _assemble(frame, part, per_module, placements, findings) -> SkinModel:
+    """Concatenate per-module arrays (ids, pads, thermal, positions, normals, source)."""
+    if not per_module:
+        raise ModelError(f"no module of '{part}' could be placed")
+    columns = list(zip(*per_module))
+    return SkinModel(
+        frame=frame,
+        taxel_ids=np.concatenate(columns[0]).astype(int),
+        module_ids=np.concatenate(columns[1]).astype(int),
+        pads=np.concatenate(columns[2]).astype(int),
+        positions=np.vstack(columns[3]),
+        normals=np.vstack(columns[4]),
+        thermal=np.concatenate(columns[5]).astype(bool),
+        sources=np.concatenate(columns[6]).astype(object),
+        placements=placements,
+        findings=tuple(findings),
+        part=part,
+    )
+
+
+def flat_model_from_layout(layout: SkinLayout) -> SkinModel:
+    """The layout as a flat sheet: z = 0, normals +z, metres (GUI unit = 1.016 mm)."""
+    per_module, placements = [], {}
+    for sensor in layout.modules:
+        ids, pads, thermal = _rows_for_module(sensor.module_id, sensor.geometry)
+        xy = sensor.pads_gui() * GUI_UNIT_M
+        positions = np.c_[xy, np.zeros(len(xy))]
+        normals = np.tile([0.0, 0.0, 1.0], (len(xy), 1))
+        per_module.append((ids, np.full(len(ids), sensor.module_id), pads, positions, normals,
+                           thermal, np.full(len(ids), "layout")))
+        T = np.eye(4)
+        a = np.radians(sensor.orientation_deg)
+        T[:2, :2] = [[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]]
+        T[:2, 3] = sensor.xy * GUI_UNIT_M
+        placements[sensor.module_id] = ModulePlacement(sensor.module_id, T, "layout")
+    return _assemble("layout", layout.name, per_module, placements, layout.findings)
+
+
+def model_from_module_frames(
+    layout: SkinLayout,
+    frames: dict[int, np.ndarray],
+    frame: str,
+    source: str = "frames",
+) -> SkinModel:
+    """3D model from one frame per module (``T_frame_module`` (4, 4), z = outward normal,
+    x arbitrary) and the layout, which fixes each module's in-plane angle (see placement).
+
+    Modules of the layout without a frame are reported, not placed; frames without a layout
+    row likewise.
+    """
+    by_id = layout.by_id()
+    ids = np.array([m for m in frames if m in by_id], dtype=int)
+    findings: list[Finding] = list(layout.findings)
+    missing = sorted(set(by_id) - set(frames))
+    extra = sorted(set(frames) - set(by_id))
+    if missing:
+        findings.append(Finding(Severity.WARNING, "module-sets-differ",
+                                f"{len(missing)} module(s) of the layout have no 3D frame in "
+                                f"{source}: not placed", tuple(missing), str(layout.path)))
+    if extra:
+        findings.append(Finding(Severity.WARNING, "module-sets-differ",
+                                f"{len(extra)} frame(s) in {source} have no row in the layout",
+                                tuple(extra), str(layout.path)))
+    if not len(ids):
+        raise ModelError(
+            f"no module of layout '{layout.name}' has a frame in {source}",
+            path=layout.path, field="--link",
+        )
+    T_all = np.stack([np.asarray(frames[m], dtype=float) for m in ids])
+    centres = np.array([by_id[m].xy for m in ids])
+    handedness = layout_handedness(centres, T_all)
+    if handedness < 0:
+        findings.append(Finding(Severity.WARNING, "layout-mirror-view",
+                                "the layout shows this part as a mirror image of its 3D "
+                                "arrangement; pads are placed accordingly", (), str(layout.path)))
+    estimates = resolve_in_plane_angles(centres, T_all, ids, handedness)
+    flip = np.diag([float(handedness), 1.0])
+    per_module, placements = [], {}
+    for k, module in enumerate(ids):
+        sensor = by_id[module]
+        estimate = estimates[k]
+        c, s = np.cos(estimate.angle_rad), np.sin(estimate.angle_rad)
+        R_tangent_layout = np.array([[c, -s], [s, c]]) @ flip
+        offsets_gui = sensor.pads_gui() - sensor.xy
+        tangent = offsets_gui @ R_tangent_layout.T * GUI_UNIT_M
+        T_frame_module = T_all[k]
+        local = np.c_[tangent, np.zeros(len(tangent))]
+        positions = local @ T_frame_module[:3, :3].T + T_frame_module[:3, 3]
+        normal = T_frame_module[:3, 2] / np.linalg.norm(T_frame_module[:3, 2])
+        pad_ids, pads, thermal = _rows_for_module(module, sensor.geometry)
+        per_module.append((pad_ids, np.full(len(pads), module), pads, positions,
+                           np.tile(normal, (len(pads), 1)), thermal,
+                           np.full(len(pads), f"{source}+layout")))
+        # Module frame: x along the pads' own x axis as placed (orientation, mirror applied).
+        a = np.radians(sensor.orientation_deg)
+        rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+        mirror = np.diag([-1.0 if sensor.mirror else 1.0, 1.0])
+        axes_tangent = R_tangent_layout @ rot @ mirror  # columns: pad x and y axes
+        mirrored = bool(np.linalg.det(axes_tangent) < 0)
+        x_axis = T_frame_module[:3, :2] @ axes_tangent[:, 0]
+        T_module = np.eye(4)
+        T_module[:3, 0] = x_axis / np.linalg.norm(x_axis)
+        T_module[:3, 2] = normal
+        T_module[:3, 1] = np.cross(normal, T_module[:3, 0])
+        T_module[:3, 3] = T_frame_module[:3, 3]
+        misfit = estimate.residual_gui * GUI_UNIT_M * 1e3
+        confidence = 0.5 if not estimate.neighbours else float(
+            np.clip(1.0 - misfit / (2 * NEIGHBOUR_MISFIT_GUI), 0.0, 1.0))
+        placements[int(module)] = ModulePlacement(int(module), T_module, estimate.method,
+                                                  confidence, misfit, len(estimate.neighbours),
+                                                  mirrored)
+        if estimate.outliers:
+            findings.append(Finding(
+                Severity.WARNING, "layout-3d-neighbours",
+                f"module {module}: neighbour(s) {list(estimate.outliers)} lie in another direction "
+                f"in {source} than in the layout", (int(module), *estimate.outliers),
+                str(layout.path)))
+        elif not estimate.neighbours:
+            findings.append(Finding(
+                Severity.INFO, "isolated-module",
+                f"module {module} has no neighbour with a frame; its angle is {estimate.method}",
+                (int(module),), str(layout.path)))
+    return _assemble(frame, layout.name, per_module, placements, findings)
+
+
+def model_from_urdf(layout: SkinLayout, robot, link: str, pattern: str | None = None) -> SkinModel:
+    """3D model from the URDF's module frames on ``link`` plus the layout."""
+    kwargs = {} if pattern is None else {"pattern": pattern}
+    named = robot.skin_frames(link, **kwargs)
+    if not named:
+        with_frames = ", ".join(f"{k} ({v})" for k, v in robot.links_with_skin_frames().items())
+        raise ModelError(
+            f"robot '{robot.name}' has no skin module frames on link '{link}'"
+            + (f"; links with skin frames: {with_frames}" if with_frames else ""),
+            path=robot.urdf_path, field="--link",
+        )
+    frames = {m: T for m, (_, T) in named.items()}
+    return model_from_module_frames(layout, frames, link, source=f"urdf:{robot.name}")
+
+
+def is_placeholder_normals(normals: np.ndarray) -> bool:
+    """True when normals carry no information: all zero, not unit, or all the same vector."""
+    if not len(normals):
+        return True
+    norms = np.linalg.norm(normals, axis=1)
+    if np.any(np.abs(norms - 1.0) > 0.05):
+        return True
+    return bool(np.all(np.abs(normals - normals[0]) < 1e-9))
+
+
+def orient_outward(points: np.ndarray, normals: np.ndarray, mesh=None) -> np.ndarray:
+    """Flip ``normals`` (N, 3) at ``points`` (N, 3) to point outward.
+
+    With ``mesh`` (a trimesh of the link, same frame) each normal agrees with the nearest face's
+    normal; without, it points away from the centroid of all points (right for the convex
+    shells skin covers). Where that evidence is weak (a side face of the mesh is nearest, or the
+    part is flat), a normal takes the side of its nearest confidently oriented neighbour.
+    """
+    points = np.asarray(points, dtype=float)
+    normals = np.array(normals, dtype=float)
+    if not len(points):
+        return normals
+    if mesh is not None:
+        _, _, faces = mesh.nearest.on_surface(points)
+        reference = mesh.face_normals[faces]
+        min_cos = 0.5
+    else:
+        reference = points - points.mean(axis=0)
+        reference /= np.maximum(np.linalg.norm(reference, axis=1, keepdims=True), 1e-12)
+        min_cos = 0.2
+    cosines = np.einsum("ij,ij->i", normals, reference)
+    confident = np.abs(cosines) >= min_cos
+    normals[confident & (cosines < 0)] *= -1.0
+    if not confident.any():
+        confident[0] = True  # flat and no mesh: at least make all normals agree
+    anchors = np.flatnonzero(confident)
+    for i in np.flatnonzero(~confident):
+        nearest = anchors[np.argmin(np.linalg.norm(points[anchors] - points[i], axis=1))]
+        if np.dot(normals[i], normals[nearest]) < 0:
+            normals[i] *= -1.0
+    return normals
+
+
+def model_from_positions(
+    positions_file: PositionsFile,
+    layout: SkinLayout | None = None,
+    mesh=None,
+    geometry: ModuleGeometry = TRIANGLE_10PAD,
+) -> SkinModel:
+    """Model from a positions file's used rows.
+
+    Pad kinds come from the layout's sensor types when given, else ``geometry``. Normals: the
+    file's when real; when placeholders, each module's plane normal, oriented outward (by
+    ``mesh``, the link's trimesh in the file's frame, when given). Placements: the module
+    pattern fitted onto its rows (``module_fit``).
+    """
+    pf = positions_file
+    used = pf.used_rows
+    by_id = layout.by_id() if layout is not None else {}
+    source = str(pf.path) if pf.path else "positions"
+    per_module = []
+    for module in pf.module_ids:
+        rows = np.arange(module * PADS_PER_MODULE, min((module + 1) * PADS_PER_MODULE, pf.n_rows))
+        rows = rows[used[rows]]
+        module_geometry = by_id[module].geometry if module in by_id else geometry
+        thermal_pads = set(module_geometry.thermal_pads.tolist()) if module_geometry else set()
+        pads = rows - module * PADS_PER_MODULE
+        per_module.append((rows, np.full(len(rows), module), pads, pf.positions[rows],
+                           pf.normals[rows], np.array([p in thermal_pads for p in pads]),
+                           np.full(len(rows), source)))
+    if not per_module:
+        raise ModelError("the positions file has no used rows", path=pf.path, field="[calibration]")
+    model = _assemble(pf.name, layout.name if layout else Path(source).stem, per_module, {}, [])
+    fits = fit_modules(model, by_id, geometry, mesh)
+    placeholder = is_placeholder_normals(pf.normals[used])
+    normals = model.normals.copy()
+    sources = model.sources.copy()
+    if placeholder:
+        for i, module in enumerate(model.module_ids):
+            fit = fits.get(int(module))
+            usable = fit is not None and not fit.collapsed
+            normals[i] = fit.T_frame_module[:3, 2] if usable else 0.0
+            sources[i] = f"{source} (normal: module plane)" if usable else source
+    else:
+        normals = normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+    placements = {
+        module: ModulePlacement(module, fit.T_frame_module, "positions file",
+                                1.0 if fit.rms_mm < 0.5 else 0.5, fit.rms_mm, 0)
+        for module, fit in fits.items()
+    }
+    return SkinModel(model.frame, model.taxel_ids, model.module_ids, model.pads, model.positions,
+                     normals, model.thermal, sources, placements, model.findings, model.part)
+
+
+def fit_modules(model: SkinModel, by_id, geometry: ModuleGeometry, mesh=None) -> dict:
+    """Module id -> ``ModuleFit`` of the pattern onto the model's rows (>= 3 pads)."""
+    from skincal.model.module_fit import fit_module
+
+    planes = {}
+    for module in model.modules:
+        rows = model.module_rows(module)
+        rows = rows[~model.thermal[rows]]
+        points = model.positions[rows]
+        if len(rows) >= 3 and np.ptp(points, axis=0).max() > 1e-6:
+            planes[int(module)] = (rows, fit_plane(points))
+    if not planes:
+        return {}
+    mods = list(planes)
+    centres = np.array([planes[m][1].centroid for m in mods])
+    outward = orient_outward(centres, np.array([planes[m][1].normal for m in mods]), mesh)
+    fits = {}
+    for k, module in enumerate(mods):
+        rows = planes[module][0]
+        module_geometry = by_id[module].geometry if module in by_id else geometry
+        if module_geometry is None:
+            continue
+        fit = fit_module(model.positions[rows], model.pads[rows], module_geometry, outward[k])
+        if fit is not None:
+            fits[module] = fit
+    return fits
