@@ -276,7 +276,7 @@ def fit_modules(model: SkinModel, by_id, geometry: ModuleGeometry, mesh=None) ->
         rows = model.module_rows(module)
         rows = rows[~model.thermal[rows]]
         points = model.positions[rows]
-        if len(rows) >= 3 and np.ptp(points, axis=0).max() > 1e-6:
+        if len(rows) >= 3:  # collapsed modules too: fit_module flags them
             planes[int(module)] = (rows, fit_plane(points))
     if not planes:
         return {}

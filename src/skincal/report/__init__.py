@@ -1,0 +1,1 @@
+"""Figures and reports: matplotlib PNGs, plotly HTML (imported only where used)."""
