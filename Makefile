@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test setup system-deps clean
+.PHONY: demo test lint setup system-deps clean
 
 setup: $(STAMP)
 
@@ -38,6 +38,10 @@ test: system-deps $(STAMP)
 
 demo: system-deps $(STAMP)
 	$(BIN)/skincal demo --out demo-output
+
+lint: $(STAMP)
+	$(BIN)/ruff check src tests
+	$(BIN)/ruff format --check src tests
 
 clean:
 	rm -rf $(VENV) demo-output .pytest_cache

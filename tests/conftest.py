@@ -29,8 +29,10 @@ def _icub_data_dir() -> Path | None:
 def icub_data() -> Path:
     found = _icub_data_dir()
     if found is None:
-        message = ("iCub reference data not found: set SKINCAL_ICUB_DATA or place it at "
-                   f"{REPO.parent / 'shared' / 'data' / 'icub'}")
+        message = (
+            "iCub reference data not found: set SKINCAL_ICUB_DATA or place it at "
+            f"{REPO.parent / 'shared' / 'data' / 'icub'}"
+        )
         if os.environ.get("SKINCAL_REQUIRE_DATA") == "1":
             pytest.fail(message + " (SKINCAL_REQUIRE_DATA=1)")
         pytest.skip(message)

@@ -17,9 +17,13 @@ def atomic_write_text(path: str | Path, text: str, *, protect: tuple[Path, ...] 
     """Write ``text`` to ``path`` atomically; refuse to overwrite any path in ``protect``."""
     path = Path(path)
     for guarded in protect:
-        if guarded is not None and path.exists() and Path(guarded).exists():
-            if path.resolve() == Path(guarded).resolve():
-                raise SkincalError("refusing to overwrite an input file", path=path, field="--out")
+        if (
+            guarded is not None
+            and path.exists()
+            and Path(guarded).exists()
+            and path.resolve() == Path(guarded).resolve()
+        ):
+            raise SkincalError("refusing to overwrite an input file", path=path, field="--out")
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:

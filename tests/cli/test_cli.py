@@ -18,9 +18,16 @@ def run(*args):
 
 
 def test_lint_json_finds_the_real_swap(icub_data):
-    result = run("lint", "--ini", icub_data / "skinGui" / "right_leg_lower.ini",
-                 "--positions", icub_data / "positions" / "right_leg_lower.txt",
-                 "--robot", "iCubGazeboV2_7", "--json")
+    result = run(
+        "lint",
+        "--ini",
+        icub_data / "skinGui" / "right_leg_lower.ini",
+        "--positions",
+        icub_data / "positions" / "right_leg_lower.txt",
+        "--robot",
+        "iCubGazeboV2_7",
+        "--json",
+    )
     assert result.exit_code == 0
     document = json.loads(result.stdout)
     for finding in document["findings"]:
@@ -31,31 +38,58 @@ def test_lint_json_finds_the_real_swap(icub_data):
 
 
 def test_lint_strict_exits_1_on_errors_and_human_table(icub_data):
-    args = ["lint", "--ini", icub_data / "skinGui" / "right_leg_lower.ini",
-            "--positions", icub_data / "history" / "right_leg_lower.5957d5e25.txt"]
+    args = [
+        "lint",
+        "--ini",
+        icub_data / "skinGui" / "right_leg_lower.ini",
+        "--positions",
+        icub_data / "history" / "right_leg_lower.5957d5e25.txt",
+    ]
     plain = run(*args)
     assert plain.exit_code == 0 and "orientation" in plain.stdout and "error(s)" in plain.stdout
     assert run(*args, "--strict").exit_code == 1
 
 
 def test_lint_of_upper_legs_finds_short_taxel2repr(icub_data):
-    result = run("lint", "--ini", icub_data / "skinGui" / "right_leg_upper.ini",
-                 "--positions", icub_data / "positions" / "right_leg_upper.txt", "--json")
+    result = run(
+        "lint",
+        "--ini",
+        icub_data / "skinGui" / "right_leg_upper.ini",
+        "--positions",
+        icub_data / "positions" / "right_leg_upper.txt",
+        "--json",
+    )
     checks = {f["check"]: f for f in json.loads(result.stdout)["findings"]}
     assert checks["taxel2repr-length"]["severity"] == "error"
 
 
 def test_lint_of_torso_finds_collapsed_modules(icub_data):
-    result = run("lint", "--ini", icub_data / "skinGui" / "torso.ini",
-                 "--positions", icub_data / "positions" / "torso.txt", "--json")
+    result = run(
+        "lint",
+        "--ini",
+        icub_data / "skinGui" / "torso.ini",
+        "--positions",
+        icub_data / "positions" / "torso.txt",
+        "--json",
+    )
     checks = {f["check"] for f in json.loads(result.stdout)["findings"]}
     assert "collapsed-module" in checks
 
 
 def test_model_export_writes_a_file_the_robot_reads(icub_data, tmp_path):
     out = tmp_path / "right_leg_lower.txt"
-    result = run("model", "export", "--ini", icub_data / "skinGui" / "right_leg_lower.ini",
-                 "--robot", "iCubGazeboV2_7", "--link", "r_lower_leg", "--out", out)
+    result = run(
+        "model",
+        "export",
+        "--ini",
+        icub_data / "skinGui" / "right_leg_lower.ini",
+        "--robot",
+        "iCubGazeboV2_7",
+        "--link",
+        "r_lower_leg",
+        "--out",
+        out,
+    )
     assert result.exit_code == 0, result.stdout
     pf = read_positions(out)
     reference = read_positions(icub_data / "positions" / "right_leg_lower.txt")
@@ -66,15 +100,28 @@ def test_model_export_writes_a_file_the_robot_reads(icub_data, tmp_path):
     assert np.array_equal(pf.taxel2repr[rows], reference.taxel2repr[rows])
     np.testing.assert_allclose(np.linalg.norm(pf.normals[pf.used_rows], axis=1), 1.0, atol=1e-5)
     sidecar = (tmp_path / "right_leg_lower.taxels.csv").read_text().splitlines()
-    assert sidecar[0].startswith("taxel_id,module_id,x,y,z,nx,ny,nz,n_views,std_mm,confidence,source")
+    assert sidecar[0].startswith(
+        "taxel_id,module_id,x,y,z,nx,ny,nz,n_views,std_mm,confidence,source"
+    )
     assert len(sidecar) - 1 == int(pf.used_rows.sum())
 
 
 def test_model_export_mirrored(icub_data, tmp_path):
     out = tmp_path / "left.txt"
-    result = run("model", "export", "--ini", icub_data / "skinGui" / "left_leg_lower.ini",
-                 "--link", "l_lower_leg", "--mirror-from", "r_lower_leg",
-                 "--mirror-ini", icub_data / "skinGui" / "right_leg_lower.ini", "--out", out)
+    result = run(
+        "model",
+        "export",
+        "--ini",
+        icub_data / "skinGui" / "left_leg_lower.ini",
+        "--link",
+        "l_lower_leg",
+        "--mirror-from",
+        "r_lower_leg",
+        "--mirror-ini",
+        icub_data / "skinGui" / "right_leg_lower.ini",
+        "--out",
+        out,
+    )
     assert result.exit_code == 0, result.stdout
     assert read_positions(out).name == "l_lower_leg"
 
@@ -91,13 +138,32 @@ def test_model_export_from_positions_and_refusal_to_overwrite_input(icub_data, t
     source = tmp_path / "right_foot.txt"
     source.write_text((icub_data / "positions" / "right_foot.txt").read_text())
     before = source.read_text()
-    result = run("model", "export", "--ini", icub_data / "skinGui" / "right_foot.ini",
-                 "--positions", source, "--out", source)
+    result = run(
+        "model",
+        "export",
+        "--ini",
+        icub_data / "skinGui" / "right_foot.ini",
+        "--positions",
+        source,
+        "--out",
+        source,
+    )
     assert result.exit_code == 2 and "overwrite" in result.stderr
     assert source.read_text() == before
     out = tmp_path / "with_normals.txt"
-    assert run("model", "export", "--ini", icub_data / "skinGui" / "right_foot.ini",
-               "--positions", source, "--out", out).exit_code == 0
+    assert (
+        run(
+            "model",
+            "export",
+            "--ini",
+            icub_data / "skinGui" / "right_foot.ini",
+            "--positions",
+            source,
+            "--out",
+            out,
+        ).exit_code
+        == 0
+    )
     written = read_positions(out)
     np.testing.assert_array_equal(written.positions, read_positions(source).positions)
 
@@ -126,12 +192,25 @@ def test_bad_positions_and_wrong_link(icub_data, tmp_path):
     bad.write_text("name r_foot\ntaxel2Repr ( 3 )\n[calibration]\n0.1 0.2\n")
     result = run("lint", "--positions", bad)
     assert result.exit_code == 2 and "bad.txt:4" in result.stderr
-    result = run("model", "export", "--ini", icub_data / "skinGui" / "right_leg_lower.ini",
-                 "--link", "r_lower_legg", "--out", tmp_path / "x.txt")
+    result = run(
+        "model",
+        "export",
+        "--ini",
+        icub_data / "skinGui" / "right_leg_lower.ini",
+        "--link",
+        "r_lower_legg",
+        "--out",
+        tmp_path / "x.txt",
+    )
     assert result.exit_code == 2 and "r_lower_legg" in result.stderr
     assert not (tmp_path / "x.txt").exists()
-    result = run("lint", "--positions", icub_data / "positions" / "right_leg_lower.txt",
-                 "--link", "l_lower_leg")
+    result = run(
+        "lint",
+        "--positions",
+        icub_data / "positions" / "right_leg_lower.txt",
+        "--link",
+        "l_lower_leg",
+    )
     assert result.exit_code == 2 and "not in 'l_lower_leg'" in result.stderr
 
 

@@ -48,8 +48,9 @@ def test_fit_rigid_2d_with_reflection():
 def test_transform_inverse_and_apply():
     T = make_transform(Rotation.from_euler("xyz", [0.1, -0.4, 1.2]).as_matrix(), [0.1, 0.2, -0.3])
     points = np.random.default_rng(0).normal(size=(5, 3))
-    np.testing.assert_allclose(apply_transform(invert_transform(T), apply_transform(T, points)),
-                               points, atol=1e-12)
+    np.testing.assert_allclose(
+        apply_transform(invert_transform(T), apply_transform(T, points)), points, atol=1e-12
+    )
 
 
 def test_fit_plane_normal_and_residuals():

@@ -95,9 +95,15 @@ def test_missing_sensors_section_and_missing_file(tmp_path):
 
 
 def test_module_geometry_matches_the_reference_csv(icub_data):
-    for geometry, name in ((TRIANGLE_10PAD, "triangle_10pad.csv"), (TRIANGLE_12PAD, "triangle_12pad.csv")):
-        rows = [line.split(",") for line in (icub_data / name).read_text().splitlines()
-                if line and not line.startswith("#") and not line.startswith("index")]
+    for geometry, name in (
+        (TRIANGLE_10PAD, "triangle_10pad.csv"),
+        (TRIANGLE_12PAD, "triangle_12pad.csv"),
+    ):
+        rows = [
+            line.split(",")
+            for line in (icub_data / name).read_text().splitlines()
+            if line and not line.startswith("#") and not line.startswith("index")
+        ]
         offsets = np.array([[float(r[1]), float(r[2])] for r in rows])
         kinds = [r[3] for r in rows]
         np.testing.assert_allclose(geometry.offsets_gui, offsets)
@@ -110,7 +116,7 @@ def test_pad_pitch_on_the_robot():
     offsets = TRIANGLE_10PAD.offsets_m
     d = np.linalg.norm(offsets[3] - offsets[0])
     assert d == pytest.approx(6.533e-3, abs=2e-6)
-    assert GUI_UNIT_M == pytest.approx(1.016e-3)
+    assert pytest.approx(1.016e-3) == GUI_UNIT_M
     assert list(TRIANGLE_10PAD.thermal_pads) == [6, 10]
 
 

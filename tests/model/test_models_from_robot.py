@@ -18,7 +18,9 @@ def per_taxel_errors_mm(model, reference):
     errors = {}
     for i, tid in enumerate(model.taxel_ids):
         if int(tid) in ref_ids:
-            errors[int(tid)] = np.linalg.norm(model.positions[i] - reference.positions[ref_ids[int(tid)]]) * 1e3
+            errors[int(tid)] = (
+                np.linalg.norm(model.positions[i] - reference.positions[ref_ids[int(tid)]]) * 1e3
+            )
     return errors
 
 
@@ -30,7 +32,9 @@ def right_lower(icub_data, robot):
 
 def test_urdf_skin_frames_are_found_through_their_parent_link(robot):
     frames = robot.skin_frames("r_lower_leg")
-    assert len(frames) == 38 and all(name.startswith("r_lower_leg_skin_") for name, _ in frames.values())
+    assert len(frames) == 38 and all(
+        name.startswith("r_lower_leg_skin_") for name, _ in frames.values()
+    )
     soles = robot.skin_frames("r_foot")
     assert soles and all(name.startswith("r_sole_skin_") for name, _ in soles.values())
     for _, T in frames.values():
@@ -61,8 +65,11 @@ def test_right_lower_leg_model_matches_reference_file(icub_data, robot, right_lo
     layout, model = right_lower
     reference_file = read_positions(icub_data / "positions" / "right_leg_lower.txt")
     reference = model_from_positions(reference_file, layout)
-    report = lint(layout, reference_file,
-                  frames={m: T for m, (_, T) in robot.skin_frames("r_lower_leg").items()})
+    report = lint(
+        layout,
+        reference_file,
+        frames={m: T for m, (_, T) in robot.skin_frames("r_lower_leg").items()},
+    )
     flagged = report.flagged_modules()
     assert flagged, "the public files disagree on some modules; lint must flag them"
     errors = per_taxel_errors_mm(model, reference)
@@ -80,11 +87,16 @@ def test_right_lower_leg_model_matches_reference_file(icub_data, robot, right_lo
 
 def test_flagged_modules_are_the_disagreeing_ones(icub_data, robot, right_lower):
     layout, model = right_lower
-    reference = model_from_positions(read_positions(icub_data / "positions" / "right_leg_lower.txt"), layout)
+    reference = model_from_positions(
+        read_positions(icub_data / "positions" / "right_leg_lower.txt"), layout
+    )
     errors = per_taxel_errors_mm(model, reference)
     far = {tid // 12 for tid, e in errors.items() if e > 5.0}
-    report = lint(layout, read_positions(icub_data / "positions" / "right_leg_lower.txt"),
-                  frames={m: T for m, (_, T) in robot.skin_frames("r_lower_leg").items()})
+    report = lint(
+        layout,
+        read_positions(icub_data / "positions" / "right_leg_lower.txt"),
+        frames={m: T for m, (_, T) in robot.skin_frames("r_lower_leg").items()},
+    )
     assert far and far <= report.flagged_modules()
 
 
@@ -95,14 +107,18 @@ def test_mirrored_left_lower_leg_matches_reference_file(icub_data, robot, right_
     assert np.linalg.det(M[:3, :3]) == pytest.approx(-1.0)
     left = mirror_model(right_model, right_layout, left_layout, M, "l_lower_leg")
     assert left.frame == "l_lower_leg"
-    reference = model_from_positions(read_positions(icub_data / "positions" / "left_leg_lower.txt"),
-                                     left_layout)
+    reference = model_from_positions(
+        read_positions(icub_data / "positions" / "left_leg_lower.txt"), left_layout
+    )
     pairing = pair_layouts(right_layout, left_layout)
     assert pairing.reflected
     # a twin whose right-side source is itself flagged (43/46 disagree between URDF and file)
     # cannot be checked against the left file; the rest must agree.
-    right_report = lint(right_layout, read_positions(icub_data / "positions" / "right_leg_lower.txt"),
-                        frames={m: T for m, (_, T) in robot.skin_frames("r_lower_leg").items()})
+    right_report = lint(
+        right_layout,
+        read_positions(icub_data / "positions" / "right_leg_lower.txt"),
+        frames={m: T for m, (_, T) in robot.skin_frames("r_lower_leg").items()},
+    )
     bad_sources = right_report.flagged_modules()
     errors = per_taxel_errors_mm(left, reference)
     checked = [e for tid, e in errors.items() if pairing.twins.get(tid // 12) not in bad_sources]
@@ -113,8 +129,13 @@ def test_mirrored_left_lower_leg_matches_reference_file(icub_data, robot, right_
 def test_modules_placed_differently_on_the_two_sides_are_reported(icub_data, robot, right_lower):
     right_layout, right_model = right_lower
     left_layout = read_layout(icub_data / "skinGui" / "left_leg_lower.ini")
-    left = mirror_model(right_model, right_layout, left_layout,
-                        sagittal_mirror(robot, "r_lower_leg", "l_lower_leg"), "l_lower_leg")
+    left = mirror_model(
+        right_model,
+        right_layout,
+        left_layout,
+        sagittal_mirror(robot, "r_lower_leg", "l_lower_leg"),
+        "l_lower_leg",
+    )
     # left module 28 has no right twin: the two reference files place it where the other
     # side has nothing (checked independently: its left centre is 17 mm from any mirrored
     # right module)

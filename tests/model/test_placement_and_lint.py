@@ -1,10 +1,14 @@
-"""Constructions with known answers: the demo part on its cylinder, with faults put in on purpose."""
+"""Constructions with known answers: the demo part on its cylinder, with faults put in."""
 
 import numpy as np
 import pytest
 
 from skincal.geometry.transforms import apply_transform
-from skincal.model.builders import flat_model_from_layout, model_from_module_frames, model_from_positions
+from skincal.model.builders import (
+    flat_model_from_layout,
+    model_from_module_frames,
+    model_from_positions,
+)
 from skincal.model.demo import DEMO_FRAME, demo_layout, demo_layout_path, demo_module_frames
 from skincal.model.layout import read_layout
 from skincal.model.lint import lint
@@ -21,8 +25,9 @@ def tangent_truth(layout, frames):
     truth = {}
     for sensor in layout.modules:
         offsets = (sensor.pads_gui() - sensor.xy) * sensor.geometry.gui_unit_m
-        truth[sensor.module_id] = apply_transform(frames[sensor.module_id],
-                                                  np.c_[offsets, np.zeros(len(offsets))])
+        truth[sensor.module_id] = apply_transform(
+            frames[sensor.module_id], np.c_[offsets, np.zeros(len(offsets))]
+        )
     return truth
 
 
@@ -30,8 +35,9 @@ def tangent_truth(layout, frames):
 def test_in_plane_angles_are_resolved_whatever_the_frames_x_axes(layout, seed):
     rng = np.random.default_rng(seed)
     scrambled = {m: rng.uniform(-np.pi, np.pi) for m in layout.module_ids}
-    model = model_from_module_frames(layout, demo_module_frames(layout, x_axis_offsets_rad=scrambled),
-                                     DEMO_FRAME)
+    model = model_from_module_frames(
+        layout, demo_module_frames(layout, x_axis_offsets_rad=scrambled), DEMO_FRAME
+    )
     truth = tangent_truth(layout, demo_module_frames(layout))
     for module, expected in truth.items():
         rows = model.module_rows(module)
@@ -55,7 +61,9 @@ def demo_positions(layout) -> PositionsFile:
 
 
 def with_rows(pf: PositionsFile, positions: np.ndarray) -> PositionsFile:
-    return PositionsFile(pf.name, pf.spatial_sampling, pf.taxel2repr.copy(), positions, pf.normals.copy())
+    return PositionsFile(
+        pf.name, pf.spatial_sampling, pf.taxel2repr.copy(), positions, pf.normals.copy()
+    )
 
 
 def checks(report):
@@ -72,7 +80,10 @@ def test_swapped_modules_are_diagnosed_as_a_swap(layout):
     pf = demo_positions(layout)
     p = pf.positions.copy()
     a, b = 2, 10  # not neighbours
-    p[a * 12:(a + 1) * 12], p[b * 12:(b + 1) * 12] = pf.positions[b * 12:(b + 1) * 12], pf.positions[a * 12:(a + 1) * 12]
+    p[a * 12 : (a + 1) * 12], p[b * 12 : (b + 1) * 12] = (
+        pf.positions[b * 12 : (b + 1) * 12],
+        pf.positions[a * 12 : (a + 1) * 12],
+    )
     found = checks(lint(layout, with_rows(pf, p)))
     assert found.get("layout-swap") == {a, b}
 
@@ -128,7 +139,9 @@ def test_taxel2repr_content_and_placeholder_normals(layout):
 def test_duplicate_ids_and_module_sets(layout, tmp_path):
     text = demo_layout_path().read_text()
     path = tmp_path / "dup.ini"
-    path.write_text(text + "triangle_10pad\t2\t200\t0\t0\t5\t0\ntriangle_10pad\t30\t96\t0\t0\t5\t0\n")
+    path.write_text(
+        text + "triangle_10pad\t2\t200\t0\t0\t5\t0\ntriangle_10pad\t30\t96\t0\t0\t5\t0\n"
+    )
     faulty = read_layout(path)
     found = checks(lint(faulty, demo_positions(layout)))
     assert found["duplicate-id"] == {2}
@@ -138,16 +151,20 @@ def test_duplicate_ids_and_module_sets(layout, tmp_path):
 def test_all_problems_are_reported_not_the_first(layout):
     pf = demo_positions(layout)
     p = pf.positions.copy()
-    p[4 * 12:(4 + 1) * 12] = np.where(p[4 * 12:5 * 12] != 0, p[4 * 12 + 3], 0)
+    p[4 * 12 : (4 + 1) * 12] = np.where(p[4 * 12 : 5 * 12] != 0, p[4 * 12 + 3], 0)
     faulty = PositionsFile(pf.name, pf.spatial_sampling, pf.taxel2repr[:100], p, pf.normals)
     assert len({f.check for f in lint(layout, faulty).findings}) >= 2
 
 
 def test_positions_model_gets_real_outward_normals(layout, tmp_path):
     pf = demo_positions(layout)
-    placeholder = np.tile([1.0, 0.0, 0.0], (pf.n_rows, 1)) * np.any(pf.positions != 0, axis=1)[:, None]
-    path = write_positions(PositionsFile(pf.name, "taxel", pf.taxel2repr, pf.positions, placeholder),
-                           tmp_path / "p.txt")
+    placeholder = (
+        np.tile([1.0, 0.0, 0.0], (pf.n_rows, 1)) * np.any(pf.positions != 0, axis=1)[:, None]
+    )
+    path = write_positions(
+        PositionsFile(pf.name, "taxel", pf.taxel2repr, pf.positions, placeholder),
+        tmp_path / "p.txt",
+    )
     model = model_from_positions(read_positions(path), layout).taxels()
     # on the demo cylinder (axis y) outward is radial: (x, 0, z) direction
     radial = model.positions * np.array([1.0, 0.0, 1.0])

@@ -8,7 +8,9 @@ from skincal.model.positions import format_value, read_positions, write_position
 
 
 def all_position_files(icub_data):
-    return sorted((icub_data / "positions").glob("*.txt")) + sorted((icub_data / "history").glob("*.txt"))
+    return sorted((icub_data / "positions").glob("*.txt")) + sorted(
+        (icub_data / "history").glob("*.txt")
+    )
 
 
 def test_every_shared_file_reads(icub_data):
@@ -16,8 +18,8 @@ def test_every_shared_file_reads(icub_data):
     assert len(files) >= 20
     for path in files:
         pf = read_positions(path)
-        lines = [l for l in path.read_text().splitlines() if l.strip()]
-        start = next(i for i, l in enumerate(lines) if l.strip() == "[calibration]")
+        lines = [text for text in path.read_text().splitlines() if text.strip()]
+        start = next(i for i, text in enumerate(lines) if text.strip() == "[calibration]")
         assert pf.n_rows == len(lines) - start - 1, path.name
         assert pf.name == lines[0].split()[1]
         assert len(pf.taxel2repr) > 0
@@ -43,8 +45,10 @@ def test_values_are_written_in_the_robot_style():
 
 def test_multiline_taxel2repr_and_comments(tmp_path):
     path = tmp_path / "p.txt"
-    path.write_text("name r_foot   // the link\nspatial_sampling taxel\ntaxel2Repr ( 3 3\n -2 -1 )\n"
-                    "[calibration]\n0.1 0.2 0.3 0 0 1\n0 0 0 0 0 0\n0 0 0 0 0 0\n0 0 0 0 0 0\n")
+    path.write_text(
+        "name r_foot   // the link\nspatial_sampling taxel\ntaxel2Repr ( 3 3\n -2 -1 )\n"
+        "[calibration]\n0.1 0.2 0.3 0 0 1\n0 0 0 0 0 0\n0 0 0 0 0 0\n0 0 0 0 0 0\n"
+    )
     pf = read_positions(path)
     assert pf.name == "r_foot" and pf.taxel2repr.tolist() == [3, 3, -2, -1]
     assert pf.used_rows.tolist() == [True, False, False, False]

@@ -17,8 +17,11 @@ from rich.table import Table
 
 from skincal.errors import SkincalError
 
-app = typer.Typer(add_completion=False, no_args_is_help=True,
-                  help="Calibrate artificial robot skin: taxel positions, normals and ids.")
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    help="Calibrate artificial robot skin: taxel positions, normals and ids.",
+)
 model_app = typer.Typer(no_args_is_help=True, help="Build and inspect skin models.")
 app.add_typer(model_app, name="model")
 
@@ -30,8 +33,11 @@ RobotOpt = typer.Option(None, "--robot", help="icub-models robot name (default i
 UrdfOpt = typer.Option(None, "--urdf", help="a URDF file instead of --robot")
 LinkOpt = typer.Option(None, "--link", help="link whose frame the model is expressed in")
 PositionsOpt = typer.Option(None, "--positions", help="a taxel positions file")
-PatternOpt = typer.Option(r"^(?P<prefix>.+)_skin_(?P<module>\d+)$", "--frame-pattern",
-                          help="regex naming skin module frames (group 'module' = module id)")
+PatternOpt = typer.Option(
+    r"^(?P<prefix>.+)_skin_(?P<module>\d+)$",
+    "--frame-pattern",
+    help="regex naming skin module frames (group 'module' = module id)",
+)
 
 
 def _fail(exc: SkincalError) -> None:
@@ -42,8 +48,16 @@ def _fail(exc: SkincalError) -> None:
 def _request(ini, robot, urdf, link, positions, mirror_from, mirror_ini, pattern):
     from skincal.pipeline.model_jobs import ModelRequest
 
-    return ModelRequest(ini=ini, robot=robot, urdf=urdf, link=link, positions=positions,
-                        mirror_from=mirror_from, mirror_ini=mirror_ini, frame_pattern=pattern)
+    return ModelRequest(
+        ini=ini,
+        robot=robot,
+        urdf=urdf,
+        link=link,
+        positions=positions,
+        mirror_from=mirror_from,
+        mirror_ini=mirror_ini,
+        frame_pattern=pattern,
+    )
 
 
 def _print_findings(findings, title: str = "findings") -> None:
@@ -55,16 +69,22 @@ def _print_findings(findings, title: str = "findings") -> None:
         table.add_column(column, overflow="fold")
     colours = {"error": "red", "warning": "yellow", "info": "cyan"}
     for f in findings:
-        triangles = ", ".join(map(str, f.triangles[:16])) + (" ..." if len(f.triangles) > 16 else "")
-        table.add_row(f"[{colours[f.severity.value]}]{f.severity.value}[/]", f.check, triangles,
-                      f.message)
+        triangles = ", ".join(map(str, f.triangles[:16])) + (
+            " ..." if len(f.triangles) > 16 else ""
+        )
+        table.add_row(
+            f"[{colours[f.severity.value]}]{f.severity.value}[/]", f.check, triangles, f.message
+        )
     console.print(table)
 
 
 @model_app.command("show")
 def model_show(
-    ini: Path = IniOpt, robot: Optional[str] = RobotOpt, urdf: Optional[Path] = UrdfOpt,
-    link: Optional[str] = LinkOpt, positions: Optional[Path] = PositionsOpt,
+    ini: Path = IniOpt,
+    robot: Optional[str] = RobotOpt,
+    urdf: Optional[Path] = UrdfOpt,
+    link: Optional[str] = LinkOpt,
+    positions: Optional[Path] = PositionsOpt,
     mirror_from: Optional[str] = typer.Option(None, "--mirror-from", help="opposite-side link"),
     mirror_ini: Optional[Path] = typer.Option(None, "--mirror-ini", help="opposite-side .ini"),
     frame_pattern: str = PatternOpt,
@@ -73,59 +93,84 @@ def model_show(
     from skincal.pipeline.model_jobs import build_model
 
     try:
-        model, layout = build_model(_request(ini, robot, urdf, link, positions, mirror_from,
-                                             mirror_ini, frame_pattern))
+        model, layout = build_model(
+            _request(ini, robot, urdf, link, positions, mirror_from, mirror_ini, frame_pattern)
+        )
     except SkincalError as exc:
         _fail(exc)
-    console.print(f"part [bold]{model.part}[/] in frame [bold]{model.frame}[/]: "
-                  f"{len(model.modules)} modules, {model.n_taxels} taxels, "
-                  f"{int(model.thermal.sum())} thermal pads")
+    console.print(
+        f"part [bold]{model.part}[/] in frame [bold]{model.frame}[/]: "
+        f"{len(model.modules)} modules, {model.n_taxels} taxels, "
+        f"{int(model.thermal.sum())} thermal pads"
+    )
     table = Table(title="modules")
     for column in ("module", "method", "neighbours", "misfit mm", "confidence", "centre mm"):
         table.add_column(column)
     for module, p in sorted(model.placements.items()):
         centre = " ".join(f"{v * 1e3:.1f}" for v in p.T_frame_module[:3, 3])
-        table.add_row(str(module), p.method, str(p.n_neighbours), f"{p.residual_mm:.2f}",
-                      f"{p.confidence:.2f}", centre)
+        table.add_row(
+            str(module),
+            p.method,
+            str(p.n_neighbours),
+            f"{p.residual_mm:.2f}",
+            f"{p.confidence:.2f}",
+            centre,
+        )
     console.print(table)
     others = layout.other_sensors
     if others:
-        console.print(f"{len(others)} sensor(s) of other types kept, not placed: "
-                      + ", ".join(sorted({s.sensor_type for s in others})))
+        console.print(
+            f"{len(others)} sensor(s) of other types kept, not placed: "
+            + ", ".join(sorted({s.sensor_type for s in others}))
+        )
     _print_findings(model.findings)
 
 
 @model_app.command("export")
 def model_export(
-    ini: Path = IniOpt, robot: Optional[str] = RobotOpt, urdf: Optional[Path] = UrdfOpt,
-    link: Optional[str] = LinkOpt, positions: Optional[Path] = PositionsOpt,
+    ini: Path = IniOpt,
+    robot: Optional[str] = RobotOpt,
+    urdf: Optional[Path] = UrdfOpt,
+    link: Optional[str] = LinkOpt,
+    positions: Optional[Path] = PositionsOpt,
     mirror_from: Optional[str] = typer.Option(None, "--mirror-from", help="opposite-side link"),
     mirror_ini: Optional[Path] = typer.Option(None, "--mirror-ini", help="opposite-side .ini"),
     frame_pattern: str = PatternOpt,
     out: Path = typer.Option(..., "--out", help="positions file to write (+ .taxels.csv)"),
-    rows: Optional[int] = typer.Option(None, "--rows", help="rows in the file (default: boards x 192)"),
+    rows: Optional[int] = typer.Option(
+        None, "--rows", help="rows in the file (default: boards x 192)"
+    ),
 ) -> None:
     """Write the model as a positions file plus its .taxels.csv sidecar."""
     from skincal.pipeline.model_jobs import build_model, export_model
 
     try:
-        model, layout = build_model(_request(ini, robot, urdf, link, positions, mirror_from,
-                                             mirror_ini, frame_pattern))
+        model, layout = build_model(
+            _request(ini, robot, urdf, link, positions, mirror_from, mirror_ini, frame_pattern)
+        )
         protect = tuple(p for p in (ini, positions, mirror_ini) if p is not None)
         text_path, side = export_model(model, layout, out, rows, protect=protect)
     except SkincalError as exc:
         _fail(exc)
     warnings = [f for f in model.findings if f.severity.value != "info"]
-    console.print(f"wrote {text_path} ({model.n_taxels} taxels in {len(model.modules)} modules, "
-                  f"frame {model.frame}) and {side}"
-                  + (f"; {len(warnings)} finding(s): run `skincal model show` to see them"
-                     if warnings else ""))
+    console.print(
+        f"wrote {text_path} ({model.n_taxels} taxels in {len(model.modules)} modules, "
+        f"frame {model.frame}) and {side}"
+        + (
+            f"; {len(warnings)} finding(s): run `skincal model show` to see them"
+            if warnings
+            else ""
+        )
+    )
 
 
 @model_app.command("plot")
 def model_plot(
-    ini: Path = IniOpt, robot: Optional[str] = RobotOpt, urdf: Optional[Path] = UrdfOpt,
-    link: Optional[str] = LinkOpt, positions: Optional[Path] = PositionsOpt,
+    ini: Path = IniOpt,
+    robot: Optional[str] = RobotOpt,
+    urdf: Optional[Path] = UrdfOpt,
+    link: Optional[str] = LinkOpt,
+    positions: Optional[Path] = PositionsOpt,
     mirror_from: Optional[str] = typer.Option(None, "--mirror-from", help="opposite-side link"),
     mirror_ini: Optional[Path] = typer.Option(None, "--mirror-ini", help="opposite-side .ini"),
     frame_pattern: str = PatternOpt,
@@ -138,8 +183,9 @@ def model_plot(
     if out.suffix.lower() not in (".png", ".html"):
         _fail(SkincalError("must end in .png or .html", path=out, field="--out"))
     try:
-        model, layout = build_model(_request(ini, robot, urdf, link, positions, mirror_from,
-                                             mirror_ini, frame_pattern))
+        model, layout = build_model(
+            _request(ini, robot, urdf, link, positions, mirror_from, mirror_ini, frame_pattern)
+        )
         plot_model(model, layout, out)
     except SkincalError as exc:
         _fail(exc)
@@ -169,10 +215,13 @@ def lint_command(
         sys.stdout.write(json.dumps(report.to_json(), indent=2) + "\n")
     else:
         _print_findings(report.findings, "lint")
-        counts = {s: sum(f.severity.value == s for f in report.findings)
-                  for s in ("error", "warning", "info")}
-        console.print(f"{counts['error']} error(s), {counts['warning']} warning(s), "
-                      f"{counts['info']} info")
+        counts = {
+            s: sum(f.severity.value == s for f in report.findings)
+            for s in ("error", "warning", "info")
+        }
+        console.print(
+            f"{counts['error']} error(s), {counts['warning']} warning(s), {counts['info']} info"
+        )
     if strict and report.errors:
         raise typer.Exit(1)
 

@@ -41,7 +41,9 @@ class RigidFit:
         return np.asarray(points, dtype=float) @ self.rotation.T + self.translation
 
 
-def _kabsch(source: np.ndarray, target: np.ndarray, weights: np.ndarray | None, allow_reflection: bool):
+def _kabsch(
+    source: np.ndarray, target: np.ndarray, weights: np.ndarray | None, allow_reflection: bool
+):
     source = np.asarray(source, dtype=float)
     target = np.asarray(target, dtype=float)
     if source.shape != target.shape or source.ndim != 2:

@@ -13,11 +13,10 @@ from skincal.model.findings import Finding, Severity
 from skincal.model.layout import SkinLayout
 from skincal.model.module_geometry import (
     GUI_UNIT_M,
-    MODULE_GEOMETRIES,
     PADS_PER_MODULE,
-    PadKind,
     TRIANGLE_10PAD,
     ModuleGeometry,
+    PadKind,
 )
 from skincal.model.placement import layout_handedness, resolve_in_plane_angles
 from skincal.model.positions import PositionsFile
@@ -37,7 +36,7 @@ def _assemble(frame, part, per_module, placements, findings) -> SkinModel:
     """Concatenate per-module arrays (ids, pads, thermal, positions, normals, source)."""
     if not per_module:
         raise ModelError(f"no module of '{part}' could be placed")
-    columns = list(zip(*per_module))
+    columns = list(zip(*per_module, strict=False))
     return SkinModel(
         frame=frame,
         taxel_ids=np.concatenate(columns[0]).astype(int),
@@ -61,8 +60,17 @@ def flat_model_from_layout(layout: SkinLayout) -> SkinModel:
         xy = sensor.pads_gui() * GUI_UNIT_M
         positions = np.c_[xy, np.zeros(len(xy))]
         normals = np.tile([0.0, 0.0, 1.0], (len(xy), 1))
-        per_module.append((ids, np.full(len(ids), sensor.module_id), pads, positions, normals,
-                           thermal, np.full(len(ids), "layout")))
+        per_module.append(
+            (
+                ids,
+                np.full(len(ids), sensor.module_id),
+                pads,
+                positions,
+                normals,
+                thermal,
+                np.full(len(ids), "layout"),
+            )
+        )
         T = np.eye(4)
         a = np.radians(sensor.orientation_deg)
         T[:2, :2] = [[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]]
@@ -89,25 +97,45 @@ def model_from_module_frames(
     missing = sorted(set(by_id) - set(frames))
     extra = sorted(set(frames) - set(by_id))
     if missing:
-        findings.append(Finding(Severity.WARNING, "module-sets-differ",
-                                f"{len(missing)} module(s) of the layout have no 3D frame in "
-                                f"{source}: not placed", tuple(missing), str(layout.path)))
+        findings.append(
+            Finding(
+                Severity.WARNING,
+                "module-sets-differ",
+                f"{len(missing)} module(s) of the layout have no 3D frame in {source}: not placed",
+                tuple(missing),
+                str(layout.path),
+            )
+        )
     if extra:
-        findings.append(Finding(Severity.WARNING, "module-sets-differ",
-                                f"{len(extra)} frame(s) in {source} have no row in the layout",
-                                tuple(extra), str(layout.path)))
+        findings.append(
+            Finding(
+                Severity.WARNING,
+                "module-sets-differ",
+                f"{len(extra)} frame(s) in {source} have no row in the layout",
+                tuple(extra),
+                str(layout.path),
+            )
+        )
     if not len(ids):
         raise ModelError(
             f"no module of layout '{layout.name}' has a frame in {source}",
-            path=layout.path, field="--link",
+            path=layout.path,
+            field="--link",
         )
     T_all = np.stack([np.asarray(frames[m], dtype=float) for m in ids])
     centres = np.array([by_id[m].xy for m in ids])
     handedness = layout_handedness(centres, T_all)
     if handedness < 0:
-        findings.append(Finding(Severity.WARNING, "layout-mirror-view",
-                                "the layout shows this part as a mirror image of its 3D "
-                                "arrangement; pads are placed accordingly", (), str(layout.path)))
+        findings.append(
+            Finding(
+                Severity.WARNING,
+                "layout-mirror-view",
+                "the layout shows this part as a mirror image of its 3D "
+                "arrangement; pads are placed accordingly",
+                (),
+                str(layout.path),
+            )
+        )
     estimates = resolve_in_plane_angles(centres, T_all, ids, handedness)
     flip = np.diag([float(handedness), 1.0])
     per_module, placements = [], {}
@@ -123,9 +151,17 @@ def model_from_module_frames(
         positions = local @ T_frame_module[:3, :3].T + T_frame_module[:3, 3]
         normal = T_frame_module[:3, 2] / np.linalg.norm(T_frame_module[:3, 2])
         pad_ids, pads, thermal = _rows_for_module(module, sensor.geometry)
-        per_module.append((pad_ids, np.full(len(pads), module), pads, positions,
-                           np.tile(normal, (len(pads), 1)), thermal,
-                           np.full(len(pads), f"{source}+layout")))
+        per_module.append(
+            (
+                pad_ids,
+                np.full(len(pads), module),
+                pads,
+                positions,
+                np.tile(normal, (len(pads), 1)),
+                thermal,
+                np.full(len(pads), f"{source}+layout"),
+            )
+        )
         # Module frame: x along the pads' own x axis as placed (orientation, mirror applied).
         a = np.radians(sensor.orientation_deg)
         rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
@@ -139,22 +175,42 @@ def model_from_module_frames(
         T_module[:3, 1] = np.cross(normal, T_module[:3, 0])
         T_module[:3, 3] = T_frame_module[:3, 3]
         misfit = estimate.residual_gui * GUI_UNIT_M * 1e3
-        confidence = 0.5 if not estimate.neighbours else float(
-            np.clip(1.0 - misfit / (2 * NEIGHBOUR_MISFIT_GUI), 0.0, 1.0))
-        placements[int(module)] = ModulePlacement(int(module), T_module, estimate.method,
-                                                  confidence, misfit, len(estimate.neighbours),
-                                                  mirrored)
+        confidence = (
+            0.5
+            if not estimate.neighbours
+            else float(np.clip(1.0 - misfit / (2 * NEIGHBOUR_MISFIT_GUI), 0.0, 1.0))
+        )
+        placements[int(module)] = ModulePlacement(
+            int(module),
+            T_module,
+            estimate.method,
+            confidence,
+            misfit,
+            len(estimate.neighbours),
+            mirrored,
+        )
         if estimate.outliers:
-            findings.append(Finding(
-                Severity.WARNING, "layout-3d-neighbours",
-                f"module {module}: neighbour(s) {list(estimate.outliers)} lie in another direction "
-                f"in {source} than in the layout", (int(module), *estimate.outliers),
-                str(layout.path)))
+            findings.append(
+                Finding(
+                    Severity.WARNING,
+                    "layout-3d-neighbours",
+                    f"module {module}: neighbour(s) {list(estimate.outliers)} lie in another "
+                    f"direction in {source} than in the layout",
+                    (int(module), *estimate.outliers),
+                    str(layout.path),
+                )
+            )
         elif not estimate.neighbours:
-            findings.append(Finding(
-                Severity.INFO, "isolated-module",
-                f"module {module} has no neighbour with a frame; its angle is {estimate.method}",
-                (int(module),), str(layout.path)))
+            findings.append(
+                Finding(
+                    Severity.INFO,
+                    "isolated-module",
+                    f"module {module} has no neighbour with a frame; "
+                    f"its angle is {estimate.method}",
+                    (int(module),),
+                    str(layout.path),
+                )
+            )
     return _assemble(frame, layout.name, per_module, placements, findings)
 
 
@@ -167,7 +223,8 @@ def model_from_urdf(layout: SkinLayout, robot, link: str, pattern: str | None = 
         raise ModelError(
             f"robot '{robot.name}' has no skin module frames on link '{link}'"
             + (f"; links with skin frames: {with_frames}" if with_frames else ""),
-            path=robot.urdf_path, field="--link",
+            path=robot.urdf_path,
+            field="--link",
         )
     frames = {m: T for m, (_, T) in named.items()}
     return model_from_module_frames(layout, frames, link, source=f"urdf:{robot.name}")
@@ -240,9 +297,17 @@ def model_from_positions(
         module_geometry = by_id[module].geometry if module in by_id else geometry
         thermal_pads = set(module_geometry.thermal_pads.tolist()) if module_geometry else set()
         pads = rows - module * PADS_PER_MODULE
-        per_module.append((rows, np.full(len(rows), module), pads, pf.positions[rows],
-                           pf.normals[rows], np.array([p in thermal_pads for p in pads]),
-                           np.full(len(rows), source)))
+        per_module.append(
+            (
+                rows,
+                np.full(len(rows), module),
+                pads,
+                pf.positions[rows],
+                pf.normals[rows],
+                np.array([p in thermal_pads for p in pads]),
+                np.full(len(rows), source),
+            )
+        )
     if not per_module:
         raise ModelError("the positions file has no used rows", path=pf.path, field="[calibration]")
     model = _assemble(pf.name, layout.name if layout else Path(source).stem, per_module, {}, [])
@@ -259,12 +324,29 @@ def model_from_positions(
     else:
         normals = normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
     placements = {
-        module: ModulePlacement(module, fit.T_frame_module, "positions file",
-                                1.0 if fit.rms_mm < 0.5 else 0.5, fit.rms_mm, 0)
+        module: ModulePlacement(
+            module,
+            fit.T_frame_module,
+            "positions file",
+            1.0 if fit.rms_mm < 0.5 else 0.5,
+            fit.rms_mm,
+            0,
+        )
         for module, fit in fits.items()
     }
-    return SkinModel(model.frame, model.taxel_ids, model.module_ids, model.pads, model.positions,
-                     normals, model.thermal, sources, placements, model.findings, model.part)
+    return SkinModel(
+        model.frame,
+        model.taxel_ids,
+        model.module_ids,
+        model.pads,
+        model.positions,
+        normals,
+        model.thermal,
+        sources,
+        placements,
+        model.findings,
+        model.part,
+    )
 
 
 def fit_modules(model: SkinModel, by_id, geometry: ModuleGeometry, mesh=None) -> dict:

@@ -1,7 +1,8 @@
 """skinGui ``.ini`` layouts: the 2D arrangement of a skin part's modules, as iCubSkinGui reads it.
 
 File shape: header lines ``key value...`` (``cardid``, ``robotPart``, ``width``, ...), then a
-``[SENSORS]`` section with one row per sensor: ``type id X Y orientation gain [mirror [layoutNum]]``.
+``[SENSORS]`` section with one row per sensor:
+``type id X Y orientation gain [mirror [layoutNum]]``.
 X, Y are GUI units (about 1 mm); orientation in degrees, counter-clockwise. Rows of a type with
 known geometry (``triangle_10pad``, ``triangle``) become modules; other types (fingertips, palms,
 ``quad16``, ``cer_*``) are kept and reported. A duplicated id: the first row wins, as in the
@@ -108,10 +109,14 @@ def _number(text: str, kind, path: Path, line: int, name: str):
             f"expected a number, got '{text}'", path=path, line=line, field=name
         ) from None
     if not np.isfinite(value):
-        raise LayoutError(f"expected a finite number, got '{text}'", path=path, line=line, field=name)
+        raise LayoutError(
+            f"expected a finite number, got '{text}'", path=path, line=line, field=name
+        )
     if kind is int:
         if value != int(value):
-            raise LayoutError(f"expected an integer, got '{text}'", path=path, line=line, field=name)
+            raise LayoutError(
+                f"expected an integer, got '{text}'", path=path, line=line, field=name
+            )
         return int(value)
     return value
 
@@ -199,7 +204,9 @@ def read_layout(path: str | Path) -> SkinLayout:
             seen[sensor.module_id] = sensor
             sensors.append(sensor)
     if not found_sensors:
-        raise LayoutError("no [SENSORS] section: not a skinGui layout", path=path, field="[SENSORS]")
+        raise LayoutError(
+            "no [SENSORS] section: not a skinGui layout", path=path, field="[SENSORS]"
+        )
     if not sensors:
         raise LayoutError("the [SENSORS] section has no sensor rows", path=path, field="[SENSORS]")
     unknown = sorted({s.sensor_type for s in sensors if s.geometry is None})

@@ -16,8 +16,8 @@ from skincal.geometry.fit import fit_plane
 from skincal.model.builders import fit_modules, is_placeholder_normals, model_from_module_frames
 from skincal.model.findings import Finding, Severity
 from skincal.model.layout import SkinLayout
-from skincal.model.module_geometry import GUI_UNIT_M, PADS_PER_MODULE, TRIANGLE_10PAD
-from skincal.model.placement import layout_neighbours, misplaced_modules
+from skincal.model.module_geometry import PADS_PER_MODULE, TRIANGLE_10PAD
+from skincal.model.placement import misplaced_modules
 from skincal.model.positions import THERMAL, UNUSED, PositionsFile
 from skincal.model.skin_model import SkinModel
 
@@ -33,8 +33,9 @@ class LintReport:
     findings: list[Finding] = field(default_factory=list)
 
     def add(self, severity, check, message, triangles=(), source=""):
-        self.findings.append(Finding(Severity(severity), check, message,
-                                     tuple(int(t) for t in triangles), source))
+        self.findings.append(
+            Finding(Severity(severity), check, message, tuple(int(t) for t in triangles), source)
+        )
 
     @property
     def errors(self) -> list[Finding]:
@@ -43,8 +44,12 @@ class LintReport:
     def flagged_modules(self, min_severity: Severity = Severity.WARNING) -> set[int]:
         """Module ids named by findings at or above ``min_severity``."""
         order = [Severity.INFO, Severity.WARNING, Severity.ERROR]
-        return {t for f in self.findings if order.index(f.severity) >= order.index(min_severity)
-                for t in f.triangles}
+        return {
+            t
+            for f in self.findings
+            if order.index(f.severity) >= order.index(min_severity)
+            for t in f.triangles
+        }
 
     def to_json(self) -> dict:
         return {"findings": [f.to_json() for f in self.findings]}
@@ -65,10 +70,15 @@ def lint_layout(layout: SkinLayout, report: LintReport) -> None:
         d = np.linalg.norm(centres[:, None] - centres[None], axis=-1)
         np.fill_diagonal(d, np.inf)
         ids = layout.module_ids
-        for i, j in zip(*np.nonzero(np.triu(d < 5.0))):
-            report.add("error", "overlapping-modules",
-                       f"modules {ids[i]} and {ids[j]} are {d[i, j]:.1f} GUI units apart in the "
-                       "layout (they overlap)", (ids[i], ids[j]), _name(layout))
+        for i, j in zip(*np.nonzero(np.triu(d < 5.0)), strict=False):
+            report.add(
+                "error",
+                "overlapping-modules",
+                f"modules {ids[i]} and {ids[j]} are {d[i, j]:.1f} GUI units apart in the "
+                "layout (they overlap)",
+                (ids[i], ids[j]),
+                _name(layout),
+            )
 
 
 def expected_taxel2repr(model: SkinModel, n_rows: int, layout: SkinLayout | None) -> np.ndarray:
@@ -85,20 +95,31 @@ def expected_taxel2repr(model: SkinModel, n_rows: int, layout: SkinLayout | None
     return expected
 
 
-def lint_positions(pf: PositionsFile, model: SkinModel, report: LintReport,
-                   layout: SkinLayout | None = None, mesh=None) -> dict:
+def lint_positions(
+    pf: PositionsFile,
+    model: SkinModel,
+    report: LintReport,
+    layout: SkinLayout | None = None,
+    mesh=None,
+) -> dict:
     """Checks of a positions file alone; returns the module fits for the cross checks."""
     source = _name(pf)
     n_repr = len(pf.taxel2repr)
     if n_repr == 0:
         report.add("error", "taxel2repr-missing", "no taxel2Repr list in the header", (), source)
     elif n_repr != pf.n_rows:
-        uncovered = np.unique(np.flatnonzero(pf.used_rows)[np.flatnonzero(pf.used_rows) >= n_repr] // 12)
+        uncovered = np.unique(
+            np.flatnonzero(pf.used_rows)[np.flatnonzero(pf.used_rows) >= n_repr] // 12
+        )
         severity = "error" if len(uncovered) else "warning"
-        report.add(severity, "taxel2repr-length",
-                   f"taxel2Repr has {n_repr} entries for {pf.n_rows} rows"
-                   + (f"; {len(uncovered)} calibrated module(s) have no entry" if len(uncovered) else ""),
-                   uncovered, source)
+        report.add(
+            severity,
+            "taxel2repr-length",
+            f"taxel2Repr has {n_repr} entries for {pf.n_rows} rows"
+            + (f"; {len(uncovered)} calibrated module(s) have no entry" if len(uncovered) else ""),
+            uncovered,
+            source,
+        )
     if n_repr:
         expected = expected_taxel2repr(model, pf.n_rows, layout)
         k = min(n_repr, pf.n_rows)
@@ -108,27 +129,46 @@ def lint_positions(pf: PositionsFile, model: SkinModel, report: LintReport,
         other = np.setdiff1d(wrong, thermal_as_unused)
         real = other[used[other] | (pf.taxel2repr[other] != UNUSED)]
         if len(thermal_as_unused):
-            report.add("warning", "taxel2repr-content",
-                       f"{len(thermal_as_unused)} thermal pad entries are -1 (unused) instead of -2",
-                       np.unique(thermal_as_unused // 12), source)
+            report.add(
+                "warning",
+                "taxel2repr-content",
+                f"{len(thermal_as_unused)} thermal pad entries are -1 (unused) instead of -2",
+                np.unique(thermal_as_unused // 12),
+                source,
+            )
         if len(real):
-            examples = ", ".join(f"row {r}: {pf.taxel2repr[r]} (expected {expected[r]})" for r in real[:3])
-            report.add("error", "taxel2repr-content",
-                       f"{len(real)} taxel2Repr entries disagree with the calibrated rows: {examples}",
-                       np.unique(real // 12), source)
+            examples = ", ".join(
+                f"row {r}: {pf.taxel2repr[r]} (expected {expected[r]})" for r in real[:3]
+            )
+            report.add(
+                "error",
+                "taxel2repr-content",
+                f"{len(real)} taxel2Repr entries disagree with the calibrated rows: {examples}",
+                np.unique(real // 12),
+                source,
+            )
     used = pf.used_rows
     if used.any() and is_placeholder_normals(pf.normals[used]):
-        report.add("warning", "placeholder-normals",
-                   f"normals carry no information (e.g. {np.round(pf.normals[used][0], 3).tolist()} "
-                   "on every row); skincal uses each module's plane normal instead",
-                   (), source)
+        report.add(
+            "warning",
+            "placeholder-normals",
+            f"normals carry no information (e.g. {np.round(pf.normals[used][0], 3).tolist()} "
+            "on every row); skincal uses each module's plane normal instead",
+            (),
+            source,
+        )
     by_id = layout.by_id() if layout is not None else {}
     fits = fit_modules(model, by_id, TRIANGLE_10PAD, mesh)
     collapsed = [m for m, f in fits.items() if f.collapsed]
     if collapsed:
-        report.add("error", "collapsed-module",
-                   f"{len(collapsed)} module(s) have most rows copied from one point (e.g. the "
-                   "centre): not a calibration of their taxels", collapsed, source)
+        report.add(
+            "error",
+            "collapsed-module",
+            f"{len(collapsed)} module(s) have most rows copied from one point (e.g. the "
+            "centre): not a calibration of their taxels",
+            collapsed,
+            source,
+        )
     non_flat, misshapen, mirrored = [], [], []
     for module, fit in fits.items():
         if fit.collapsed:
@@ -143,21 +183,41 @@ def lint_positions(pf: PositionsFile, model: SkinModel, report: LintReport,
         if fit.mirrored:
             mirrored.append(module)
     if non_flat:
-        report.add("warning", "non-flat-module",
-                   f"{len(non_flat)} module(s) are not flat (rms off-plane up to "
-                   f"{max(v for _, v in non_flat):.2f} mm)", [m for m, _ in non_flat], source)
+        report.add(
+            "warning",
+            "non-flat-module",
+            f"{len(non_flat)} module(s) are not flat (rms off-plane up to "
+            f"{max(v for _, v in non_flat):.2f} mm)",
+            [m for m, _ in non_flat],
+            source,
+        )
     if misshapen:
-        report.add("warning", "module-shape",
-                   f"{len(misshapen)} module(s) do not match the pad pattern (rms up to "
-                   f"{max(v for _, v in misshapen):.2f} mm)", [m for m, _ in misshapen], source)
+        report.add(
+            "warning",
+            "module-shape",
+            f"{len(misshapen)} module(s) do not match the pad pattern (rms up to "
+            f"{max(v for _, v in misshapen):.2f} mm)",
+            [m for m, _ in misshapen],
+            source,
+        )
     if mirrored and len(mirrored) == len(fits):
-        report.add("info", "outward-ambiguous",
-                   "every module's pads appear mirrored: the outward side of this part is "
-                   "probably the other one (give the link mesh to decide)", (), source)
+        report.add(
+            "info",
+            "outward-ambiguous",
+            "every module's pads appear mirrored: the outward side of this part is "
+            "probably the other one (give the link mesh to decide)",
+            (),
+            source,
+        )
     elif mirrored:
-        report.add("error", "mirror",
-                   f"{len(mirrored)} module(s) have their pads mirrored seen from outside, which "
-                   "no real module is: rows in the wrong order", mirrored, source)
+        report.add(
+            "error",
+            "mirror",
+            f"{len(mirrored)} module(s) have their pads mirrored seen from outside, which "
+            "no real module is: rows in the wrong order",
+            mirrored,
+            source,
+        )
     return fits
 
 
@@ -168,23 +228,40 @@ def _sets_differ(a_ids, b_ids, a_name, b_name, report):
     only_a = sorted(set(map(int, a_ids)) - set(map(int, b_ids)))
     only_b = sorted(set(map(int, b_ids)) - set(map(int, a_ids)))
     if only_a:
-        report.add("warning", "module-sets-differ",
-                   f"{len(only_a)} module(s) in {a_name} are missing from {b_name}", only_a, a_name)
+        report.add(
+            "warning",
+            "module-sets-differ",
+            f"{len(only_a)} module(s) in {a_name} are missing from {b_name}",
+            only_a,
+            a_name,
+        )
     if only_b:
-        report.add("warning", "module-sets-differ",
-                   f"{len(only_b)} module(s) in {b_name} are missing from {a_name}", only_b, b_name)
+        report.add(
+            "warning",
+            "module-sets-differ",
+            f"{len(only_b)} module(s) in {b_name} are missing from {a_name}",
+            only_b,
+            b_name,
+        )
 
 
-def diagnose_permutation(centres_a: dict[int, np.ndarray], centres_b: dict[int, np.ndarray],
-                         suspects: list[int], tolerance_m: float) -> list[tuple[str, tuple[int, ...]]]:
+def diagnose_permutation(
+    centres_a: dict[int, np.ndarray],
+    centres_b: dict[int, np.ndarray],
+    suspects: list[int],
+    tolerance_m: float,
+) -> list[tuple[str, tuple[int, ...]]]:
     """Explain disagreeing modules as swaps or longer permutations: module ``a`` of source A
     sits where source B has module ``p(a)``. Returns [(kind, cycle ids)] and leaves the rest
     as ('misplaced', (id,))."""
     suspects = [m for m in suspects if m in centres_a and m in centres_b]
     target_of = {}
     for a in suspects:
-        hits = [b for b in suspects if b != a
-                and np.linalg.norm(centres_a[a] - centres_b[b]) <= tolerance_m]
+        hits = [
+            b
+            for b in suspects
+            if b != a and np.linalg.norm(centres_a[a] - centres_b[b]) <= tolerance_m
+        ]
         if len(hits) == 1:
             target_of[a] = hits[0]
     out, seen = [], set()
@@ -211,13 +288,23 @@ def _report_positions_disagreement(centres_a, centres_b, name_a, name_b, report)
         if kind == "misplaced":
             m = ids[0]
             d = np.linalg.norm(centres_a[m] - centres_b[m]) * 1e3
-            report.add("error", "position-mismatch",
-                       f"module {m} is {d:.1f} mm from where {name_b} has it", ids, name_a)
+            report.add(
+                "error",
+                "position-mismatch",
+                f"module {m} is {d:.1f} mm from where {name_b} has it",
+                ids,
+                name_a,
+            )
         else:
             chain = " -> ".join(map(str, ids + (ids[0],)))
-            report.add("error", f"position-{kind}",
-                       f"modules {list(ids)} are a {kind} between {name_a} and {name_b}: "
-                       f"each sits where the other file has the next one ({chain})", ids, name_a)
+            report.add(
+                "error",
+                f"position-{kind}",
+                f"modules {list(ids)} are a {kind} between {name_a} and {name_b}: "
+                f"each sits where the other file has the next one ({chain})",
+                ids,
+                name_a,
+            )
 
 
 def _layout_vs_3d(layout, centres_3d: dict[int, np.ndarray], name_3d, report):
@@ -229,7 +316,7 @@ def _layout_vs_3d(layout, centres_3d: dict[int, np.ndarray], name_3d, report):
     centres_gui = np.array([by_id[m].xy for m in ids])
     c3 = np.array([centres_3d[int(m)] for m in ids])
     bad = misplaced_modules(centres_gui, c3)
-    suspects = [int(m) for m, b in zip(ids, bad) if b]
+    suspects = [int(m) for m, b in zip(ids, bad, strict=False) if b]
     if not suspects:
         return set()
     # A swap in 3D: exchanging the two modules' 3D centres makes their layout edges intact.
@@ -239,21 +326,30 @@ def _layout_vs_3d(layout, centres_3d: dict[int, np.ndarray], name_3d, report):
             if any(c in found for c in combo) or combo[0] != min(combo):
                 continue
             trial = dict(centres_3d)
-            for a, b in zip(combo, combo[1:] + combo[:1]):
+            for a, b in zip(combo, combo[1:] + combo[:1], strict=False):
                 trial[b] = centres_3d[a]
             c3t = np.array([trial[int(m)] for m in ids])
             if not misplaced_modules(centres_gui, c3t)[[ids.index(c) for c in combo]].any():
                 kind = "swap" if size == 2 else "permutation"
-                report.add("error", f"layout-{kind}",
-                           f"modules {list(combo)} sit in {name_3d} where the layout puts "
-                           f"each other: a {kind} of modules (in the layout or in {name_3d})",
-                           combo, _name(layout))
+                report.add(
+                    "error",
+                    f"layout-{kind}",
+                    f"modules {list(combo)} sit in {name_3d} where the layout puts "
+                    f"each other: a {kind} of modules (in the layout or in {name_3d})",
+                    combo,
+                    _name(layout),
+                )
                 found.update(combo)
     rest = [m for m in suspects if m not in found]
     if rest:
-        report.add("error", "layout-position",
-                   f"{len(rest)} module(s) are not where the layout puts them relative to their "
-                   f"neighbours in {name_3d}", rest, _name(layout))
+        report.add(
+            "error",
+            "layout-position",
+            f"{len(rest)} module(s) are not where the layout puts them relative to their "
+            f"neighbours in {name_3d}",
+            rest,
+            _name(layout),
+        )
     return set(suspects)
 
 
@@ -282,21 +378,35 @@ def _orientation_vs_layout(layout, fits, name_3d, report, skip: set[int]):
             label = nearest if abs(delta - nearest) <= ANGLE_DEG else int(round(delta))
             rotated.setdefault(label, []).append(module)
     if flag_wrong:
-        report.add("error", "mirror-flag",
-                   f"{len(flag_wrong)} module(s): the mirror flag in {layout.path.name} disagrees "
-                   f"with how the layout shows the part; {name_3d} has them unmirrored",
-                   flag_wrong, _name(layout))
+        report.add(
+            "error",
+            "mirror-flag",
+            f"{len(flag_wrong)} module(s): the mirror flag in {layout.path.name} disagrees "
+            f"with how the layout shows the part; {name_3d} has them unmirrored",
+            flag_wrong,
+            _name(layout),
+        )
     checked = sum(1 for m, p in predicted.placements.items() if m not in skip and p.n_neighbours)
     for angle, modules in sorted(rotated.items()):
         if len(modules) > checked / 2:
-            report.add("warning", "orientation-convention",
-                       f"{len(modules)} of {checked} modules of {name_3d} are rotated by "
-                       f"{angle:+d} degrees from {layout.path.name}: a different convention "
-                       "rather than wrong rows", modules, _name(layout))
+            report.add(
+                "warning",
+                "orientation-convention",
+                f"{len(modules)} of {checked} modules of {name_3d} are rotated by "
+                f"{angle:+d} degrees from {layout.path.name}: a different convention "
+                "rather than wrong rows",
+                modules,
+                _name(layout),
+            )
         else:
-            report.add("error", "orientation",
-                       f"{len(modules)} module(s) of {name_3d} are rotated by {angle:+d} degrees "
-                       f"from the orientation in {layout.path.name}", modules, _name(layout))
+            report.add(
+                "error",
+                "orientation",
+                f"{len(modules)} module(s) of {name_3d} are rotated by {angle:+d} degrees "
+                f"from the orientation in {layout.path.name}",
+                modules,
+                _name(layout),
+            )
 
 
 def lint(
@@ -316,6 +426,7 @@ def lint(
     if positions is not None:
         if positions_model is None:
             from skincal.model.builders import model_from_positions
+
             positions_model = model_from_positions(positions, layout, mesh)
         fits = lint_positions(positions, positions_model, report, layout, mesh)
     pos_name = _name(positions) if positions is not None else ""
@@ -323,7 +434,9 @@ def lint(
     if layout is not None and positions is not None:
         _sets_differ(layout.module_ids, positions.module_ids, layout.path.name, pos_name, report)
         misplaced = _layout_vs_3d(layout, file_centres, pos_name, report)
-        _orientation_vs_layout(layout, fits, pos_name, report, skip=misplaced)
+        # modules already found misplaced or mirrored are not judged again on their angle
+        mirrored = {m for m, f in fits.items() if f.mirrored}
+        _orientation_vs_layout(layout, fits, pos_name, report, skip=misplaced | mirrored)
     if frames:
         frame_centres = {m: T[:3, 3] for m, T in frames.items()}
         if layout is not None:
@@ -331,12 +444,18 @@ def lint(
             _layout_vs_3d(layout, frame_centres, frames_name, report)
         if positions is not None:
             _sets_differ(positions.module_ids, list(frames), pos_name, frames_name, report)
-            _report_positions_disagreement(file_centres, frame_centres, pos_name, frames_name, report)
+            _report_positions_disagreement(
+                file_centres, frame_centres, pos_name, frames_name, report
+            )
             for m in sorted(set(file_centres) & set(frames)):
                 cosine = np.clip(np.dot(fits[m].T_frame_module[:3, 2], frames[m][:3, 2]), -1, 1)
                 angle = np.degrees(np.arccos(cosine))
                 if angle > NORMAL_DEG:
-                    report.add("warning", "normal-mismatch",
-                               f"module {m}: normal differs by {angle:.0f} degrees from "
-                               f"{frames_name}", (m,), pos_name)
+                    report.add(
+                        "warning",
+                        "normal-mismatch",
+                        f"module {m}: normal differs by {angle:.0f} degrees from {frames_name}",
+                        (m,),
+                        pos_name,
+                    )
     return report

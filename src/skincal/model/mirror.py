@@ -50,7 +50,9 @@ def _linear_maps() -> list[tuple[np.ndarray, bool]]:
     return maps
 
 
-def pair_layouts(source: SkinLayout, target: SkinLayout, prefer_reflection: bool = True) -> LayoutPairing:
+def pair_layouts(
+    source: SkinLayout, target: SkinLayout, prefer_reflection: bool = True
+) -> LayoutPairing:
     """Pair modules of ``target`` with those of ``source`` by the best rigid/reflected fit."""
     source_ids = source.module_ids
     target_ids = target.module_ids
@@ -91,7 +93,11 @@ def pair_layouts(source: SkinLayout, target: SkinLayout, prefer_reflection: bool
     for i in range(len(P)):
         if d[i] <= tolerance and reverse.query(S[j[i]])[1] == i:
             twins[int(target_ids[i])] = int(source_ids[j[i]])
-    rms = float(np.sqrt(np.mean(d[[target_ids.tolist().index(k) for k in twins]] ** 2))) if twins else float("nan")
+    rms = (
+        float(np.sqrt(np.mean(d[[target_ids.tolist().index(k) for k in twins]] ** 2)))
+        if twins
+        else float("nan")
+    )
     T = np.eye(3)
     T[:2, :2] = A
     T[:2, 2] = t
@@ -143,22 +149,49 @@ def mirror_model(
             frames[target_id] = mirror_module_frame(M_target_source, placement.T_frame_module)
     findings = []
     if pairing.unpaired_target:
-        findings.append(Finding(
-            Severity.WARNING, "no-mirror-twin",
-            f"{len(pairing.unpaired_target)} module(s) of {target_layout.path.name} sit where "
-            f"{source_layout.path.name} has no module: placed differently on the two sides, "
-            "not placed", pairing.unpaired_target, str(target_layout.path)))
+        findings.append(
+            Finding(
+                Severity.WARNING,
+                "no-mirror-twin",
+                f"{len(pairing.unpaired_target)} module(s) of {target_layout.path.name} sit where "
+                f"{source_layout.path.name} has no module: placed differently on the two sides, "
+                "not placed",
+                pairing.unpaired_target,
+                str(target_layout.path),
+            )
+        )
     if pairing.unpaired_source:
-        findings.append(Finding(
-            Severity.INFO, "no-mirror-twin",
-            f"{len(pairing.unpaired_source)} module(s) of {source_layout.path.name} have no twin "
-            f"in {target_layout.path.name}", pairing.unpaired_source, str(source_layout.path)))
+        findings.append(
+            Finding(
+                Severity.INFO,
+                "no-mirror-twin",
+                f"{len(pairing.unpaired_source)} module(s) of {source_layout.path.name} have "
+                f"no twin in {target_layout.path.name}",
+                pairing.unpaired_source,
+                str(source_layout.path),
+            )
+        )
     model = model_from_module_frames(
         target_layout, frames, target_frame, source=f"mirror of {source_model.frame}"
     )
     # Missing frames are exactly the unpaired modules, already reported above.
-    kept = [f for f in model.findings
-            if not (f.check == "module-sets-differ" and set(f.triangles) <= set(pairing.unpaired_target))]
-    return SkinModel(model.frame, model.taxel_ids, model.module_ids, model.pads, model.positions,
-                     model.normals, model.thermal, model.sources, model.placements,
-                     tuple(kept) + tuple(findings), model.part)
+    kept = [
+        f
+        for f in model.findings
+        if not (
+            f.check == "module-sets-differ" and set(f.triangles) <= set(pairing.unpaired_target)
+        )
+    ]
+    return SkinModel(
+        model.frame,
+        model.taxel_ids,
+        model.module_ids,
+        model.pads,
+        model.positions,
+        model.normals,
+        model.thermal,
+        model.sources,
+        model.placements,
+        tuple(kept) + tuple(findings),
+        model.part,
+    )

@@ -8,7 +8,7 @@ pads), so ``pad_offsets_m`` applies that scale. Ids: ``taxel_id = module_id * 12
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 
 import numpy as np
 
@@ -16,7 +16,7 @@ PADS_PER_MODULE = 12
 GUI_UNIT_M = 1.016e-3  # metres per GUI unit on the robot (CAD pitch / GUI pitch)
 
 
-class PadKind(str, Enum):
+class PadKind(StrEnum):
     TAXEL = "taxel"
     THERMAL = "thermal"
 
@@ -127,9 +127,7 @@ TRIANGLE_12PAD = ModuleGeometry(
     centre_pad=3,
 )
 
-MODULE_GEOMETRIES: dict[str, ModuleGeometry] = {
-    g.name: g for g in (TRIANGLE_10PAD, TRIANGLE_12PAD)
-}
+MODULE_GEOMETRIES: dict[str, ModuleGeometry] = {g.name: g for g in (TRIANGLE_10PAD, TRIANGLE_12PAD)}
 
 
 def taxel_id(module_id: int, pad: int) -> int:

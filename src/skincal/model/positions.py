@@ -97,7 +97,9 @@ def read_positions(path: str | Path) -> PositionsFile:
             if section != "calibration":
                 raise PositionsError(
                     f"unexpected section [{section}], expected [calibration]",
-                    path=path, line=number, field="section",
+                    path=path,
+                    line=number,
+                    field="section",
                 )
             in_calibration = True
             continue
@@ -106,7 +108,9 @@ def read_positions(path: str | Path) -> PositionsFile:
             if len(tokens) != 6:
                 raise PositionsError(
                     f"calibration row has {len(tokens)} values, expected 6 (x y z nx ny nz)",
-                    path=path, line=number, field="row",
+                    path=path,
+                    line=number,
+                    field="row",
                 )
             try:
                 values = [float(t) for t in tokens]
@@ -133,7 +137,9 @@ def read_positions(path: str | Path) -> PositionsFile:
             if not body.startswith("(") or ")" not in body:
                 raise PositionsError(
                     "taxel2Repr must be a list in parentheses: ( a b c ... )",
-                    path=path, line=number, field="taxel2Repr",
+                    path=path,
+                    line=number,
+                    field="taxel2Repr",
                 )
             repr_tokens = body[1 : body.index(")")].split()
         elif key == "name":
@@ -157,7 +163,9 @@ def read_positions(path: str | Path) -> PositionsFile:
             bad = next(t for t in repr_tokens if not t.lstrip("-").isdigit())
             raise PositionsError(
                 f"taxel2Repr entries must be integers, got '{bad}'",
-                path=path, line=repr_line, field="taxel2Repr",
+                path=path,
+                line=repr_line,
+                field="taxel2Repr",
             ) from None
     data = np.array(rows, dtype=float)
     return PositionsFile(
@@ -197,7 +205,7 @@ def positions_text(positions_file: PositionsFile) -> str:
     lines.append("taxel2Repr ( " + " ".join(str(int(v)) for v in pf.taxel2repr) + " )")
     lines.append("")
     lines.append("[calibration]")
-    for p, n in zip(pf.positions, pf.normals):
+    for p, n in zip(pf.positions, pf.normals, strict=False):
         lines.append(" ".join(format_value(float(v)) for v in (*p, *n)))
     return "\n".join(lines) + "\n"
 

@@ -9,8 +9,20 @@ from pathlib import Path
 from skincal.fileio import atomic_write_text
 from skincal.model.skin_model import SkinModel
 
-SIDECAR_COLUMNS = ("taxel_id", "module_id", "x", "y", "z", "nx", "ny", "nz", "n_views", "std_mm",
-                   "confidence", "source")
+SIDECAR_COLUMNS = (
+    "taxel_id",
+    "module_id",
+    "x",
+    "y",
+    "z",
+    "nx",
+    "ny",
+    "nz",
+    "n_views",
+    "std_mm",
+    "confidence",
+    "source",
+)
 
 
 def sidecar_path(positions_path: str | Path) -> Path:

@@ -55,7 +55,9 @@ class SkinModel:
         n = len(self.taxel_ids)
         for name in ("module_ids", "pads", "thermal", "sources"):
             if len(getattr(self, name)) != n:
-                raise ValueError(f"SkinModel.{name} has {len(getattr(self, name))} rows, expected {n}")
+                raise ValueError(
+                    f"SkinModel.{name} has {len(getattr(self, name))} rows, expected {n}"
+                )
         for name in ("positions", "normals"):
             if getattr(self, name).shape != (n, 3):
                 raise ValueError(f"SkinModel.{name} must be ({n}, 3)")
@@ -68,11 +70,11 @@ class SkinModel:
     def modules(self) -> np.ndarray:
         return np.unique(self.module_ids)
 
-    def taxels(self) -> "SkinModel":
+    def taxels(self) -> SkinModel:
         """The same model without thermal pads."""
         return self.select(~self.thermal)
 
-    def select(self, mask: np.ndarray) -> "SkinModel":
+    def select(self, mask: np.ndarray) -> SkinModel:
         mask = np.asarray(mask)
         kept = set(np.unique(self.module_ids[mask]).tolist())
         return SkinModel(
@@ -100,10 +102,18 @@ class SkinModel:
             raise KeyError(taxel_id)
         return self.positions[rows[0]]
 
-    def with_findings(self, findings) -> "SkinModel":
+    def with_findings(self, findings) -> SkinModel:
         return SkinModel(
-            self.frame, self.taxel_ids, self.module_ids, self.pads, self.positions, self.normals,
-            self.thermal, self.sources, self.placements, tuple(self.findings) + tuple(findings),
+            self.frame,
+            self.taxel_ids,
+            self.module_ids,
+            self.pads,
+            self.positions,
+            self.normals,
+            self.thermal,
+            self.sources,
+            self.placements,
+            tuple(self.findings) + tuple(findings),
             self.part,
         )
 

@@ -67,7 +67,7 @@ class RobotDescription:
     urdf_path: Path
 
     @classmethod
-    def load(cls, robot: str | None = None, urdf: str | Path | None = None) -> "RobotDescription":
+    def load(cls, robot: str | None = None, urdf: str | Path | None = None) -> RobotDescription:
         """From ``urdf`` (a path) if given, else from the icub-models ``robot`` name."""
         if urdf is not None:
             path = Path(urdf)
@@ -76,8 +76,12 @@ class RobotDescription:
         else:
             path = icub_urdf_path(robot or DEFAULT_ROBOT)
         description = cls(path)
-        description._urdf  # parse now so errors surface at load time
+        description.parse()  # now, so that errors surface at load time
         return description
+
+    def parse(self) -> None:
+        """Parse the URDF (done lazily otherwise); raises ``RobotModelError`` when malformed."""
+        self._urdf  # noqa: B018 - the cached property does the work
 
     @cached_property
     def _urdf(self):
@@ -187,7 +191,8 @@ class RobotDescription:
             filename = handler(geometry.mesh.filename)
             if not Path(filename).is_file():
                 raise RobotModelError(
-                    f"mesh of link '{link}' not found: {geometry.mesh.filename}", path=self.urdf_path
+                    f"mesh of link '{link}' not found: {geometry.mesh.filename}",
+                    path=self.urdf_path,
                 )
             mesh = trimesh.load(filename, force="mesh")
             scale = geometry.mesh.scale

@@ -39,22 +39,28 @@ def run_demo(out: str | Path, seed: int = 7) -> list[str]:
     errors = []
     for sensor in layout.modules:
         offsets = sensor.pads_gui() - sensor.xy
-        truth = apply_transform(truth_frames[sensor.module_id],
-                                np.c_[offsets * sensor.geometry.gui_unit_m, np.zeros(len(offsets))])
+        truth = apply_transform(
+            truth_frames[sensor.module_id],
+            np.c_[offsets * sensor.geometry.gui_unit_m, np.zeros(len(offsets))],
+        )
         rows = model.module_rows(sensor.module_id)
         errors.append(np.linalg.norm(model.positions[rows] - truth, axis=1))
     errors_mm = np.concatenate(errors) * 1e3
-    report = lint(layout, read_positions(positions_path), model_from_positions(
-        read_positions(positions_path), layout))
+    report = lint(
+        layout,
+        read_positions(positions_path),
+        model_from_positions(read_positions(positions_path), layout),
+    )
     serious = [f for f in report.findings if f.severity.value == "error"]
     return [
-        f"skincal demo: part '{layout.name}' ({len(layout.modules)} modules, {model.n_taxels} taxels) "
-        f"on a {DEMO_RADIUS_M * 1e3:.0f} mm cylinder shell",
+        f"skincal demo: part '{layout.name}' ({len(layout.modules)} modules, "
+        f"{model.n_taxels} taxels) on a {DEMO_RADIUS_M * 1e3:.0f} mm cylinder shell",
         f"in-plane angles resolved from the layout for {len(model.placements)} modules "
         "(frame x axes scrambled on purpose)",
         f"pad error vs the exact construction: max {errors_mm.max():.4f} mm, "
         f"median {np.median(errors_mm):.4f} mm",
         f"lint of the written file against the layout: {len(serious)} error(s)",
         f"wrote {positions_path}, {sidecar}, {out / 'demo_part.png'}, {out / 'demo_part.html'}",
-        "calibration from RGB-D images (twin, detector, calibrate) is not built yet: see the issues",
+        "calibration from RGB-D images (twin, detector, calibrate) is not built yet: "
+        "see the issues",
     ]

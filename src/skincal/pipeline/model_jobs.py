@@ -52,22 +52,28 @@ def build_model(request: ModelRequest) -> tuple[SkinModel, SkinLayout]:
     """The model the request describes: from a positions file, mirrored from the other side,
     from URDF module frames, or flat from the layout alone (in that order of precedence)."""
     layout = read_layout(request.ini)
-    robot = load_robot(request.robot, request.urdf) if (
-        request.needs_robot or (request.link and request.use_mesh)) else None
+    robot = (
+        load_robot(request.robot, request.urdf)
+        if (request.needs_robot or (request.link and request.use_mesh))
+        else None
+    )
     if request.positions is not None:
         pf = read_positions(request.positions)
         link = request.link or pf.name
         if request.link and request.link != pf.name:
             raise ModelError(
                 f"the file is in frame '{pf.name}', not in link '{request.link}'",
-                path=request.positions, field="name",
+                path=request.positions,
+                field="name",
             )
         mesh = _link_mesh(robot, link) if request.use_mesh and robot else None
         return model_from_positions(pf, layout, mesh), layout
     if request.mirror_from is not None:
         if request.mirror_ini is None or request.link is None:
-            raise ModelError("--mirror-from needs --mirror-ini (the other side's layout) and --link",
-                             field="--mirror-ini")
+            raise ModelError(
+                "--mirror-from needs --mirror-ini (the other side's layout) and --link",
+                field="--mirror-ini",
+            )
         source_layout = read_layout(request.mirror_ini)
         source = model_from_urdf(source_layout, robot, request.mirror_from, request.frame_pattern)
         robot.check_link(request.link)
@@ -87,8 +93,13 @@ def default_rows(model: SkinModel, layout: SkinLayout) -> int:
     return -(-rows // TAXELS_PER_BOARD) * TAXELS_PER_BOARD
 
 
-def export_model(model: SkinModel, layout: SkinLayout, out: Path, rows: int | None = None,
-                 protect: tuple[Path, ...] = ()) -> tuple[Path, Path]:
+def export_model(
+    model: SkinModel,
+    layout: SkinLayout,
+    out: Path,
+    rows: int | None = None,
+    protect: tuple[Path, ...] = (),
+) -> tuple[Path, Path]:
     """Write the positions file and its sidecar; never overwrites an input in ``protect``."""
     out = Path(out)
     for guarded in protect:
@@ -122,14 +133,23 @@ def lint_files(
         description = load_robot(robot, urdf)
         link = link or (pf.name if pf is not None else None)
         if link is None:
-            raise ModelError("--robot/--urdf needs --link (or a positions file naming it)",
-                             field="--link")
+            raise ModelError(
+                "--robot/--urdf needs --link (or a positions file naming it)", field="--link"
+            )
         named = description.skin_frames(link, frame_pattern)
         frames = {m: T for m, (_, T) in named.items()} or None
         if pf is not None and pf.name != link:
-            raise ModelError(f"the positions file is in frame '{pf.name}', not in '{link}'",
-                             path=positions, field="name")
+            raise ModelError(
+                f"the positions file is in frame '{pf.name}', not in '{link}'",
+                path=positions,
+                field="name",
+            )
         if use_mesh:
             mesh = description.link_mesh(link)
-    return lint(layout, pf, frames=frames, mesh=mesh,
-                frames_name=f"URDF frames ({description.name})" if description else "URDF frames")
+    return lint(
+        layout,
+        pf,
+        frames=frames,
+        mesh=mesh,
+        frames_name=f"URDF frames ({description.name})" if description else "URDF frames",
+    )

@@ -21,21 +21,53 @@ def draw_layout(ax, layout: SkinLayout, taxel_ids: bool = True) -> None:
 
     for sensor in layout.modules:
         geometry = sensor.geometry
-        outline = placed_offsets(geometry.outline_gui, sensor.orientation_deg, sensor.mirror) + sensor.xy
-        ax.add_patch(Polygon(outline, closed=True, fill=True, facecolor="#e8f3ea",
-                             edgecolor="#3c6e47", linewidth=0.8))
+        outline = (
+            placed_offsets(geometry.outline_gui, sensor.orientation_deg, sensor.mirror) + sensor.xy
+        )
+        ax.add_patch(
+            Polygon(
+                outline,
+                closed=True,
+                fill=True,
+                facecolor="#e8f3ea",
+                edgecolor="#3c6e47",
+                linewidth=0.8,
+            )
+        )
         pads = sensor.pads_gui()
         for pad, (x, y) in enumerate(pads):
             thermal = pad in geometry.thermal_pads
-            ax.add_patch(Circle((x, y), geometry.radii_gui[pad],
-                                color=THERMAL_COLOUR if thermal else TAXEL_COLOUR, alpha=0.8))
+            ax.add_patch(
+                Circle(
+                    (x, y),
+                    geometry.radii_gui[pad],
+                    color=THERMAL_COLOUR if thermal else TAXEL_COLOUR,
+                    alpha=0.8,
+                )
+            )
             if taxel_ids and not thermal:
-                ax.text(x, y, str(sensor.module_id * 12 + pad), fontsize=3.2, ha="center",
-                        va="center", color="white")
-        ax.text(*sensor.xy, str(sensor.module_id), fontsize=7, ha="center", va="center",
-                color="black", fontweight="bold",
-                bbox=dict(boxstyle="round,pad=0.1", fc="white", ec="none", alpha=0.7))
-    centres = np.vstack([s.pads_gui() for s in layout.modules]) if layout.modules else np.zeros((1, 2))
+                ax.text(
+                    x,
+                    y,
+                    str(sensor.module_id * 12 + pad),
+                    fontsize=3.2,
+                    ha="center",
+                    va="center",
+                    color="white",
+                )
+        ax.text(
+            *sensor.xy,
+            str(sensor.module_id),
+            fontsize=7,
+            ha="center",
+            va="center",
+            color="black",
+            fontweight="bold",
+            bbox=dict(boxstyle="round,pad=0.1", fc="white", ec="none", alpha=0.7),
+        )
+    centres = (
+        np.vstack([s.pads_gui() for s in layout.modules]) if layout.modules else np.zeros((1, 2))
+    )
     margin = 20
     ax.set_xlim(centres[:, 0].min() - margin, centres[:, 0].max() + margin)
     ax.set_ylim(centres[:, 1].min() - margin, centres[:, 1].max() + margin)
@@ -95,27 +127,54 @@ def plot_model_html(model: SkinModel, out: Path) -> Path:
 
     p = model.positions * 1e3
     taxel = ~model.thermal
-    text = [f"taxel {t} (module {m}, pad {k})<br>{model.sources[i]}"
-            for i, (t, m, k) in enumerate(zip(model.taxel_ids, model.module_ids, model.pads))]
+    text = [
+        f"taxel {t} (module {m}, pad {k})<br>{model.sources[i]}"
+        for i, (t, m, k) in enumerate(
+            zip(model.taxel_ids, model.module_ids, model.pads, strict=False)
+        )
+    ]
     text = np.array(text)
     traces = [
-        go.Scatter3d(x=p[taxel, 0], y=p[taxel, 1], z=p[taxel, 2], mode="markers",
-                     marker=dict(size=3, color=TAXEL_COLOUR), text=text[taxel], hoverinfo="text",
-                     name="taxels"),
-        go.Scatter3d(x=p[model.thermal, 0], y=p[model.thermal, 1], z=p[model.thermal, 2],
-                     mode="markers", marker=dict(size=2, color=THERMAL_COLOUR),
-                     text=text[model.thermal], hoverinfo="text", name="thermal pads"),
+        go.Scatter3d(
+            x=p[taxel, 0],
+            y=p[taxel, 1],
+            z=p[taxel, 2],
+            mode="markers",
+            marker=dict(size=3, color=TAXEL_COLOUR),
+            text=text[taxel],
+            hoverinfo="text",
+            name="taxels",
+        ),
+        go.Scatter3d(
+            x=p[model.thermal, 0],
+            y=p[model.thermal, 1],
+            z=p[model.thermal, 2],
+            mode="markers",
+            marker=dict(size=2, color=THERMAL_COLOUR),
+            text=text[model.thermal],
+            hoverinfo="text",
+            name="thermal pads",
+        ),
     ]
     tips = p[taxel] + model.normals[taxel] * 4.0
     segments = np.full((taxel.sum() * 3, 3), np.nan)
     segments[0::3] = p[taxel]
     segments[1::3] = tips
-    traces.append(go.Scatter3d(x=segments[:, 0], y=segments[:, 1], z=segments[:, 2], mode="lines",
-                               line=dict(color="#777", width=1), name="normals (4 mm)"))
+    traces.append(
+        go.Scatter3d(
+            x=segments[:, 0],
+            y=segments[:, 1],
+            z=segments[:, 2],
+            mode="lines",
+            line=dict(color="#777", width=1),
+            name="normals (4 mm)",
+        )
+    )
     fig = go.Figure(traces)
-    fig.update_layout(title=f"{model.part} in {model.frame} (mm)",
-                      scene=dict(aspectmode="data", xaxis_title="x mm", yaxis_title="y mm",
-                                 zaxis_title="z mm"))
+    fig.update_layout(
+        title=f"{model.part} in {model.frame} (mm)",
+        scene=dict(aspectmode="data", xaxis_title="x mm", yaxis_title="y mm", zaxis_title="z mm"),
+    )
     # inline plotly.js so the page opens offline
     atomic_write_text(out, fig.to_html(include_plotlyjs=True, full_html=True))
     return out
