@@ -375,3 +375,80 @@ def fit_modules(model: SkinModel, by_id, geometry: ModuleGeometry, mesh=None) ->
         if fit is not None:
             fits[module] = fit
     return fits
+
+
+def model_from_module_poses(
+    layout: SkinLayout | None,
+    poses: dict[int, np.ndarray],
+    frame: str,
+    source: str,
+    geometry: ModuleGeometry = TRIANGLE_10PAD,
+    methods: dict[int, str] | None = None,
+) -> SkinModel:
+    """Rigid modules at known poses ``T_frame_module`` (4, 4; x along the pads' x axis,
+    z outward): every pad at ``T @ offset``; pad kinds from the layout's types when given."""
+    by_id = layout.by_id() if layout is not None else {}
+    per_module, placements = [], {}
+    for module, T in sorted(poses.items()):
+        module_geometry = by_id[module].geometry if module in by_id else geometry
+        pad_ids, pads, thermal = _rows_for_module(module, module_geometry)
+        local = np.c_[module_geometry.offsets_m, np.zeros(len(pads))]
+        positions = local @ T[:3, :3].T + T[:3, 3]
+        per_module.append((pad_ids, np.full(len(pads), module), pads, positions,
+                           np.tile(T[:3, 2], (len(pads), 1)), thermal,
+                           np.full(len(pads), source)))
+        method = (methods or {}).get(module, source)
+        placements[int(module)] = ModulePlacement(int(module), np.asarray(T, dtype=float), method)
+    name = layout.name if layout is not None else source
+    return _assemble(frame, name, per_module, placements, [])
+
+
+def rigid_model_from_positions(
+    positions_file: PositionsFile, layout: SkinLayout, mesh=None, max_rms_mm: float = 1.0
+) -> SkinModel:
+    """Physical rigid modules from a positions file and its layout.
+
+    Modules whose rows fit the pad pattern keep the fitted pose (mirrored rows are taken as
+    the unmirrored module they must be); collapsed or misshapen modules keep their centre
+    row, take the normal of the surface through their neighbours' centres, and the in-plane
+    angle the layout gives (``model_from_module_frames``). Used where a clean model of a real
+    part is needed, e.g. as the digital twin's ground truth.
+    """
+    model = model_from_positions(positions_file, layout, mesh)
+    fits = fit_modules(model, layout.by_id(), TRIANGLE_10PAD, mesh)
+    good = {m: f for m, f in fits.items() if not f.collapsed and f.rms_mm <= max_rms_mm}
+    poses = {m: f.T_frame_module for m, f in good.items()}
+    methods = {m: "fitted to the file's rows" for m in good}
+    others = [int(m) for m in model.modules if int(m) not in good and int(m) in layout.by_id()]
+    if others:
+        centres = {int(m): model.positions[model.module_rows(m)].mean(axis=0) for m in model.modules}
+        for m in others:
+            rows = model.module_rows(m)
+            centre_rows = rows[model.pads[rows] == layout.module(m).geometry.centre_pad]
+            if len(centre_rows):
+                centres[m] = model.positions[centre_rows[0]]
+        ids = np.array(sorted(centres))
+        points = np.array([centres[m] for m in ids])
+        frames = {}
+        for m in others:
+            nearest = np.argsort(np.linalg.norm(points - centres[m], axis=1))[:7]
+            normal = fit_plane(points[nearest]).normal if len(nearest) >= 3 else np.array([0, 0, 1.0])
+            T = np.eye(4)
+            T[:3, 2] = normal
+            helper = np.array([1.0, 0, 0]) if abs(normal[0]) < 0.9 else np.array([0, 1.0, 0])
+            T[:3, 0] = np.cross(helper, normal) / np.linalg.norm(np.cross(helper, normal))
+            T[:3, 1] = np.cross(T[:3, 2], T[:3, 0])
+            T[:3, 3] = centres[m]
+            frames[m] = T
+        outward = orient_outward(np.array([frames[m][:3, 3] for m in others]),
+                                 np.array([frames[m][:3, 2] for m in others]), mesh)
+        for k, m in enumerate(others):
+            if np.dot(outward[k], frames[m][:3, 2]) < 0:
+                frames[m][:3, 2] *= -1
+                frames[m][:3, 1] *= -1
+        all_frames = {**{m: T for m, T in poses.items()}, **frames}
+        resolved = model_from_module_frames(layout, all_frames, model.frame, source="layout")
+        for m in others:
+            poses[m] = resolved.placements[m].T_frame_module
+            methods[m] = "centre row + layout angle"
+    return model_from_module_poses(layout, poses, model.frame, "rigid fit", methods=methods)
