@@ -34,16 +34,29 @@ def read_intrinsics(path: Path) -> CameraIntrinsics:
             raise CaptureError(f"missing key '{key}'", path=path, field=key)
     m = data["intrinsic_matrix"]
     if not isinstance(m, list) or len(m) != 9:
-        raise CaptureError("must be 9 numbers (column-major 3x3)", path=path, field="intrinsic_matrix")
+        raise CaptureError(
+            "must be 9 numbers (column-major 3x3)", path=path, field="intrinsic_matrix"
+        )
     scale = float(data.get("depth_scale", 1000.0))
     if scale <= 0:
         raise CaptureError("must be > 0", path=path, field="depth_scale")
-    return CameraIntrinsics(int(data["width"]), int(data["height"]), float(m[0]), float(m[4]),
-                            float(m[6]), float(m[7]), scale)
+    return CameraIntrinsics(
+        int(data["width"]),
+        int(data["height"]),
+        float(m[0]),
+        float(m[4]),
+        float(m[6]),
+        float(m[7]),
+        scale,
+    )
 
 
 def _image_files(folder: Path, suffixes) -> list[Path]:
-    return sorted(p for p in folder.iterdir() if p.suffix.lower() in suffixes) if folder.is_dir() else []
+    return (
+        sorted(p for p in folder.iterdir() if p.suffix.lower() in suffixes)
+        if folder.is_dir()
+        else []
+    )
 
 
 def read_capture(path: str | Path) -> Capture:
@@ -58,20 +71,27 @@ def read_capture(path: str | Path) -> Capture:
     if not colors:
         raise CaptureError("no colour images in color/", path=root / "color")
     if not depths:
-        raise CaptureError("no depth images in depth/: skincal needs aligned depth", path=root / "depth")
+        raise CaptureError(
+            "no depth images in depth/: skincal needs aligned depth", path=root / "depth"
+        )
     if len(colors) != len(depths):
-        raise CaptureError(f"{len(colors)} colour images but {len(depths)} depth images",
-                           path=root, field="depth")
+        raise CaptureError(
+            f"{len(colors)} colour images but {len(depths)} depth images", path=root, field="depth"
+        )
     poses = None
     if (root / "poses.json").exists():
         try:
             poses = json.loads((root / "poses.json").read_text())["T_link_cam"]
         except (json.JSONDecodeError, KeyError, TypeError):
-            raise CaptureError("expected {\"T_link_cam\": [4x4, ...]}", path=root / "poses.json",
-                               field="T_link_cam") from None
+            raise CaptureError(
+                'expected {"T_link_cam": [4x4, ...]}', path=root / "poses.json", field="T_link_cam"
+            ) from None
         if len(poses) != len(colors):
-            raise CaptureError(f"{len(poses)} poses for {len(colors)} frames",
-                               path=root / "poses.json", field="T_link_cam")
+            raise CaptureError(
+                f"{len(poses)} poses for {len(colors)} frames",
+                path=root / "poses.json",
+                field="T_link_cam",
+            )
     frames = []
     size = (intrinsics.height, intrinsics.width)
     for index, (color_path, depth_path) in enumerate(zip(colors, depths, strict=True)):
@@ -82,20 +102,37 @@ def read_capture(path: str | Path) -> Capture:
         if raw is None:
             raise CaptureError("cannot read image", path=depth_path)
         if raw.dtype != np.uint16 or raw.ndim != 2:
-            raise CaptureError(f"depth must be 16-bit single channel, got {raw.dtype} x "
-                               f"{1 if raw.ndim == 2 else raw.shape[2]}", path=depth_path)
+            raise CaptureError(
+                f"depth must be 16-bit single channel, got {raw.dtype} x "
+                f"{1 if raw.ndim == 2 else raw.shape[2]}",
+                path=depth_path,
+            )
         for image, image_path in ((bgr, color_path), (raw, depth_path)):
             if image.shape[:2] != size:
-                raise CaptureError(f"image is {image.shape[1]}x{image.shape[0]}, intrinsic.json "
-                                   f"says {size[1]}x{size[0]}", path=image_path)
+                raise CaptureError(
+                    f"image is {image.shape[1]}x{image.shape[0]}, intrinsic.json "
+                    f"says {size[1]}x{size[0]}",
+                    path=image_path,
+                )
         T = None if poses is None else np.asarray(poses[index], dtype=float)
-        frames.append(Frame(bgr[:, :, ::-1].copy(), raw.astype(np.float32) / intrinsics.depth_scale,
-                            color_path.stem, T))
+        frames.append(
+            Frame(
+                bgr[:, :, ::-1].copy(),
+                raw.astype(np.float32) / intrinsics.depth_scale,
+                color_path.stem,
+                T,
+            )
+        )
     return Capture(intrinsics, frames, str(root))
 
 
-def write_capture(capture: Capture, out: str | Path, write_poses: bool = False,
-                  jpeg_quality: int | None = None, extra: dict[str, bytes] | None = None) -> Path:
+def write_capture(
+    capture: Capture,
+    out: str | Path,
+    write_poses: bool = False,
+    jpeg_quality: int | None = None,
+    extra: dict[str, bytes] | None = None,
+) -> Path:
     """Write a capture folder atomically (a temporary folder beside ``out``, then a rename).
 
     ``extra``: more files (relative path -> bytes) to include, e.g. ``truth.json``.
@@ -116,8 +153,11 @@ def write_capture(capture: Capture, out: str | Path, write_poses: bool = False,
             if jpeg_quality is None:
                 cv2.imwrite(str(tmp / "color" / f"{name}.png"), bgr)
             else:
-                cv2.imwrite(str(tmp / "color" / f"{name}.jpg"), bgr,
-                            [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)])
+                cv2.imwrite(
+                    str(tmp / "color" / f"{name}.jpg"),
+                    bgr,
+                    [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)],
+                )
             raw = np.clip(np.round(frame.depth * scale), 0, 65535).astype(np.uint16)
             cv2.imwrite(str(tmp / "depth" / f"{name}.png"), raw)
         if write_poses:

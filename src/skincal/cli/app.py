@@ -24,6 +24,10 @@ app = typer.Typer(
 )
 model_app = typer.Typer(no_args_is_help=True, help="Build and inspect skin models.")
 app.add_typer(model_app, name="model")
+synth_app = typer.Typer(
+    no_args_is_help=True, help="The digital twin: rendered captures with truth."
+)
+app.add_typer(synth_app, name="synth")
 
 console = Console()
 err_console = Console(stderr=True)
@@ -224,6 +228,92 @@ def lint_command(
         )
     if strict and report.errors:
         raise typer.Exit(1)
+
+
+@synth_app.command("capture")
+def synth_capture_command(
+    part: str = typer.Option("demo", "--part", help="named part, or a name for a custom one"),
+    ini: Optional[Path] = typer.Option(None, "--ini", help="layout of a custom part"),
+    positions: Optional[Path] = PositionsOpt,
+    model: Optional[str] = typer.Option(None, "--model", help="'urdf': module frames + --ini"),
+    robot: Optional[str] = RobotOpt,
+    urdf: Optional[Path] = UrdfOpt,
+    link: Optional[str] = LinkOpt,
+    views: int = typer.Option(3, "--views", help="views on an arc around the part"),
+    resolution: str = typer.Option("1280x720", "--resolution", help="1280x720, 848x480, 640x480"),
+    seed: int = typer.Option(0, "--seed"),
+    style: str = typer.Option("default", "--style", help="default, lab, clutter, glare, dim"),
+    remount_mm: float = typer.Option(0.0, "--remount-mm", help="rms in-plane shift per module"),
+    remount_deg: float = typer.Option(0.0, "--remount-deg", help="rms in-plane rotation"),
+    missing: int = typer.Option(0, "--missing", help="modules taken off"),
+    dead: int = typer.Option(0, "--dead", help="modules mounted but silent"),
+    masks: bool = typer.Option(False, "--masks", help="write masks/NNNNNN_taxels.png (id + 1)"),
+    poses: bool = typer.Option(False, "--poses", help="write poses.json (known camera poses)"),
+    out: Path = typer.Option(..., "--out", help="capture folder to write"),
+) -> None:
+    """Render a twin capture (capture folder + truth.json)."""
+    from skincal.pipeline.synth_jobs import synth_capture
+    from skincal.synth.twin import Variant, parse_resolution
+
+    try:
+        truth = synth_capture(
+            out,
+            part,
+            ini,
+            positions,
+            model,
+            robot,
+            urdf,
+            link,
+            views,
+            parse_resolution(resolution),
+            seed,
+            style,
+            Variant(remount_mm, remount_deg, missing, dead),
+            masks,
+            poses,
+        )
+    except SkincalError as exc:
+        _fail(exc)
+    seen = [len(f["visible"]) for f in truth["frames"]]
+    console.print(
+        f"wrote {out}: part {truth['part']} on {truth['link']}, "
+        f"{len(truth['taxels'])} taxels, {len(seen)} views ({', '.join(map(str, seen))} "
+        "visible taxels)"
+    )
+
+
+@synth_app.command("cutouts")
+def synth_cutouts_command(
+    out: Path = typer.Option(..., "--out", help="folder for images/, labels.csv, splits.json"),
+    parts: str = typer.Option("demo", "--parts", help="comma-separated named parts"),
+    scenes: int = typer.Option(4, "--scenes", help="scenes per part"),
+    views: int = typer.Option(2, "--views", help="views per scene"),
+    resolution: str = typer.Option("848x480", "--resolution"),
+    size: int = typer.Option(16, "--size", help="patch side in pixels"),
+    seed: int = typer.Option(0, "--seed"),
+) -> None:
+    """Write a labelled cutout dataset with scene-level train/val splits."""
+    from skincal.pipeline.synth_jobs import synth_cutouts
+    from skincal.synth.twin import parse_resolution
+
+    try:
+        counts = synth_cutouts(
+            out,
+            [p.strip() for p in parts.split(",") if p.strip()],
+            scenes,
+            views,
+            parse_resolution(resolution),
+            size,
+            seed,
+        )
+    except SkincalError as exc:
+        _fail(exc)
+    kinds = ", ".join(f"{k} {v}" for k, v in counts["kinds"].items())
+    console.print(
+        f"wrote {counts['patches']} patches from {counts['scenes']} scenes to {out} "
+        f"({kinds}); validation scenes: {', '.join(counts['splits']['val'])}"
+    )
 
 
 @app.command("demo")

@@ -394,9 +394,17 @@ def model_from_module_poses(
         pad_ids, pads, thermal = _rows_for_module(module, module_geometry)
         local = np.c_[module_geometry.offsets_m, np.zeros(len(pads))]
         positions = local @ T[:3, :3].T + T[:3, 3]
-        per_module.append((pad_ids, np.full(len(pads), module), pads, positions,
-                           np.tile(T[:3, 2], (len(pads), 1)), thermal,
-                           np.full(len(pads), source)))
+        per_module.append(
+            (
+                pad_ids,
+                np.full(len(pads), module),
+                pads,
+                positions,
+                np.tile(T[:3, 2], (len(pads), 1)),
+                thermal,
+                np.full(len(pads), source),
+            )
+        )
         method = (methods or {}).get(module, source)
         placements[int(module)] = ModulePlacement(int(module), np.asarray(T, dtype=float), method)
     name = layout.name if layout is not None else source
@@ -421,7 +429,9 @@ def rigid_model_from_positions(
     methods = {m: "fitted to the file's rows" for m in good}
     others = [int(m) for m in model.modules if int(m) not in good and int(m) in layout.by_id()]
     if others:
-        centres = {int(m): model.positions[model.module_rows(m)].mean(axis=0) for m in model.modules}
+        centres = {
+            int(m): model.positions[model.module_rows(m)].mean(axis=0) for m in model.modules
+        }
         for m in others:
             rows = model.module_rows(m)
             centre_rows = rows[model.pads[rows] == layout.module(m).geometry.centre_pad]
@@ -432,7 +442,9 @@ def rigid_model_from_positions(
         frames = {}
         for m in others:
             nearest = np.argsort(np.linalg.norm(points - centres[m], axis=1))[:7]
-            normal = fit_plane(points[nearest]).normal if len(nearest) >= 3 else np.array([0, 0, 1.0])
+            normal = (
+                fit_plane(points[nearest]).normal if len(nearest) >= 3 else np.array([0, 0, 1.0])
+            )
             T = np.eye(4)
             T[:3, 2] = normal
             helper = np.array([1.0, 0, 0]) if abs(normal[0]) < 0.9 else np.array([0, 1.0, 0])
@@ -440,8 +452,11 @@ def rigid_model_from_positions(
             T[:3, 1] = np.cross(T[:3, 2], T[:3, 0])
             T[:3, 3] = centres[m]
             frames[m] = T
-        outward = orient_outward(np.array([frames[m][:3, 3] for m in others]),
-                                 np.array([frames[m][:3, 2] for m in others]), mesh)
+        outward = orient_outward(
+            np.array([frames[m][:3, 3] for m in others]),
+            np.array([frames[m][:3, 2] for m in others]),
+            mesh,
+        )
         for k, m in enumerate(others):
             if np.dot(outward[k], frames[m][:3, 2]) < 0:
                 frames[m][:3, 2] *= -1

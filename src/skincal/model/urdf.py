@@ -204,3 +204,32 @@ class RobotDescription:
         if not meshes:
             raise RobotModelError(f"link '{link}' has no visual mesh", path=self.urdf_path)
         return meshes[0] if len(meshes) == 1 else trimesh.util.concatenate(meshes)
+
+
+def adjacent_links(robot: RobotDescription, link: str) -> list[str]:
+    """Links joined to ``link`` by one joint (its parent and children), skipping frames
+    without visual meshes (skin frames, sensors)."""
+    robot.check_link(link)
+    names = set()
+    for joint in robot._urdf.robot.joints:
+        if joint.parent == link:
+            names.add(joint.child)
+        elif joint.child == link:
+            names.add(joint.parent)
+    return sorted(n for n in names if robot._urdf.link_map[n].visuals)
+
+
+def find_icub_data() -> Path | None:
+    """The iCub reference files: ``SKINCAL_ICUB_DATA``, else ``../shared/data/icub`` from the
+    working folder or from the repository this package is installed from."""
+    import os
+
+    candidates = []
+    if os.environ.get("SKINCAL_ICUB_DATA"):
+        candidates.append(Path(os.environ["SKINCAL_ICUB_DATA"]))
+    candidates.append(Path.cwd().parent / "shared" / "data" / "icub")
+    candidates += [p / "shared" / "data" / "icub" for p in Path(__file__).resolve().parents]
+    for candidate in candidates:
+        if (candidate / "skinGui").is_dir():
+            return candidate
+    return None

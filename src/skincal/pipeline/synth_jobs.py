@@ -1,0 +1,191 @@
+"""Twin jobs: render a capture folder with ``truth.json``; build a labelled cutout dataset."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+
+from skincal.capture.folder import write_capture
+from skincal.errors import SkincalError
+from skincal.synth.parts import load_part
+from skincal.synth.twin import Variant, render_capture
+
+
+def _mask_png(mask: np.ndarray) -> bytes:
+    import cv2
+
+    ok, data = cv2.imencode(".png", (mask + 1).astype(np.uint16))  # 0 = no taxel, else id + 1
+    return data.tobytes()
+
+
+def synth_capture(
+    out: Path,
+    part: str = "demo",
+    ini: Path | None = None,
+    positions: Path | None = None,
+    model_source: str | None = None,
+    robot: str | None = None,
+    urdf: Path | None = None,
+    link: str | None = None,
+    views: int = 3,
+    resolution: tuple[int, int] = (1280, 720),
+    seed: int = 0,
+    style: str = "default",
+    variant: Variant = Variant(),
+    masks: bool = False,
+    write_poses: bool = False,
+) -> dict:
+    """Render a capture folder (design.md) plus ``truth.json`` into ``out``; returns truth."""
+    from skincal.model.urdf import RobotDescription
+
+    if model_source not in (None, "urdf"):
+        raise SkincalError(f"unknown model source '{model_source}' (use urdf)", field="--model")
+    needs_robot = part != "demo" or ini is not None
+    description = RobotDescription.load(robot=robot, urdf=urdf) if needs_robot else None
+    twin_part = load_part(
+        part, description, ini=ini, positions=positions, link=link, model_source=model_source
+    )
+    capture, truth, rendered = render_capture(twin_part, views, resolution, seed, style, variant)
+    jpeg = truth["look"]["jpeg_quality"]
+    extra = {"truth.json": json.dumps(truth, indent=1).encode()}
+    if masks:
+        for index, view in enumerate(rendered):
+            extra[f"masks/{index:06d}_taxels.png"] = _mask_png(view.taxel_mask)
+    write_capture(capture, out, write_poses=write_poses, jpeg_quality=jpeg, extra=extra)
+    return truth
+
+
+CUTOUT_KINDS = ("taxel", "thermal", "pcb", "edge", "offset", "glare", "background")
+
+
+def _patch(image: np.ndarray, u: float, v: float, size: int) -> np.ndarray | None:
+    import cv2
+
+    half = size / 2.0
+    h, w = image.shape[:2]
+    if u - half < 0 or v - half < 0 or u + half > w - 1 or v + half > h - 1:
+        return None
+    # centre of a size x size patch sits between pixels (size/2 - 0.5) and (size/2 + 0.5)
+    return cv2.getRectSubPix(image, (size, size), (float(u), float(v)))
+
+
+def synth_cutouts(
+    out: Path,
+    parts: list[str],
+    scenes_per_part: int = 2,
+    views: int = 2,
+    resolution: tuple[int, int] = (848, 480),
+    size: int = 16,
+    seed: int = 0,
+    styles: list[str] | None = None,
+    negatives_per_positive: float = 3.0,
+    validation_fraction: float = 0.25,
+    max_incidence_deg: float = 60.0,
+) -> dict:
+    """Render scenes and cut labelled patches; ``labels.csv`` and ``splits.json`` name the
+    scene of every patch, and no scene is in both splits. Returns counts."""
+    import cv2
+
+    from skincal.fileio import atomic_write_text
+    from skincal.model.urdf import RobotDescription
+    from skincal.synth.styles import STYLES
+
+    styles = styles or list(STYLES)
+    rng = np.random.default_rng(seed)
+    out = Path(out)
+    (out / "images").mkdir(parents=True, exist_ok=True)
+    description = None
+    rows, scenes = [], []
+    for part_name in parts:
+        if part_name != "demo" and description is None:
+            description = RobotDescription.load()
+        part = load_part(part_name, description)
+        for k in range(scenes_per_part):
+            scene_seed = int(rng.integers(1 << 31))
+            style = styles[(len(scenes)) % len(styles)]
+            scene_id = f"{part_name}-{k:03d}"
+            scenes.append(scene_id)
+            variant = Variant(remount_mm=0.5, remount_deg=1.0, missing=int(rng.integers(0, 2)))
+            capture, truth, rendered = render_capture(
+                part, views, resolution, scene_seed, style, variant
+            )
+            thermal = np.array([t["p_link"] for t in truth["thermal_pads"]]).reshape(-1, 3)
+            for index, (frame, view) in enumerate(zip(capture.frames, rendered, strict=True)):
+                image = frame.color
+                samples = []
+                visible = [t for t in view.visible if t["incidence_deg"] <= max_incidence_deg]
+                for t in visible:
+                    samples.append(
+                        ("taxel", t["u"] + rng.uniform(-0.5, 0.5), t["v"] + rng.uniform(-0.5, 0.5))
+                    )
+                    angle = rng.uniform(0, 2 * np.pi)
+                    r = rng.uniform(4.0, 7.0)
+                    samples.append(
+                        ("offset", t["u"] + r * np.cos(angle), t["v"] + r * np.sin(angle))
+                    )
+                n_neg = int(len(visible) * negatives_per_positive) + 10
+                R, origin = view.T_link_cam[:3, :3], view.T_link_cam[:3, 3]
+                cam = (thermal - origin) @ R
+                ahead = cam[:, 2] > 0.05
+                uv = capture.intrinsics.project(cam[ahead]) if ahead.any() else np.zeros((0, 2))
+                for u, v in uv[rng.permutation(len(uv))[: max(1, n_neg // 6)]]:
+                    samples.append(("thermal", u, v))
+                skin = view.skin_mask & (view.taxel_mask < 0)
+                kernel = np.ones((5, 5), np.uint8)
+                edge = skin & ~cv2.erode(view.skin_mask.astype(np.uint8), kernel).astype(bool)
+                near_pad = cv2.dilate(
+                    (view.taxel_mask >= 0).astype(np.uint8), np.ones((3, 3), np.uint8)
+                )
+                pools = {
+                    "pcb": skin & ~edge & ~near_pad.astype(bool),
+                    "edge": edge,
+                    "glare": view.saturated & view.skin_mask,
+                    "background": ~cv2.dilate(view.skin_mask.astype(np.uint8), kernel).astype(bool),
+                }
+                shares = {"pcb": 0.3, "edge": 0.15, "glare": 0.1, "background": 0.45}
+                for kind, pool in pools.items():
+                    ys, xs = np.nonzero(pool)
+                    if not len(xs):
+                        continue
+                    pick = rng.choice(
+                        len(xs), size=min(len(xs), int(n_neg * shares[kind]) + 1), replace=False
+                    )
+                    samples += [(kind, float(xs[i]), float(ys[i])) for i in pick]
+                for kind, u, v in samples:
+                    patch = _patch(image, u, v, size)
+                    if patch is None:
+                        continue
+                    name = f"{scene_id}_{index:02d}_{len(rows):07d}.png"
+                    cv2.imwrite(str(out / "images" / name), patch[:, :, ::-1])
+                    rows.append(
+                        {
+                            "file": f"images/{name}",
+                            "label": int(kind == "taxel"),
+                            "kind": kind,
+                            "scene": scene_id,
+                            "u": f"{u:.2f}",
+                            "v": f"{v:.2f}",
+                        }
+                    )
+    order = rng.permutation(len(scenes))
+    n_val = max(1, int(round(validation_fraction * len(scenes)))) if len(scenes) > 1 else 0
+    validation = {scenes[i] for i in order[:n_val]}
+    for row in rows:
+        row["split"] = "val" if row["scene"] in validation else "train"
+    buffer = io.StringIO()
+    writer = csv.DictWriter(
+        buffer,
+        fieldnames=["file", "label", "kind", "scene", "split", "u", "v"],
+        lineterminator="\n",
+    )
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_text(out / "labels.csv", buffer.getvalue())
+    splits = {"train": sorted(set(scenes) - validation), "val": sorted(validation)}
+    atomic_write_text(out / "splits.json", json.dumps(splits, indent=1))
+    counts = {kind: sum(r["kind"] == kind for r in rows) for kind in CUTOUT_KINDS}
+    return {"patches": len(rows), "scenes": len(scenes), "kinds": counts, "splits": splits}

@@ -1,0 +1,1 @@
+"""The digital twin: realistic RGB-D captures of skin parts rendered with ground truth."""

@@ -1,0 +1,215 @@
+"""Rendering one view of a twin scene: ray casting (Open3D, CPU), shading, sensors, truth.
+
+Shading is Lambert plus Blinn-Phong specular from a ring light at the camera and an optional
+side light (with shadows), plus ambient; the skin's albedo comes from the flat pad-offset
+coordinates interpolated over the draped sheet: PCB green, taxel pads with a dark rim, smaller
+copper thermal pads, traces, module edges, and the shell showing through the gaps.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from skincal.capture.types import CameraIntrinsics
+from skincal.synth.scene import SKIN, TwinScene
+from skincal.synth.sensor import color_sensor, depth_sensor
+
+TAXEL_PAD_RGB = np.array([0.55, 0.62, 0.30])
+THERMAL_PAD_RGB = np.array([0.62, 0.40, 0.22])
+RIM_M = 0.35e-3
+TRACE_HALF_WIDTH_M = 0.15e-3
+# traces between pads (pad-offset frame), as on the module's top copper layer
+TRACE_PAIRS = ((0, 1), (2, 3), (4, 5), (7, 8), (9, 11), (3, 11), (6, 7), (10, 9))
+OCCLUSION_TOLERANCE_M = 1.5e-3
+
+
+@dataclass
+class View:
+    """``color`` (H, W, 3) uint8; ``depth`` (H, W) float32 m (0 = none); ``taxel_mask`` (H, W)
+    int32 taxel id or -1; ``skin_mask`` and ``saturated`` (H, W) bool; ``visible``
+    [{id, u, v, incidence_deg}]; ``T_link_cam`` (4, 4)."""
+
+    color: np.ndarray
+    depth: np.ndarray
+    taxel_mask: np.ndarray
+    skin_mask: np.ndarray
+    saturated: np.ndarray
+    visible: list
+    T_link_cam: np.ndarray
+
+
+def _cast(scene: TwinScene, origins: np.ndarray, directions: np.ndarray) -> dict:
+    import open3d as o3d
+
+    rays = np.concatenate([origins, directions], axis=-1).astype(np.float32)
+    answer = scene.raycaster.cast_rays(o3d.core.Tensor(rays))
+    return {k: v.numpy() for k, v in answer.items()}
+
+
+def _segment_distance(q: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance of points q (N, 2) to segments a-b (N, K, 2) -> (N, K)."""
+    ab = b - a
+    t = np.clip(
+        np.einsum("nkd,nkd->nk", q[:, None] - a, ab)
+        / np.maximum(np.einsum("nkd,nkd->nk", ab, ab), 1e-12),
+        0,
+        1,
+    )
+    return np.linalg.norm(q[:, None] - (a + t[..., None] * ab), axis=-1)
+
+
+def _skin_albedo(scene: TwinScene, face: np.ndarray, bary: np.ndarray):
+    """Albedo (N, 3), specular weight (N,), taxel pad id (N,) (-1 elsewhere) of skin hits."""
+    sheet = scene.sheet
+    tri = sheet.faces[face]
+    w = np.c_[1 - bary[:, 0] - bary[:, 1], bary[:, 0], bary[:, 1]]
+    q = np.einsum("nk,nkd->nd", w, sheet.uv[tri])
+    module = sheet.face_module[face]
+    pads = scene.pad_table[module]
+    distance = np.linalg.norm(pads - q[:, None], axis=-1)
+    nearest = np.argmin(distance, axis=1)
+    d = distance[np.arange(len(q)), nearest]
+    radius = scene.radius_table[module, nearest]
+    thermal = scene.thermal_table[module, nearest]
+    pcb = scene.rgb_table[module]
+    albedo = pcb.copy()
+    specular = np.zeros(len(q))
+    a = pads[:, [i for i, _ in TRACE_PAIRS]]
+    b = pads[:, [j for _, j in TRACE_PAIRS]]
+    on_trace = _segment_distance(q, a, b).min(axis=1) < TRACE_HALF_WIDTH_M
+    albedo[on_trace] = pcb[on_trace] * 1.25
+    on_pad = d < radius
+    taxel_pad = on_pad & ~thermal
+    thermal_pad = on_pad & thermal
+    albedo[taxel_pad] = 0.5 * pcb[taxel_pad] + 0.65 * TAXEL_PAD_RGB
+    albedo[thermal_pad] = THERMAL_PAD_RGB
+    rim = (d >= radius - RIM_M) & (d < radius + 0.15e-3)
+    albedo[rim] = pcb[rim] * 0.5
+    specular[on_pad] = 1.0
+    pad_id = np.where(taxel_pad & (d < radius - RIM_M), module * 12 + nearest, -1)
+    return albedo, specular, pad_id
+
+
+def render_view(
+    scene: TwinScene,
+    T_link_cam: np.ndarray,
+    intrinsics: CameraIntrinsics,
+    look,
+    rng: np.random.Generator,
+    truth_positions: np.ndarray,
+    truth_normals: np.ndarray,
+    truth_ids: np.ndarray,
+) -> View:
+    """Render one view and the truth it shows."""
+    h, w = intrinsics.height, intrinsics.width
+    rays_cam = intrinsics.pixel_rays().reshape(-1, 3)
+    R, origin = T_link_cam[:3, :3], T_link_cam[:3, 3]
+    directions = rays_cam @ R.T
+    origins = np.broadcast_to(origin, directions.shape)
+    hit = _cast(scene, origins, directions)
+    t = hit["t_hit"]
+    found = np.isfinite(t)
+    geometry = np.where(found, hit["geometry_ids"].astype(np.int64), -1)
+    points = origins + directions * np.where(found, t, 0)[:, None]
+    normals = hit["primitive_normals"].astype(float)
+    facing = np.einsum("ij,ij->i", normals, directions) > 0
+    normals[facing] *= -1.0  # shade the side the camera sees
+    albedo = np.zeros((len(t), 3))
+    specular = np.zeros(len(t))
+    shininess = np.full(len(t), 10.0)
+    taxel_mask = np.full(len(t), -1, dtype=np.int32)
+    for gid, obj in enumerate(scene.objects):
+        sel = geometry == gid
+        if not sel.any():
+            continue
+        if obj.kind == SKIN:
+            a, spec, pad_id = _skin_albedo(
+                scene, hit["primitive_ids"][sel], hit["primitive_uvs"][sel].astype(float)
+            )
+            albedo[sel] = a
+            specular[sel] = look.specular + spec * (look.pad_specular - look.specular)
+            shininess[sel] = look.shininess
+            taxel_mask[sel] = pad_id
+        else:
+            texture = scene.noise.fractal(points[sel], obj.texture_frequency)
+            albedo[sel] = (
+                obj.rgb * (1 - obj.texture_contrast + 2 * obj.texture_contrast * texture)[:, None]
+            )
+            specular[sel] = obj.specular
+            shininess[sel] = 20.0
+    view_dir = -directions
+    radiance = albedo * look.ambient
+    lights = [(origin + R @ np.array([0.0, -0.03, 0.0]), look.ring_light, False)]
+    if look.side_light > 0.01:
+        side = origin + R @ np.array([0.35, -0.25, 0.1])
+        lights.append((side, look.side_light, True))
+    for position, intensity, shadows in lights:
+        to_light = position - points
+        distance = np.linalg.norm(to_light, axis=1)
+        l_dir = to_light / np.maximum(distance, 1e-9)[:, None]
+        falloff = intensity * (0.4 / np.maximum(distance, 0.05)) ** 2
+        lit = np.ones(len(t), bool)
+        if shadows:
+            start = points + normals * 1e-4
+            shadow = _cast(scene, start, l_dir)
+            lit = ~(shadow["t_hit"] < distance - 1e-3)
+        diffuse = np.clip(np.einsum("ij,ij->i", normals, l_dir), 0, None)
+        half = l_dir + view_dir
+        half /= np.maximum(np.linalg.norm(half, axis=1), 1e-9)[:, None]
+        spec = specular * np.clip(np.einsum("ij,ij->i", normals, half), 0, None) ** shininess
+        radiance += (lit * falloff)[:, None] * (albedo * diffuse[:, None] + spec[:, None])
+    radiance[~found] = 0.0
+    radiance = radiance.reshape(h, w, 3)
+    color = color_sensor(radiance, look, rng)
+    saturated = (radiance * look.exposure).max(axis=2) >= 1.0
+    z = np.where(found, t * rays_cam[:, 2], np.inf).reshape(h, w)
+    incidence = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", normals, view_dir), -1, 1)))
+    depth = depth_sensor(z, incidence.reshape(h, w), saturated, intrinsics.fx, rng)
+    visible = visible_taxels(
+        scene, T_link_cam, intrinsics, truth_positions, truth_normals, truth_ids
+    )
+    skin = np.zeros(len(t), bool)
+    for gid, obj in enumerate(scene.objects):
+        if obj.kind == SKIN:
+            skin |= geometry == gid
+    return View(
+        color, depth, taxel_mask.reshape(h, w), skin.reshape(h, w), saturated, visible, T_link_cam
+    )
+
+
+def visible_taxels(scene, T_link_cam, intrinsics, positions, normals, ids) -> list:
+    """Taxels in the image, facing the camera and not occluded, with pixel and incidence."""
+    R, origin = T_link_cam[:3, :3], T_link_cam[:3, 3]
+    points_cam = (positions - origin) @ R
+    to_camera = origin - positions
+    distance = np.linalg.norm(to_camera, axis=1)
+    cosine = np.einsum("ij,ij->i", normals, to_camera) / distance
+    ahead = points_cam[:, 2] > 0.05
+    uv = np.full((len(positions), 2), -1.0)
+    uv[ahead] = intrinsics.project(points_cam[ahead])
+    inside = (
+        ahead
+        & (uv[:, 0] >= 0)
+        & (uv[:, 0] <= intrinsics.width - 1)
+        & (uv[:, 1] >= 0)
+        & (uv[:, 1] <= intrinsics.height - 1)
+    )
+    candidates = np.flatnonzero(inside & (cosine > 0))
+    if not len(candidates):
+        return []
+    directions = -to_camera[candidates] / distance[candidates, None]
+    hit = _cast(scene, np.broadcast_to(origin, directions.shape), directions)
+    clear = hit["t_hit"] >= distance[candidates] - OCCLUSION_TOLERANCE_M
+    out = []
+    for index in candidates[clear]:
+        out.append(
+            {
+                "id": int(ids[index]),
+                "u": float(uv[index, 0]),
+                "v": float(uv[index, 1]),
+                "incidence_deg": float(np.degrees(np.arccos(np.clip(cosine[index], -1, 1)))),
+            }
+        )
+    return out

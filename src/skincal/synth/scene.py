@@ -1,0 +1,162 @@
+"""A static twin scene in the link frame: shell, draped skin, neighbouring links, clutter and
+a textured room; one Open3D raycasting scene for every view of a capture."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from skincal.synth.skin_sheet import SkinSheet
+from skincal.synth.textures import SolidNoise
+
+SHELL, SKIN, CONTEXT, CLUTTER, ROOM = "shell", "skin", "context", "clutter", "room"
+ROOM_RADIUS_M = 1.6
+
+
+@dataclass
+class SceneObject:
+    kind: str
+    vertices: np.ndarray
+    faces: np.ndarray
+    rgb: np.ndarray
+    specular: float = 0.05
+    texture_frequency: float = 60.0
+    texture_contrast: float = 0.15
+
+
+@dataclass
+class TwinScene:
+    """Objects by Open3D geometry id; ``centre`` (3,) and ``outward`` (3,) of the skin."""
+
+    objects: list[SceneObject]
+    sheet: SkinSheet
+    centre: np.ndarray
+    outward: np.ndarray
+    long_axis: np.ndarray
+    noise: SolidNoise
+    raycaster: object = field(default=None, repr=False)
+    pad_table: np.ndarray = field(default=None, repr=False)
+    thermal_table: np.ndarray = field(default=None, repr=False)
+    radius_table: np.ndarray = field(default=None, repr=False)
+    rgb_table: np.ndarray = field(default=None, repr=False)
+
+    def build(self) -> TwinScene:
+        import open3d as o3d
+
+        self.raycaster = o3d.t.geometry.RaycastingScene()
+        for obj in self.objects:
+            self.raycaster.add_triangles(
+                o3d.core.Tensor(obj.vertices.astype(np.float32)),
+                o3d.core.Tensor(obj.faces.astype(np.uint32)),
+            )
+        modules = list(self.sheet.pad_uv)
+        size = max(modules) + 1
+        self.pad_table = np.full((size, 12, 2), 1e3)
+        self.thermal_table = np.zeros((size, 12), bool)
+        self.radius_table = np.zeros((size, 12))
+        self.rgb_table = np.zeros((size, 3))
+        for m in modules:
+            self.rgb_table[m] = self.sheet.rgb[m]
+            self.pad_table[m] = self.sheet.pad_uv[m]
+            self.thermal_table[m] = self.sheet.pad_thermal[m]
+            self.radius_table[m] = self.sheet.pad_radius_m[m]
+        return self
+
+
+def _box(centre, size, rotation):
+    import trimesh
+
+    mesh = trimesh.creation.box(extents=size)
+    T = np.eye(4)
+    T[:3, :3] = rotation
+    T[:3, 3] = centre
+    mesh.apply_transform(T)
+    return mesh
+
+
+def build_scene(part, sheet: SkinSheet, look, rng: np.random.Generator) -> TwinScene:
+    """Compose the scene of ``part`` with ``sheet`` and clutter drawn for ``look``."""
+    import trimesh
+    from scipy.spatial.transform import Rotation
+
+    from skincal.synth.styles import skin_green
+
+    taxels = sheet.truth_positions
+    centre = taxels.mean(axis=0)
+    outward = sheet.truth_normals.mean(axis=0)
+    outward = outward / max(np.linalg.norm(outward), 1e-9)
+    spread = taxels - centre
+    spread -= np.outer(spread @ outward, outward)
+    long_axis = np.linalg.svd(spread, full_matrices=False)[2][0]
+    objects = [
+        SceneObject(
+            SHELL,
+            np.asarray(part.shell.vertices),
+            np.asarray(part.shell.faces),
+            np.asarray(part.shell_rgb),
+            0.1,
+            120.0,
+            0.1,
+        ),
+        SceneObject(SKIN, sheet.vertices, sheet.faces, np.zeros(3)),
+    ]
+    for mesh, rgb in part.context:
+        objects.append(
+            SceneObject(
+                CONTEXT,
+                np.asarray(mesh.vertices),
+                np.asarray(mesh.faces),
+                np.asarray(rgb),
+                0.1,
+                120.0,
+                0.1,
+            )
+        )
+    # clutter behind and beside the part: seen past it, never between a camera and the skin
+    for index in range(look.clutter):
+        direction = rng.normal(size=3)
+        direction /= np.linalg.norm(direction)
+        if direction @ outward > -0.25:
+            direction = direction - (direction @ outward + 0.25 + rng.uniform(0, 0.6)) * outward
+            direction /= np.linalg.norm(direction)
+        distance = rng.uniform(0.15, 0.6)
+        size = rng.uniform(0.03, 0.18, size=3)
+        kind = rng.integers(3)
+        rotation = Rotation.random(random_state=int(rng.integers(1 << 31))).as_matrix()
+        position = centre + direction * distance
+        if kind == 0:
+            mesh = _box(position, size, rotation)
+        elif kind == 1:
+            mesh = trimesh.creation.cylinder(radius=size[0] / 2, height=size[1], sections=24)
+            mesh.apply_transform(np.r_[np.c_[rotation, position], [[0, 0, 0, 1]]])
+        else:
+            mesh = trimesh.creation.icosphere(subdivisions=2, radius=size[0] / 2)
+            mesh.apply_translation(position)
+        green = look.green_clutter and index % 2 == 0
+        rgb = skin_green(rng) if green else rng.uniform(0.05, 0.9, size=3)
+        objects.append(
+            SceneObject(
+                CLUTTER,
+                np.asarray(mesh.vertices),
+                np.asarray(mesh.faces),
+                rgb,
+                float(rng.uniform(0.02, 0.4)),
+                float(rng.uniform(10, 200)),
+                float(rng.uniform(0.1, 0.5)),
+            )
+        )
+    room = trimesh.creation.icosphere(subdivisions=3, radius=ROOM_RADIUS_M)
+    room.apply_translation(centre)
+    objects.append(
+        SceneObject(
+            ROOM,
+            np.asarray(room.vertices),
+            np.asarray(room.faces)[:, ::-1],
+            rng.uniform(0.3, 0.8, size=3),
+            0.02,
+            4.0,
+            look.background_contrast,
+        )
+    )
+    return TwinScene(objects, sheet, centre, outward, long_axis, SolidNoise(rng)).build()

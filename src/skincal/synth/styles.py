@@ -1,0 +1,107 @@
+"""Looks of a capture: lighting, background, sensor; every number drawn from a seeded range.
+
+A style names ranges, not values, so that nothing downstream can be tuned to one look.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from skincal.errors import SkincalError
+
+
+@dataclass(frozen=True)
+class StyleRanges:
+    """(low, high) ranges a ``Look`` is drawn from."""
+
+    exposure: tuple[float, float] = (0.8, 1.15)
+    ambient: tuple[float, float] = (0.15, 0.3)
+    ring_light: tuple[float, float] = (0.7, 1.0)
+    side_light: tuple[float, float] = (0.0, 0.4)
+    specular: tuple[float, float] = (0.15, 0.4)  # PCB soldermask gloss
+    pad_specular: tuple[float, float] = (0.3, 0.8)
+    shininess: tuple[float, float] = (30.0, 90.0)
+    blur_px: tuple[float, float] = (0.4, 0.9)
+    read_noise: tuple[float, float] = (1.0, 3.0)  # 8-bit DN
+    shot_noise: tuple[float, float] = (0.02, 0.06)
+    jpeg_probability: float = 0.3
+    clutter: tuple[int, int] = (3, 8)
+    green_clutter_probability: float = 0.4
+    background_contrast: tuple[float, float] = (0.2, 0.6)
+    distance_m: tuple[float, float] = (0.3, 0.5)
+
+
+STYLES: dict[str, StyleRanges] = {
+    "default": StyleRanges(),
+    "lab": StyleRanges(
+        specular=(0.08, 0.2),
+        pad_specular=(0.15, 0.35),
+        side_light=(0.2, 0.5),
+        clutter=(0, 3),
+        green_clutter_probability=0.1,
+        background_contrast=(0.05, 0.2),
+        jpeg_probability=0.0,
+    ),
+    "clutter": StyleRanges(
+        clutter=(8, 14), green_clutter_probability=0.9, background_contrast=(0.5, 0.9)
+    ),
+    "glare": StyleRanges(
+        specular=(0.4, 0.8),
+        pad_specular=(0.8, 1.6),
+        shininess=(60.0, 200.0),
+        ring_light=(0.9, 1.3),
+        exposure=(1.0, 1.3),
+    ),
+    "dim": StyleRanges(
+        exposure=(0.45, 0.7), read_noise=(2.5, 5.0), shot_noise=(0.05, 0.1), jpeg_probability=0.6
+    ),
+}
+
+
+@dataclass(frozen=True)
+class Look:
+    """One draw from a style: the values a capture is rendered with."""
+
+    style: str
+    exposure: float
+    ambient: float
+    ring_light: float
+    side_light: float
+    specular: float
+    pad_specular: float
+    shininess: float
+    blur_px: float
+    read_noise: float
+    shot_noise: float
+    jpeg_quality: int | None
+    clutter: int
+    green_clutter: bool
+    background_contrast: float
+
+
+def draw_look(style: str, rng: np.random.Generator) -> Look:
+    if style not in STYLES:
+        raise SkincalError(f"unknown style '{style}'; styles: {', '.join(STYLES)}", field="--style")
+    ranges = STYLES[style]
+    values = {}
+    for f in fields(StyleRanges):
+        value = getattr(ranges, f.name)
+        if isinstance(value, tuple) and isinstance(value[0], int):
+            values[f.name] = int(rng.integers(value[0], value[1] + 1))
+        elif isinstance(value, tuple):
+            values[f.name] = float(rng.uniform(*value))
+    jpeg = int(rng.integers(80, 96)) if rng.random() < ranges.jpeg_probability else None
+    green = bool(rng.random() < ranges.green_clutter_probability)
+    values.pop("distance_m")
+    return Look(style=style, jpeg_quality=jpeg, green_clutter=green, **values)
+
+
+def skin_green(rng: np.random.Generator) -> np.ndarray:
+    """A PCB green inside the range measured on the iCub skin (8-bit RGB R 0-80, G 52-180,
+    B 14-130), as linear reflectance in [0, 1]."""
+    g = rng.uniform(75, 165)
+    r = rng.uniform(0.05, 0.4) * g
+    b = rng.uniform(0.2, 0.65) * g
+    return np.array([r, g, b]) / 255.0

@@ -1,0 +1,133 @@
+"""A whole twin capture: variants of the part, the scene, the views, and the ground truth."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from skincal.capture.types import CameraIntrinsics, Capture, Frame
+from skincal.errors import SkincalError
+from skincal.model.builders import model_from_module_poses
+from skincal.synth.render import render_view
+from skincal.synth.scene import build_scene
+from skincal.synth.skin_sheet import build_skin_sheet
+from skincal.synth.styles import STYLES, draw_look
+from skincal.synth.views import arc_views
+
+HFOV_DEG = 69.0  # RealSense D435 colour camera
+RESOLUTIONS = ((1280, 720), (848, 480), (640, 480))
+
+
+@dataclass(frozen=True)
+class Variant:
+    """How this robot's skin differs from the reference: per-module in-plane remounting
+    (shift rms ``remount_mm``, rotation rms ``remount_deg``), ``missing`` modules taken off,
+    ``dead`` modules mounted but silent (kept in the truth, flagged)."""
+
+    remount_mm: float = 0.0
+    remount_deg: float = 0.0
+    missing: int = 0
+    dead: int = 0
+
+
+def parse_resolution(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise SkincalError(f"expected WIDTHxHEIGHT, got '{text}'", field="--resolution") from None
+    if w < 64 or h < 48 or w > 4096 or h > 4096:
+        raise SkincalError(f"{w}x{h} is out of range", field="--resolution")
+    return w, h
+
+
+def apply_variant(model, layout, variant: Variant, rng: np.random.Generator):
+    """The part as mounted on this robot; returns (model, dead module ids, missing ids)."""
+    modules = [int(m) for m in model.modules]
+    order = rng.permutation(modules)
+    missing = set(int(m) for m in order[: variant.missing])
+    dead = set(int(m) for m in order[variant.missing : variant.missing + variant.dead])
+    poses = {}
+    for m in modules:
+        if m in missing:
+            continue
+        T = model.placements[m].T_frame_module.copy()
+        if variant.remount_mm or variant.remount_deg:
+            a = np.radians(rng.normal(scale=variant.remount_deg))
+            shift = rng.normal(scale=variant.remount_mm * 1e-3, size=2)
+            c, s = np.cos(a), np.sin(a)
+            R = T[:3, :3] @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+            T[:3, 3] = T[:3, 3] + T[:3, :2] @ shift
+            T[:3, :3] = R
+        poses[m] = T
+    if not poses:
+        raise SkincalError("every module is missing: nothing to render", field="--missing")
+    mounted = model_from_module_poses(layout, poses, model.frame, "twin truth")
+    return mounted, sorted(dead), sorted(missing)
+
+
+def render_capture(
+    part,
+    n_views: int = 3,
+    resolution=(1280, 720),
+    seed: int = 0,
+    style: str = "default",
+    variant: Variant = Variant(),
+    poses=None,
+):
+    """Render ``part``; returns (Capture with T_link_cam per frame, truth dict, views).
+
+    ``truth`` follows the contract of ``truth.json``; ``views`` keep each frame's masks.
+    """
+    if n_views < 1:
+        raise SkincalError("must be at least 1", field="--views")
+    if style not in STYLES:
+        raise SkincalError(f"unknown style '{style}'; styles: {', '.join(STYLES)}", field="--style")
+    rng = np.random.default_rng(seed)
+    model, dead, missing = apply_variant(part.model, part.layout, variant, rng)
+    look = draw_look(style, rng)
+    sheet = build_skin_sheet(model, part.layout, part.shell, rng)
+    scene = build_scene(part, sheet, look, rng)
+    intrinsics = CameraIntrinsics.from_fov(resolution[0], resolution[1], HFOV_DEG)
+    if poses is None:
+        poses = arc_views(
+            scene.centre, scene.outward, scene.long_axis, n_views, rng, STYLES[style].distance_m
+        )
+    taxels = ~model.thermal
+    ids = model.taxel_ids[taxels]
+    positions = sheet.truth_positions[taxels]
+    normals = sheet.truth_normals[taxels]
+    frames, truth_frames, views = [], [], []
+    for index, T_link_cam in enumerate(poses):
+        view = render_view(
+            scene, np.asarray(T_link_cam, float), intrinsics, look, rng, positions, normals, ids
+        )
+        frames.append(Frame(view.color, view.depth, f"{index:06d}", view.T_link_cam))
+        truth_frames.append({"T_link_cam": view.T_link_cam.tolist(), "visible": view.visible})
+        views.append(view)
+    truth = {
+        "link": part.link,
+        "part": part.name,
+        "seed": seed,
+        "style": style,
+        "look": {k: v for k, v in look.__dict__.items()},
+        "variant": variant.__dict__,
+        "dead_modules": dead,
+        "missing_modules": missing,
+        "taxels": [
+            {
+                "id": int(i),
+                "module": int(i) // 12,
+                "p_link": p.tolist(),
+                "n_link": n.tolist(),
+                "dead": int(i) // 12 in dead,
+            }
+            for i, p, n in zip(ids, positions, normals, strict=True)
+        ],
+        "thermal_pads": [
+            {"id": int(i), "p_link": p.tolist()}
+            for i, p in zip(model.taxel_ids[~taxels], sheet.truth_positions[~taxels], strict=True)
+        ],
+        "frames": truth_frames,
+    }
+    return Capture(intrinsics, frames, f"twin:{part.name}"), truth, views

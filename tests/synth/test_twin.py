@@ -1,0 +1,194 @@
+"""The twin against its own ground truth: geometry, determinism, parts, variants, bad input."""
+
+import json
+
+import numpy as np
+import pytest
+
+from skincal.capture import read_capture
+from skincal.errors import SkincalError
+from skincal.pipeline.synth_jobs import synth_capture, synth_cutouts
+from skincal.synth.parts import PARTS, load_part
+from skincal.synth.sensor import depth_rms_m, depth_sensor
+from skincal.synth.twin import Variant, parse_resolution, render_capture
+
+
+@pytest.fixture(scope="module")
+def demo_render():
+    part = load_part("demo")
+    return part, render_capture(part, n_views=2, resolution=(640, 480), seed=3)
+
+
+def test_truth_pixels_are_projections_of_truth_points(demo_render):
+    _, (capture, truth, views) = demo_render
+    K = capture.intrinsics.K
+    points = {t["id"]: np.array(t["p_link"]) for t in truth["taxels"]}
+    for frame in truth["frames"]:
+        T = np.array(frame["T_link_cam"])
+        assert frame["visible"], "the demo part must be seen"
+        for seen in frame["visible"]:
+            p_cam = np.linalg.inv(T) @ np.r_[points[seen["id"]], 1.0]
+            uvw = K @ p_cam[:3]
+            assert uvw[0] / uvw[2] == pytest.approx(seen["u"], abs=1e-6)
+            assert uvw[1] / uvw[2] == pytest.approx(seen["v"], abs=1e-6)
+
+
+def test_depth_at_truth_pixels_matches_truth_points(demo_render):
+    _, (capture, truth, views) = demo_render
+    points = {t["id"]: np.array(t["p_link"]) for t in truth["taxels"]}
+    differences = []
+    for frame, measured in zip(truth["frames"], capture.frames, strict=True):
+        T = np.array(frame["T_link_cam"])
+        for seen in frame["visible"]:
+            if seen["incidence_deg"] > 60:
+                continue
+            z = (np.linalg.inv(T) @ np.r_[points[seen["id"]], 1.0])[2]
+            d = measured.depth[int(round(seen["v"])), int(round(seen["u"]))]
+            if d > 0:
+                differences.append(d - z)
+    differences = np.abs(differences)
+    assert len(differences) > 50
+    assert np.median(differences) < 1.0e-3  # noise ~0.3 mm rms + 1 mm quantisation
+    assert np.percentile(differences, 95) < 2.5e-3
+
+
+def test_rendered_pads_sit_at_the_truth_pixels(demo_render):
+    _, (capture, truth, views) = demo_render
+    offsets = []
+    for frame, view in zip(truth["frames"], views, strict=True):
+        for seen in frame["visible"]:
+            ys, xs = np.nonzero(view.taxel_mask == seen["id"])
+            if len(xs) >= 8:
+                offsets.append(np.hypot(xs.mean() - seen["u"], ys.mean() - seen["v"]))
+    assert len(offsets) > 50 and np.median(offsets) < 0.3
+
+
+def test_same_seed_same_capture_other_seed_other_capture():
+    part = load_part("demo")
+    a = render_capture(part, 1, (320, 240), seed=7)[0].frames[0]
+    b = render_capture(part, 1, (320, 240), seed=7)[0].frames[0]
+    c = render_capture(part, 1, (320, 240), seed=8)[0].frames[0]
+    assert np.array_equal(a.color, b.color) and np.array_equal(a.depth, b.depth)
+    assert not np.array_equal(a.color, c.color)
+
+
+@pytest.mark.parametrize("name", sorted(set(PARTS) - {"demo"}))
+def test_every_named_part_renders(icub_data, robot, name):
+    part = load_part(name, robot, icub_data)
+    capture, truth, _ = render_capture(part, 1, (320, 240), seed=1)
+    assert truth["link"] == PARTS[name].link
+    assert len(truth["taxels"]) >= 100
+    assert len(truth["frames"][0]["visible"]) >= 30
+    assert (capture.frames[0].depth > 0).mean() > 0.5
+
+
+def test_variants_remount_missing_dead():
+    part = load_part("demo")
+    _, truth, _ = render_capture(
+        part,
+        1,
+        (320, 240),
+        seed=2,
+        variant=Variant(remount_mm=1.0, remount_deg=2.0, missing=2, dead=1),
+    )
+    assert len(truth["missing_modules"]) == 2 and len(truth["dead_modules"]) == 1
+    modules = {t["module"] for t in truth["taxels"]}
+    assert not modules & set(truth["missing_modules"])
+    assert {t["module"] for t in truth["taxels"] if t["dead"]} == set(truth["dead_modules"])
+    _, plain, _ = render_capture(part, 1, (320, 240), seed=2)
+    before = {t["id"]: np.array(t["p_link"]) for t in plain["taxels"]}
+    moved = [np.linalg.norm(np.array(t["p_link"]) - before[t["id"]]) for t in truth["taxels"]]
+    assert 0.5e-3 < np.median(moved) < 3e-3
+
+
+def test_depth_noise_follows_the_d435_model():
+    rng = np.random.default_rng(0)
+    z = np.full((200, 200), 1.5)
+    measured = depth_sensor(z, np.zeros_like(z), np.zeros_like(z, bool), 930.0, rng)
+    valid = measured > 0
+    expected = depth_rms_m(1.5, 930.0)
+    # minus the smooth distortion: residual about a low-order fit
+    residual = measured[valid] - np.median(measured[valid])
+    assert 0.7 * expected < residual.std() < 1.6 * expected
+    assert np.allclose(np.round(measured[valid] * 1000), measured[valid] * 1000, atol=1e-3)
+    grazing = depth_sensor(
+        np.full((50, 50), 0.4), np.full((50, 50), 88.0), np.zeros((50, 50), bool), 930.0, rng
+    )
+    assert (grazing == 0).all()
+
+
+def test_capture_folder_and_truth_json(tmp_path):
+    out = tmp_path / "capture"
+    truth = synth_capture(out, "demo", views=2, resolution=(320, 240), seed=4, masks=True)
+    capture = read_capture(out)
+    assert len(capture.frames) == 2 and capture.frames[0].color.shape == (240, 320, 3)
+    on_disk = json.loads((out / "truth.json").read_text())
+    assert on_disk["link"] == truth["link"] == "demo_link"
+    assert set(on_disk["taxels"][0]) >= {"id", "module", "p_link", "n_link"}
+    assert set(on_disk["frames"][0]) >= {"T_link_cam", "visible"}
+    assert (out / "masks" / "000000_taxels.png").exists()
+    assert not (out / "poses.json").exists()
+
+
+def test_bad_arguments_give_clear_errors(icub_data, robot, tmp_path):
+    with pytest.raises(SkincalError, match="unknown part 'nope'"):
+        load_part("nope")
+    with pytest.raises(SkincalError, match="not in robot"):
+        load_part(
+            "custom",
+            robot,
+            ini=icub_data / "skinGui" / "right_leg_lower.ini",
+            positions=icub_data / "positions" / "right_leg_lower.txt",
+            link="r_shank",
+        )
+    shifted = tmp_path / "shifted.txt"
+    lines = (icub_data / "positions" / "right_leg_lower.txt").read_text().splitlines()
+    start = lines.index("[calibration]")
+    rows = []
+    for line in lines[start + 1 :]:
+        values = [float(v) for v in line.split()]
+        if any(values):
+            values[0] += 0.2
+        rows.append(" ".join(f"{v:.6f}" for v in values))
+    shifted.write_text("\n".join(lines[: start + 1] + rows) + "\n")
+    with pytest.raises(SkincalError, match="not in that link's frame"):
+        load_part(
+            "custom",
+            robot,
+            ini=icub_data / "skinGui" / "right_leg_lower.ini",
+            positions=shifted,
+            link="r_lower_leg",
+        )
+    with pytest.raises(SkincalError, match="not in link 'l_lower_leg'"):
+        load_part(
+            "custom",
+            robot,
+            ini=icub_data / "skinGui" / "right_leg_lower.ini",
+            positions=icub_data / "positions" / "right_leg_lower.txt",
+            link="l_lower_leg",
+        )
+    with pytest.raises(SkincalError, match="WIDTHxHEIGHT"):
+        parse_resolution("big")
+    with pytest.raises(SkincalError, match="unknown style"):
+        render_capture(load_part("demo"), 1, (320, 240), style="noir")
+
+
+def test_cutouts_have_scene_level_splits(tmp_path):
+    counts = synth_cutouts(
+        tmp_path / "cuts", ["demo"], scenes_per_part=3, views=1, resolution=(640, 480), seed=1
+    )
+    import csv
+
+    rows = list(csv.DictReader((tmp_path / "cuts" / "labels.csv").open()))
+    assert len(rows) == counts["patches"] > 100
+    splits = json.loads((tmp_path / "cuts" / "splits.json").read_text())
+    assert splits["val"] and not set(splits["train"]) & set(splits["val"])
+    for row in rows:
+        assert row["split"] == ("val" if row["scene"] in splits["val"] else "train")
+        assert (row["label"] == "1") == (row["kind"] == "taxel")
+    kinds = {r["kind"] for r in rows}
+    assert {"taxel", "thermal", "pcb", "edge", "offset", "background"} <= kinds
+    import cv2
+
+    patch = cv2.imread(str(tmp_path / "cuts" / rows[0]["file"]))
+    assert patch.shape == (16, 16, 3)
