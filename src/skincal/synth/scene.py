@@ -84,8 +84,13 @@ def build_scene(part, sheet: SkinSheet, look, rng: np.random.Generator) -> TwinS
 
     taxels = sheet.truth_positions
     centre = taxels.mean(axis=0)
-    outward = sheet.truth_normals.mean(axis=0)
-    outward = outward / max(np.linalg.norm(outward), 1e-9)
+    # the direction that sees the most taxels well (a mean normal fails on skin that wraps
+    # around a limb)
+    k = np.arange(400) + 0.5
+    polar, azimuth = np.arccos(1 - 2 * k / 400), np.pi * (1 + 5**0.5) * k
+    candidates = np.c_[np.sin(polar) * np.cos(azimuth), np.sin(polar) * np.sin(azimuth), np.cos(polar)]
+    facing = (sheet.truth_normals @ candidates.T > 0.6).sum(axis=0)
+    outward = candidates[int(np.argmax(facing))]
     spread = taxels - centre
     spread -= np.outer(spread @ outward, outward)
     long_axis = np.linalg.svd(spread, full_matrices=False)[2][0]
@@ -159,4 +164,7 @@ def build_scene(part, sheet: SkinSheet, look, rng: np.random.Generator) -> TwinS
             look.background_contrast,
         )
     )
+    # look at the part of the skin that faces that way
+    seen = sheet.truth_normals @ outward > 0.6
+    centre = taxels[seen].mean(axis=0) if seen.any() else centre
     return TwinScene(objects, sheet, centre, outward, long_axis, SolidNoise(rng)).build()
