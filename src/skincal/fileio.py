@@ -15,6 +15,11 @@ from skincal.errors import SkincalError
 
 def atomic_write_text(path: str | Path, text: str, *, protect: tuple[Path, ...] = ()) -> Path:
     """Write ``text`` to ``path`` atomically; refuse to overwrite any path in ``protect``."""
+    return atomic_write_bytes(path, text.encode("utf-8"), protect=protect)
+
+
+def atomic_write_bytes(path: str | Path, data: bytes, *, protect: tuple[Path, ...] = ()) -> Path:
+    """Write ``data`` to ``path`` atomically; refuse to overwrite any path in ``protect``."""
     path = Path(path)
     for guarded in protect:
         if (
@@ -27,8 +32,8 @@ def atomic_write_text(path: str | Path, text: str, *, protect: tuple[Path, ...] 
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as handle:
-            handle.write(text)
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data)
         # mkstemp creates 0600; outputs are ordinary files, readable as the umask allows
         umask = os.umask(0)
         os.umask(umask)

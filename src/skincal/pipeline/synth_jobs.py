@@ -59,7 +59,8 @@ def synth_capture(
     return truth
 
 
-CUTOUT_KINDS = ("taxel", "thermal", "pcb", "edge", "offset", "glare", "background")
+CUTOUT_KINDS = ("taxel", "near", "thermal", "pcb", "edge", "offset", "glare", "background")
+NEAR_SIGMA_PX = 1.0  # soft label exp(-d^2 / 2 sigma^2) of a window d px off a taxel centre
 
 
 def _patch(image: np.ndarray, u: float, v: float, size: int) -> np.ndarray | None:
@@ -78,7 +79,7 @@ def synth_cutouts(
     parts: list[str],
     scenes_per_part: int = 2,
     views: int = 2,
-    resolution: tuple[int, int] = (848, 480),
+    resolution: tuple[int, int] | list[tuple[int, int]] = (848, 480),
     size: int = 16,
     seed: int = 0,
     styles: list[str] | None = None,
@@ -110,8 +111,9 @@ def synth_cutouts(
             scene_id = f"{part_name}-{k:03d}"
             scenes.append(scene_id)
             variant = Variant(remount_mm=0.5, remount_deg=1.0, missing=int(rng.integers(0, 2)))
+            sizes = resolution if isinstance(resolution, list) else [resolution]
             capture, truth, rendered = render_capture(
-                part, views, resolution, scene_seed, style, variant
+                part, views, sizes[(len(scenes) - 1) % len(sizes)], scene_seed, style, variant
             )
             thermal = np.array([t["p_link"] for t in truth["thermal_pads"]]).reshape(-1, 3)
             for index, (frame, view) in enumerate(zip(capture.frames, rendered, strict=True)):
@@ -126,6 +128,13 @@ def synth_cutouts(
                     r = rng.uniform(4.0, 7.0)
                     samples.append(
                         ("offset", t["u"] + r * np.cos(angle), t["v"] + r * np.sin(angle))
+                    )
+                    # near misses get a soft label, so that scores peak sharply at the centre
+                    angle = rng.uniform(0, 2 * np.pi)
+                    r = rng.uniform(1.0, 3.5)
+                    soft = float(np.exp(-(r**2) / (2 * NEAR_SIGMA_PX**2)))
+                    samples.append(
+                        ("near", t["u"] + r * np.cos(angle), t["v"] + r * np.sin(angle), soft)
                     )
                 n_neg = int(len(visible) * negatives_per_positive) + 10
                 R, origin = view.T_link_cam[:3, :3], view.T_link_cam[:3, 3]
@@ -155,7 +164,9 @@ def synth_cutouts(
                         len(xs), size=min(len(xs), int(n_neg * shares[kind]) + 1), replace=False
                     )
                     samples += [(kind, float(xs[i]), float(ys[i])) for i in pick]
-                for kind, u, v in samples:
+                for sample in samples:
+                    kind, u, v = sample[:3]
+                    label = sample[3] if len(sample) > 3 else float(kind == "taxel")
                     patch = _patch(image, u, v, size)
                     if patch is None:
                         continue
@@ -164,7 +175,7 @@ def synth_cutouts(
                     rows.append(
                         {
                             "file": f"images/{name}",
-                            "label": int(kind == "taxel"),
+                            "label": f"{label:.3g}",
                             "kind": kind,
                             "scene": scene_id,
                             "u": f"{u:.2f}",

@@ -16,8 +16,11 @@ from skincal.capture.types import CameraIntrinsics
 from skincal.synth.scene import SKIN, TwinScene
 from skincal.synth.sensor import color_sensor, depth_sensor
 
-TAXEL_PAD_RGB = np.array([0.55, 0.62, 0.30])
-THERMAL_PAD_RGB = np.array([0.62, 0.40, 0.22])
+# pads as the camera sees them relative to the PCB around them (8-bit), then linearised:
+# taxel pads a lighter, yellower green; thermal pads copper
+TAXEL_PAD_LIFT = 1.45
+TAXEL_PAD_TINT = np.array([1.25, 1.0, 0.8])
+THERMAL_PAD_RGB = np.array([0.30, 0.16, 0.07])
 RIM_M = 0.35e-3
 TRACE_HALF_WIDTH_M = 0.15e-3
 # traces between pads (pad-offset frame), as on the module's top copper layer
@@ -83,7 +86,7 @@ def _skin_albedo(scene: TwinScene, face: np.ndarray, bary: np.ndarray):
     on_pad = d < radius
     taxel_pad = on_pad & ~thermal
     thermal_pad = on_pad & thermal
-    albedo[taxel_pad] = 0.5 * pcb[taxel_pad] + 0.65 * TAXEL_PAD_RGB
+    albedo[taxel_pad] = np.clip(pcb[taxel_pad] * TAXEL_PAD_LIFT * TAXEL_PAD_TINT, 0, 1)
     albedo[thermal_pad] = THERMAL_PAD_RGB
     rim = (d >= radius - RIM_M) & (d < radius + 0.15e-3)
     albedo[rim] = pcb[rim] * 0.5

@@ -57,7 +57,12 @@ STYLES: dict[str, StyleRanges] = {
     "dim": StyleRanges(
         exposure=(0.45, 0.7), read_noise=(2.5, 5.0), shot_noise=(0.05, 0.1), jpeg_probability=0.6
     ),
+    # kept out of the detector's training: its benchmark measures on looks it never saw
+    "mixed": StyleRanges(exposure=(0.7, 1.2), specular=(0.2, 0.5), pad_specular=(0.4, 1.0),
+                         shininess=(40.0, 120.0), side_light=(0.2, 0.6), blur_px=(0.6, 1.1),
+                         clutter=(4, 10), green_clutter_probability=0.6, jpeg_probability=0.5),
 }
+TRAINING_STYLES = ("default", "lab", "clutter", "dim")
 
 
 @dataclass(frozen=True)
@@ -98,10 +103,22 @@ def draw_look(style: str, rng: np.random.Generator) -> Look:
     return Look(style=style, jpeg_quality=jpeg, green_clutter=green, **values)
 
 
+NOMINAL_IRRADIANCE = 0.9  # ambient + ring light at 0.4 m, facing the camera
+
+
+def linear_albedo(rgb8: np.ndarray) -> np.ndarray:
+    """Linear reflectance that renders as ``rgb8`` (8-bit) under nominal light (the inverse
+    of the colour sensor's response curve)."""
+    return (np.asarray(rgb8, dtype=float) / 255.0) ** 2 / NOMINAL_IRRADIANCE
+
+
+def skin_green_rgb8(rng: np.random.Generator) -> np.ndarray:
+    """An 8-bit PCB green as the camera sees it, inside the range measured on the iCub skin
+    (R 0-80, G 52-180, B 14-130)."""
+    g = rng.uniform(70, 160)
+    return np.array([rng.uniform(0.05, 0.45) * g, g, rng.uniform(0.25, 0.7) * g])
+
+
 def skin_green(rng: np.random.Generator) -> np.ndarray:
-    """A PCB green inside the range measured on the iCub skin (8-bit RGB R 0-80, G 52-180,
-    B 14-130), as linear reflectance in [0, 1]."""
-    g = rng.uniform(75, 165)
-    r = rng.uniform(0.05, 0.4) * g
-    b = rng.uniform(0.2, 0.65) * g
-    return np.array([r, g, b]) / 255.0
+    """Linear reflectance of a PCB green (see ``skin_green_rgb8``)."""
+    return linear_albedo(skin_green_rgb8(rng))

@@ -1,0 +1,106 @@
+"""Labelled cutouts: the twin's layout (``labels.csv`` with file,label,kind,scene,split) or the
+thesis's (folders of PNGs plus a CSV of file,label; or one folder per class)."""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from skincal.errors import SkincalError
+
+POSITIVE_FOLDERS = ("1", "taxel", "taxels", "positive", "positives")
+NEGATIVE_FOLDERS = ("0", "other", "negative", "negatives", "background")
+THERMAL_FOLDERS = ("thermal",)
+
+
+@dataclass
+class Cutouts:
+    """``images`` (N, h, w, 3) uint8 RGB; ``taxel`` and ``thermal`` (N,) float 0/1;
+    ``kind``, ``scene``, ``split`` (N,) str."""
+
+    images: np.ndarray
+    taxel: np.ndarray
+    thermal: np.ndarray
+    kind: np.ndarray
+    scene: np.ndarray
+    split: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.images)
+
+    def subset(self, mask) -> Cutouts:
+        return Cutouts(self.images[mask], self.taxel[mask], self.thermal[mask], self.kind[mask],
+                       self.scene[mask], self.split[mask])
+
+    @classmethod
+    def concatenate(cls, parts: list[Cutouts]) -> Cutouts:
+        return cls(*(np.concatenate([getattr(p, f) for p in parts]) for f in
+                     ("images", "taxel", "thermal", "kind", "scene", "split")))
+
+
+def _read(path: Path) -> np.ndarray:
+    import cv2
+
+    image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if image is None:
+        raise SkincalError("cannot read cutout image", path=path)
+    return image[:, :, ::-1]
+
+
+def load_cutouts(folder: str | Path, labels: str | Path | None = None) -> Cutouts:
+    """Cutouts from ``folder``: its ``labels.csv`` (or ``labels``), else class sub-folders."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise SkincalError("cutout folder not found", path=folder)
+    csv_path = Path(labels) if labels else folder / "labels.csv"
+    images, taxel, thermal, kind, scene, split = [], [], [], [], [], []
+    if csv_path.exists():
+        with csv_path.open() as handle:
+            reader = csv.DictReader(handle)
+            if not reader.fieldnames or not {"file", "label"} <= set(reader.fieldnames):
+                raise SkincalError("needs columns file,label", path=csv_path, field="header")
+            for line, row in enumerate(reader, start=2):
+                try:
+                    value = float(row["label"])
+                except ValueError:
+                    value = -1.0
+                if not 0.0 <= value <= 1.0:
+                    raise SkincalError(
+                        f"label must be 0, 1 or a soft value between, got '{row['label']}'",
+                        path=csv_path, line=line, field="label",
+                    )
+                images.append(_read(folder / row["file"]))
+                row_kind = row.get("kind") or ("taxel" if value >= 0.5 else "other")
+                taxel.append(value)
+                thermal.append(float(row_kind == "thermal"))
+                kind.append(row_kind)
+                scene.append(row.get("scene") or Path(row["file"]).parent.name)
+                split.append(row.get("split") or "train")
+    else:
+        for sub in sorted(p for p in folder.iterdir() if p.is_dir()):
+            name = sub.name.lower()
+            if name in POSITIVE_FOLDERS:
+                label, row_kind = 1.0, "taxel"
+            elif name in THERMAL_FOLDERS:
+                label, row_kind = 0.0, "thermal"
+            elif name in NEGATIVE_FOLDERS:
+                label, row_kind = 0.0, "other"
+            else:
+                continue
+            for path in sorted(sub.glob("*.png")) + sorted(sub.glob("*.jpg")):
+                images.append(_read(path))
+                taxel.append(label)
+                thermal.append(float(row_kind == "thermal"))
+                kind.append(row_kind)
+                scene.append(folder.name)
+                split.append("train")
+    if not images:
+        raise SkincalError("no cutouts found (labels.csv, or folders 1/ and 0/)", path=folder)
+    shapes = {im.shape for im in images}
+    if len(shapes) != 1:
+        raise SkincalError(f"cutouts differ in size: {sorted(shapes)}", path=folder)
+    return Cutouts(np.stack(images), np.array(taxel, np.float32), np.array(thermal, np.float32),
+                   np.array(kind), np.array(scene), np.array(split))

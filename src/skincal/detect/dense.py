@@ -1,0 +1,93 @@
+"""Dense evaluation: a window classifier run over a whole image in one pass.
+
+``densify`` rewrites a network of unpadded convolutions, max-pools, ReLUs, a flatten and
+linear layers into a fully convolutional one: a pool of stride s becomes a stride-1 pool and
+every later layer is dilated by s (the a-trous trick), the first linear layer becomes a
+convolution whose kernel covers the remaining window, later linear layers 1x1 convolutions.
+Output pixel (y, x) is then exactly the classifier's output for the window whose top-left
+pixel is (y, x), i.e. centred at (x + 7.5, y + 7.5). ``sliding_window`` is the reference: the
+original network on one window at a time (the thesis's way), or in batches.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import nn
+
+from skincal.detect.networks import WINDOW, Normalise
+
+
+def densify(network: nn.Sequential, window: int = WINDOW) -> nn.Sequential:
+    """A fully convolutional copy of ``network`` (weights shared by value, not trained)."""
+    layers: list[nn.Module] = []
+    dilation = 1
+    size = window  # spatial size of the feature map of one window
+    channels = 3
+    flattened = False
+    for layer in network:
+        if isinstance(layer, Normalise | nn.ReLU):
+            layers.append(layer.__class__())
+        elif isinstance(layer, nn.Conv2d):
+            if layer.padding not in ((0, 0), 0) or layer.stride not in ((1, 1), 1):
+                raise ValueError("densify needs unpadded stride-1 convolutions")
+            conv = nn.Conv2d(layer.in_channels, layer.out_channels, layer.kernel_size,
+                             dilation=dilation)
+            conv.weight.data.copy_(layer.weight.data)
+            conv.bias.data.copy_(layer.bias.data)
+            layers.append(conv)
+            size = size - (layer.kernel_size[0] - 1)
+            channels = layer.out_channels
+        elif isinstance(layer, nn.MaxPool2d):
+            k = layer.kernel_size if isinstance(layer.kernel_size, int) else layer.kernel_size[0]
+            s = layer.stride if isinstance(layer.stride, int) else layer.stride[0]
+            layers.append(nn.MaxPool2d(k, stride=1, dilation=dilation))
+            dilation *= s
+            size = (size - k) // s + 1
+        elif isinstance(layer, nn.Flatten):
+            flattened = True
+        elif isinstance(layer, nn.Linear):
+            if not flattened:
+                raise ValueError("a linear layer must follow a flatten")
+            if size > 0 and layer.in_features == channels * size * size:
+                conv = nn.Conv2d(channels, layer.out_features, size, dilation=dilation)
+                conv.weight.data.copy_(layer.weight.data.view(layer.out_features, channels, size, size))
+                size = 1
+            else:
+                conv = nn.Conv2d(layer.in_features, layer.out_features, 1)
+                conv.weight.data.copy_(layer.weight.data.view(layer.out_features, layer.in_features, 1, 1))
+            conv.bias.data.copy_(layer.bias.data)
+            layers.append(conv)
+            channels = layer.out_features
+        else:
+            raise ValueError(f"densify does not know layer {layer.__class__.__name__}")
+    return nn.Sequential(*layers).eval()
+
+
+def image_tensor(image: np.ndarray) -> torch.Tensor:
+    """(H, W, 3) uint8 RGB -> (1, 3, H, W) float32."""
+    return torch.from_numpy(np.ascontiguousarray(image.transpose(2, 0, 1))).float()[None]
+
+
+@torch.no_grad()
+def dense_logits(dense: nn.Sequential, image: np.ndarray, window: int = WINDOW) -> np.ndarray:
+    """(C, H - 15, W - 15) logits; entry (c, y, x) belongs to the window centred at
+    (x + 7.5, y + 7.5). (A network that ignores its window's last rows, as pooling with
+    floor does, yields more positions; those past the image edge are cut.)"""
+    h, w = image.shape[:2]
+    return dense(image_tensor(image))[0, :, : h - window + 1, : w - window + 1].numpy()
+
+
+@torch.no_grad()
+def sliding_window(network: nn.Sequential, image: np.ndarray, positions: np.ndarray,
+                   batch: int = 1, window: int = WINDOW) -> np.ndarray:
+    """Reference: ``network`` on each window whose top-left is ``positions`` (N, 2) (x, y),
+    ``batch`` windows at a time (1 = the thesis's one-by-one); returns (N, C) logits."""
+    network = network.eval()
+    tensor = image_tensor(image)[0]
+    out = []
+    for start in range(0, len(positions), batch):
+        chunk = positions[start:start + batch]
+        windows = torch.stack([tensor[:, y:y + window, x:x + window] for x, y in chunk])
+        out.append(network(windows).numpy())
+    return np.concatenate(out) if out else np.zeros((0, 2), np.float32)

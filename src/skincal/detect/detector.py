@@ -1,0 +1,182 @@
+"""The taxel detector: gates, one dense pass of the classifier over the skin's region, peaks.
+
+``Detections``: ``uv`` (N, 2) float64 pixels (OpenCV convention: pixel centres at integers),
+``score`` (N,) in [0, 1], ``kind`` (N,) ``"taxel"`` or ``"thermal"``. Nothing found is an
+empty (0, 2) array, not None.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from skincal.detect.filters import RGB_THESIS, ColorGate, candidate_mask, depth_range_auto
+from skincal.detect.peaks import find_peaks, subpixel
+from skincal.errors import SkincalError
+
+PAD_PITCH_M = 6.533e-3
+WINDOW_CENTRE = 7.5  # a 16 px window with top-left (x, y) is centred at (x + 7.5, y + 7.5)
+DEFAULT_NMS_PX = 4.0
+
+
+@dataclass(frozen=True)
+class Detections:
+    uv: np.ndarray
+    score: np.ndarray
+    kind: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.uv)
+
+    @classmethod
+    def empty(cls) -> Detections:
+        return cls(np.zeros((0, 2)), np.zeros(0), np.zeros(0, dtype="<U7"))
+
+    def of_kind(self, kind: str) -> Detections:
+        keep = self.kind == kind
+        return Detections(self.uv[keep], self.score[keep], self.kind[keep])
+
+
+def default_weights_path() -> Path:
+    return Path(str(resources.files("skincal.detect") / "weights" / "default.pt"))
+
+
+def regions(mask: np.ndarray, margin: int = 8, min_area: int = 16) -> list[tuple[int, int, int, int]]:
+    """Bounding boxes (x0, y0, x1, y1) of ``mask``'s components, grown by ``margin`` and
+    merged where they overlap."""
+    import cv2
+
+    count, _, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    h, w = mask.shape
+    boxes = []
+    for x, y, bw, bh, area in stats[1:count]:
+        if area >= min_area:
+            boxes.append([max(0, x - margin), max(0, y - margin),
+                          min(w, x + bw + margin), min(h, y + bh + margin)])
+    merged = True
+    while merged and len(boxes) > 1:
+        merged = False
+        for i in range(len(boxes)):
+            for j in range(i + 1, len(boxes)):
+                a, b = boxes[i], boxes[j]
+                if a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]:
+                    boxes[i] = [min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3])]
+                    boxes.pop(j)
+                    merged = True
+                    break
+            if merged:
+                break
+    return [tuple(int(v) for v in b) for b in boxes]
+
+
+class TaxelDetector:
+    """A trained network, densified, with its gates and peak settings."""
+
+    def __init__(self, network, name: str = "", threshold: float = 0.5,
+                 gate: ColorGate | None = RGB_THESIS, use_depth_gate: bool = True):
+        import torch
+
+        from skincal.detect.dense import densify
+
+        torch.set_num_threads(max(1, torch.get_num_threads()))
+        self.network = network.eval()
+        self.dense = densify(self.network)
+        self.name = name
+        self.threshold = threshold
+        self.gate = gate
+        self.use_depth_gate = use_depth_gate
+
+    @classmethod
+    def load(cls, path: str | Path | None = None, **kwargs) -> TaxelDetector:
+        """Weights from ``path`` (default: the ones shipped in the package); local files only."""
+        import torch
+
+        from skincal.detect.networks import build_network
+
+        path = Path(path) if path else default_weights_path()
+        if not path.is_file():
+            raise SkincalError("weights file not found", path=path, field="--weights")
+        try:
+            data = torch.load(path, map_location="cpu", weights_only=False)
+            network = build_network(data["network"])
+            network.load_state_dict(data["state_dict"])
+        except (KeyError, RuntimeError, EOFError, ValueError) as exc:
+            raise SkincalError(f"not skincal detector weights ({exc})", path=path,
+                               field="--weights") from None
+        meta = data.get("meta", {})
+        gate = meta.get("color_gate")
+        if gate is not None and "gate" not in kwargs:
+            kwargs["gate"] = ColorGate(gate["space"], tuple(gate["low"]), tuple(gate["high"]))
+        if "threshold" in meta and "threshold" not in kwargs:
+            kwargs["threshold"] = float(meta["threshold"])
+        return cls(network, data["network"], **kwargs)
+
+    def score_maps(self, color: np.ndarray, depth: np.ndarray | None = None):
+        """Per-pixel scores (2, H, W) (taxel, thermal) for windows centred near each pixel,
+        computed only over the gated regions; and the candidate mask."""
+        import torch
+
+        from skincal.detect.dense import dense_logits
+
+        h, w = color.shape[:2]
+        if self.gate is None:
+            mask = np.ones((h, w), bool)
+        else:
+            mask = candidate_mask(color, depth if self.use_depth_gate else None, self.gate)
+        scores = np.zeros((2, h, w), np.float32)
+        for x0, y0, x1, y1 in regions(mask):
+            if x1 - x0 < 16 or y1 - y0 < 16:
+                continue
+            logits = dense_logits(self.dense, color[y0:y1, x0:x1])
+            probability = torch.sigmoid(torch.from_numpy(logits)).numpy()
+            # window top-left (x, y) -> centre pixel (x + 8, y + 8) on the integer grid;
+            # the 0.5 px shift is added back to the sub-pixel centres
+            ph, pw = probability.shape[1:]
+            scores[:, y0 + 8:y0 + 8 + ph, x0 + 8:x0 + 8 + pw] = np.maximum(
+                scores[:, y0 + 8:y0 + 8 + ph, x0 + 8:x0 + 8 + pw], probability)
+        return scores, mask
+
+    def nms_radius(self, depth: np.ndarray | None, fx: float | None, mask: np.ndarray) -> float:
+        """About half the pad pitch in pixels at the skin's distance."""
+        if depth is None or fx is None:
+            return DEFAULT_NMS_PX
+        valid = depth[mask & (depth > 0)]
+        if valid.size < 10:
+            low, high = depth_range_auto(depth)
+            z = (low + high) / 2
+        else:
+            z = float(np.median(valid))
+        return float(np.clip(0.5 * fx * PAD_PITCH_M / z, 2.0, 12.0))
+
+    def detect(self, color: np.ndarray, depth: np.ndarray | None = None,
+               fx: float | None = None) -> Detections:
+        """Taxels and thermal pads in one colour image (with aligned depth when given)."""
+        if color.ndim != 3 or color.shape[2] != 3 or color.dtype != np.uint8:
+            raise SkincalError(f"colour must be (H, W, 3) uint8, got {color.shape} {color.dtype}")
+        scores, mask = self.score_maps(color, depth)
+        radius = self.nms_radius(depth, fx, mask)
+        found = []
+        for channel, kind in ((0, "taxel"), (1, "thermal")):
+            peaks = find_peaks(scores[channel], self.threshold, radius * (1.0 if channel == 0 else 0.6))
+            if not len(peaks):
+                continue
+            uv = subpixel(scores[channel], peaks) - 0.5
+            found.append((uv, scores[channel][peaks[:, 1], peaks[:, 0]], np.full(len(uv), kind)))
+        if not found:
+            return Detections.empty()
+        uv, score, kind = (np.concatenate(c) for c in zip(*found, strict=True))
+        # a pad is one kind: where a taxel and a thermal peak coincide, the stronger one wins
+        keep = np.ones(len(uv), bool)
+        taxels = np.flatnonzero(kind == "taxel")
+        for i in np.flatnonzero(kind == "thermal"):
+            near = taxels[np.linalg.norm(uv[taxels] - uv[i], axis=1) < 0.5 * radius]
+            if len(near):
+                j = near[np.argmax(score[near])]
+                if score[i] > score[j]:
+                    keep[j] = False
+                else:
+                    keep[i] = False
+        return Detections(uv[keep], score[keep], kind[keep])

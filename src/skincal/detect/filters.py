@@ -1,0 +1,91 @@
+"""The cascade's cheap gates: depth (drop what is not the skin's surface) and colour (keep
+skin-green pixels). They confine the dense pass to the skin's region."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from skincal.errors import SkincalError
+
+
+@dataclass(frozen=True)
+class ColorGate:
+    """Per-channel boxes in RGB (the thesis: R 0-80, G 52-180, B 14-130) or HSV (OpenCV
+    ranges: H 0-179, S and V 0-255)."""
+
+    space: str = "rgb"
+    low: tuple[int, int, int] = (0, 52, 14)
+    high: tuple[int, int, int] = (80, 180, 130)
+
+    def mask(self, color: np.ndarray) -> np.ndarray:
+        """(H, W) bool of pixels inside the box."""
+        image = color
+        if self.space == "hsv":
+            import cv2
+
+            image = cv2.cvtColor(color, cv2.COLOR_RGB2HSV)
+        elif self.space != "rgb":
+            raise SkincalError(f"unknown colour space '{self.space}' (rgb or hsv)", field="space")
+        low = np.asarray(self.low)
+        high = np.asarray(self.high)
+        return np.all((image >= low) & (image <= high), axis=-1)
+
+    @classmethod
+    def learn(cls, positives: np.ndarray, space: str = "rgb", coverage: float = 0.995,
+              margin: int = 4) -> ColorGate:
+        """The box holding ``coverage`` of the pixels of positive cutouts (N, h, w, 3)
+        around their centres, widened by ``margin``."""
+        import cv2
+
+        if len(positives) == 0:
+            raise SkincalError("no positive cutouts to learn the colour gate from")
+        h, w = positives.shape[1:3]
+        centre = positives[:, h // 2 - 2: h // 2 + 2, w // 2 - 2: w // 2 + 2].reshape(-1, 3)
+        if space == "hsv":
+            centre = cv2.cvtColor(centre[None].astype(np.uint8), cv2.COLOR_RGB2HSV)[0]
+        tail = (1 - coverage) / 2 * 100
+        low = np.clip(np.percentile(centre, tail, axis=0) - margin, 0, 255).astype(int)
+        high = np.clip(np.percentile(centre, 100 - tail, axis=0) + margin, 0, 255).astype(int)
+        return cls(space, tuple(int(v) for v in low), tuple(int(v) for v in high))
+
+
+RGB_THESIS = ColorGate()
+
+
+def depth_range_auto(depth: np.ndarray, min_m: float = 0.15, max_m: float = 1.2,
+                     margin_m: float = 0.08) -> tuple[float, float]:
+    """The nearest strong mode of the depth histogram, +- ``margin_m``: the skin is the
+    surface the camera was pointed at, nearer than the room behind it."""
+    valid = depth[(depth > min_m) & (depth < max_m)]
+    if valid.size < 100:
+        return (min_m, max_m)
+    hist, edges = np.histogram(valid, bins=np.arange(min_m, max_m + 0.01, 0.01))
+    smooth = np.convolve(hist, np.ones(5) / 5, mode="same")
+    strong = np.flatnonzero(smooth >= 0.2 * smooth.max())
+    peak = strong[0]
+    while peak + 1 < len(smooth) and smooth[peak + 1] >= smooth[peak]:
+        peak += 1
+    centre = (edges[peak] + edges[peak + 1]) / 2
+    return (max(min_m, centre - margin_m), centre + margin_m + 0.05)
+
+
+def depth_gate(depth: np.ndarray, depth_range: tuple[float, float] | None = None) -> np.ndarray:
+    """(H, W) bool of pixels inside ``depth_range`` (metres; automatic when None)."""
+    low, high = depth_range or depth_range_auto(depth)
+    return (depth >= low) & (depth <= high)
+
+
+def candidate_mask(color: np.ndarray, depth: np.ndarray | None, gate: ColorGate = RGB_THESIS,
+                   depth_range: tuple[float, float] | None = None, grow_px: int = 10) -> np.ndarray:
+    """Pixels the dense pass must cover: colour gate AND depth gate (holes allowed), grown
+    by ``grow_px`` so windows around pads whose centre fails the gate are still evaluated."""
+    import cv2
+
+    mask = gate.mask(color)
+    if depth is not None:
+        near = depth_gate(depth, depth_range) | (depth == 0)
+        mask &= near
+    mask = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    return cv2.dilate(mask, np.ones((2 * grow_px + 1,) * 2, np.uint8)).astype(bool)

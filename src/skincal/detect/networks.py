@@ -1,0 +1,87 @@
+"""The thesis's classifier family for 16x16x3 cutouts: MLP and CNN1-CNN5.
+
+Binary outputs trained with BCE-with-logits, ReLU activations. Every network here has two
+output logits, one per class (taxel, thermal pad), each a binary decision, so that thermal pads
+are told apart from taxels in the same pass. Convolutions are unpadded and poolings are plain
+max-pools, which is what lets ``dense.densify`` evaluate a network at every window position of
+an image in one pass, exactly as the window-by-window classifier would.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+WINDOW = 16
+CLASSES = ("taxel", "thermal")
+
+
+class Normalise(nn.Module):
+    """uint8-range RGB to roughly unit range; part of the network so weights carry it."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return (x - 127.5) / 64.0
+
+
+def _fc(sizes: list[int]) -> list[nn.Module]:
+    layers: list[nn.Module] = []
+    for i, (a, b) in enumerate(zip(sizes, sizes[1:], strict=False)):
+        layers.append(nn.Linear(a, b))
+        if i < len(sizes) - 2:
+            layers.append(nn.ReLU())
+    return layers
+
+
+def mlp() -> nn.Sequential:
+    """3 fully connected layers."""
+    return nn.Sequential(Normalise(), nn.Flatten(), *_fc([3 * WINDOW * WINDOW, 128, 64, 2]))
+
+
+def cnn1() -> nn.Sequential:
+    """1 convolution + 3 fully connected layers."""
+    return nn.Sequential(Normalise(), nn.Conv2d(3, 8, 5), nn.ReLU(), nn.MaxPool2d(2), nn.Flatten(),
+                         *_fc([8 * 6 * 6, 64, 32, 2]))
+
+
+def cnn2() -> nn.Sequential:
+    """LeNet-like: 2 convolutions with pooling, then fully connected layers."""
+    return nn.Sequential(Normalise(), nn.Conv2d(3, 6, 5), nn.ReLU(), nn.MaxPool2d(2),
+                         nn.Conv2d(6, 16, 5), nn.ReLU(), nn.MaxPool2d(2), nn.Flatten(),
+                         *_fc([16 * 1 * 1, 32, 16, 2]))
+
+
+def cnn3() -> nn.Sequential:
+    """2 convolutions, other kernels and channels than CNN2."""
+    return nn.Sequential(Normalise(), nn.Conv2d(3, 16, 3), nn.ReLU(), nn.MaxPool2d(2),
+                         nn.Conv2d(16, 32, 3), nn.ReLU(), nn.MaxPool2d(2), nn.Flatten(),
+                         *_fc([32 * 2 * 2, 64, 32, 2]))
+
+
+def cnn4() -> nn.Sequential:
+    """3 convolutions + 3 fully connected layers."""
+    return nn.Sequential(Normalise(), nn.Conv2d(3, 16, 3), nn.ReLU(), nn.Conv2d(16, 32, 3), nn.ReLU(),
+                         nn.MaxPool2d(2), nn.Conv2d(32, 32, 3), nn.ReLU(), nn.MaxPool2d(2),
+                         nn.Flatten(), *_fc([32 * 2 * 2, 64, 32, 2]))
+
+
+def cnn5() -> nn.Sequential:
+    """4 convolutions + 3 fully connected layers."""
+    return nn.Sequential(Normalise(), nn.Conv2d(3, 16, 3), nn.ReLU(), nn.Conv2d(16, 16, 3), nn.ReLU(),
+                         nn.MaxPool2d(2), nn.Conv2d(16, 32, 3), nn.ReLU(), nn.Conv2d(32, 32, 3),
+                         nn.ReLU(), nn.Flatten(), *_fc([32 * 2 * 2, 64, 32, 2]))
+
+
+NETWORKS = {"mlp": mlp, "cnn1": cnn1, "cnn2": cnn2, "cnn3": cnn3, "cnn4": cnn4, "cnn5": cnn5}
+
+
+def build_network(name: str) -> nn.Sequential:
+    from skincal.errors import SkincalError
+
+    if name not in NETWORKS:
+        raise SkincalError(f"unknown network '{name}'; networks: {', '.join(NETWORKS)}",
+                           field="--network")
+    return NETWORKS[name]()
+
+
+def count_parameters(network: nn.Module) -> int:
+    return sum(p.numel() for p in network.parameters())

@@ -1,0 +1,48 @@
+"""Peaks of a score map: non-maximum suppression and sub-pixel centres."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+
+
+def find_peaks(score: np.ndarray, threshold: float, radius_px: float) -> np.ndarray:
+    """(N, 2) integer (x, y) of local maxima above ``threshold``, no two closer than
+    ``radius_px`` (greedy, highest first). "Nothing found" is an empty (0, 2) array."""
+    size = int(2 * np.ceil(radius_px) + 1)
+    local = (score == ndimage.maximum_filter(score, size=size, mode="constant")) & (score > threshold)
+    ys, xs = np.nonzero(local)
+    if not len(xs):
+        return np.zeros((0, 2), dtype=int)
+    order = np.argsort(-score[ys, xs])
+    kept: list[int] = []
+    points = np.c_[xs, ys][order]
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(points)
+    suppressed = np.zeros(len(points), bool)
+    for i in range(len(points)):
+        if suppressed[i]:
+            continue
+        kept.append(i)
+        for j in tree.query_ball_point(points[i], radius_px):
+            if j != i:
+                suppressed[j] = True
+    return points[kept]
+
+
+def subpixel(score: np.ndarray, peaks: np.ndarray, half: int = 2) -> np.ndarray:
+    """Score-weighted centroid over a (2 half + 1)^2 window at each peak -> (N, 2) float."""
+    if not len(peaks):
+        return np.zeros((0, 2))
+    h, w = score.shape
+    out = np.zeros((len(peaks), 2))
+    for k, (x, y) in enumerate(peaks):
+        x0, x1 = max(0, x - half), min(w, x + half + 1)
+        y0, y1 = max(0, y - half), min(h, y + half + 1)
+        patch = score[y0:y1, x0:x1]
+        weights = np.clip(patch - 0.5 * patch.max(), 0, None)
+        yy, xx = np.mgrid[y0:y1, x0:x1]
+        total = weights.sum()
+        out[k] = (x, y) if total <= 0 else ((weights * xx).sum() / total, (weights * yy).sum() / total)
+    return out

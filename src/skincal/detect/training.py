@@ -1,0 +1,126 @@
+"""Training the classifiers on cutouts, with validation curves and a confusion matrix."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from torch import nn
+
+from skincal.detect.dataset import Cutouts
+from skincal.detect.networks import build_network
+
+
+@dataclass
+class TrainConfig:
+    """Defaults are the thesis's: SGD, lr 1e-3, 80 epochs, batch 32."""
+
+    network: str = "cnn4"
+    epochs: int = 80
+    batch: int = 32
+    lr: float = 1e-3
+    optimizer: str = "sgd"
+    momentum: float = 0.0
+    weight_decay: float = 0.0
+    seed: int = 0
+    augment: bool = True
+    thermal_weight: float = 0.5
+
+
+@dataclass
+class TrainResult:
+    network: nn.Module
+    config: TrainConfig
+    train_loss: list[float] = field(default_factory=list)
+    val_loss: list[float] = field(default_factory=list)
+    val_accuracy: list[float] = field(default_factory=list)
+    confusion: np.ndarray | None = None  # [[tn, fp], [fn, tp]] for the taxel output
+
+
+def _tensors(cutouts: Cutouts):
+    x = torch.from_numpy(cutouts.images.transpose(0, 3, 1, 2).copy()).float()
+    y = torch.from_numpy(np.c_[cutouts.taxel, cutouts.thermal]).float()
+    return x, y
+
+
+def _augment(x: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
+    # pads are discs: flips and quarter turns keep a cutout's label
+    k = int(torch.randint(4, (1,), generator=generator))
+    x = torch.rot90(x, k, dims=(2, 3))
+    if torch.rand(1, generator=generator) < 0.5:
+        x = torch.flip(x, dims=(3,))
+    gain = 0.8 + 0.4 * torch.rand((x.shape[0], 1, 1, 1), generator=generator)
+    return (x * gain).clamp(0, 255)
+
+
+def evaluate(network: nn.Module, cutouts: Cutouts, thermal_weight: float = 0.5):
+    """(loss, taxel accuracy, confusion [[tn, fp], [fn, tp]]) on ``cutouts``."""
+    x, y = _tensors(cutouts)
+    network.eval()
+    with torch.no_grad():
+        logits = torch.cat([network(x[i:i + 2048]) for i in range(0, len(x), 2048)])
+    loss = _loss(logits, y, thermal_weight).item()
+    predicted = (logits[:, 0] > 0).numpy()
+    truth = y[:, 0].numpy() >= 0.5  # soft near-miss labels count by their side of 0.5
+    confusion = np.array([[np.sum(~predicted & ~truth), np.sum(predicted & ~truth)],
+                          [np.sum(~predicted & truth), np.sum(predicted & truth)]])
+    return loss, float((predicted == truth).mean()), confusion
+
+
+def _loss(logits, y, thermal_weight):
+    bce = nn.functional.binary_cross_entropy_with_logits
+    return bce(logits[:, 0], y[:, 0]) + thermal_weight * bce(logits[:, 1], y[:, 1])
+
+
+def train(train_set: Cutouts, val_set: Cutouts | None, config: TrainConfig,
+          network: nn.Module | None = None, progress=None) -> TrainResult:
+    """Train ``config.network`` (or continue ``network``); seeded, CPU."""
+    torch.manual_seed(config.seed)
+    generator = torch.Generator().manual_seed(config.seed)
+    network = network or build_network(config.network)
+    if config.optimizer == "sgd":
+        optimiser = torch.optim.SGD(network.parameters(), lr=config.lr, momentum=config.momentum,
+                                    weight_decay=config.weight_decay)
+    elif config.optimizer == "adam":
+        optimiser = torch.optim.Adam(network.parameters(), lr=config.lr,
+                                     weight_decay=config.weight_decay)
+    else:
+        from skincal.errors import SkincalError
+
+        raise SkincalError(f"unknown optimizer '{config.optimizer}' (sgd or adam)", field="--optimizer")
+    x, y = _tensors(train_set)
+    result = TrainResult(network, config)
+    for epoch in range(config.epochs):
+        network.train()
+        order = torch.randperm(len(x), generator=generator)
+        total = 0.0
+        for start in range(0, len(x), config.batch):
+            index = order[start:start + config.batch]
+            xb = _augment(x[index], generator) if config.augment else x[index]
+            loss = _loss(network(xb), y[index], config.thermal_weight)
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+            total += loss.item() * len(index)
+        result.train_loss.append(total / len(x))
+        if val_set is not None and len(val_set):
+            val_loss, accuracy, confusion = evaluate(network, val_set, config.thermal_weight)
+            result.val_loss.append(val_loss)
+            result.val_accuracy.append(accuracy)
+            result.confusion = confusion
+        if progress is not None:
+            progress(epoch, result)
+    network.eval()
+    return result
+
+
+def save_weights(result: TrainResult, path, meta: dict | None = None) -> None:
+    import io
+
+    from skincal.fileio import atomic_write_bytes
+
+    buffer = io.BytesIO()
+    torch.save({"network": result.config.network, "state_dict": result.network.state_dict(),
+                "config": result.config.__dict__, "meta": meta or {}}, buffer)
+    atomic_write_bytes(path, buffer.getvalue())

@@ -1,0 +1,177 @@
+"""Detector jobs: make twin training data, train (with bootstrapping), detect, label photos."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+
+from skincal.errors import SkincalError
+from skincal.fileio import atomic_write_bytes, atomic_write_text
+
+# The detector is trained on these parts and styles; its benchmark uses the others.
+TRAINING_PARTS = ("demo", "right_leg_lower", "left_leg_upper", "torso", "right_foot")
+HELD_OUT_PARTS = ("left_leg_lower", "right_leg_upper", "left_forearm", "right_forearm")
+MATCH_PX = 3.0
+
+
+def make_twin_cutouts(out: Path, seed: int = 0, parts=TRAINING_PARTS, scenes: int = 4,
+                      views: int = 2) -> dict:
+    from skincal.pipeline.synth_jobs import synth_cutouts
+    from skincal.synth.styles import TRAINING_STYLES
+
+    return synth_cutouts(out, list(parts), scenes, views, [(1280, 720), (848, 480)], 16, seed,
+                         list(TRAINING_STYLES))
+
+
+def match(detected_uv: np.ndarray, truth_uv: np.ndarray, radius: float = MATCH_PX):
+    """One-to-one greedy matching by distance: (detection index, truth index, distance)."""
+    from scipy.spatial import cKDTree
+
+    if not len(detected_uv) or not len(truth_uv):
+        return np.zeros((0, 3))
+    pairs = []
+    tree = cKDTree(truth_uv)
+    for i, (d, j) in enumerate(zip(*tree.query(detected_uv, k=3, distance_upper_bound=radius),
+                                   strict=True)):
+        for dist, idx in zip(np.atleast_1d(d), np.atleast_1d(j), strict=True):
+            if np.isfinite(dist):
+                pairs.append((i, idx, dist))
+    pairs.sort(key=lambda p: p[2])
+    used_d, used_t, out = set(), set(), []
+    for i, j, dist in pairs:
+        if i not in used_d and j not in used_t:
+            used_d.add(i)
+            used_t.add(j)
+            out.append((i, j, dist))
+    return np.array(out).reshape(-1, 3)
+
+
+def hard_negatives(detector, seed: int, scenes: int, parts=TRAINING_PARTS, size: int = 16):
+    """False detections on freshly rendered training scenes, as negative cutouts."""
+    from skincal.detect.dataset import Cutouts
+    from skincal.pipeline.synth_jobs import _patch
+    from skincal.synth.parts import load_part
+    from skincal.synth.styles import TRAINING_STYLES
+    from skincal.synth.twin import Variant, render_capture
+
+    rng = np.random.default_rng(seed)
+    images = []
+    for k in range(scenes):
+        part = load_part(parts[k % len(parts)])
+        style = TRAINING_STYLES[k % len(TRAINING_STYLES)]
+        capture, truth, _ = render_capture(part, 2, (848, 480), int(rng.integers(1 << 31)), style,
+                                           Variant(remount_mm=0.5, remount_deg=1.0))
+        for frame, truth_frame in zip(capture.frames, truth["frames"], strict=True):
+            found = detector.detect(frame.color, frame.depth, capture.intrinsics.fx).of_kind("taxel")
+            truth_uv = np.array([[v["u"], v["v"]] for v in truth_frame["visible"]]).reshape(-1, 2)
+            matched = match(found.uv, truth_uv)
+            false = np.setdiff1d(np.arange(len(found)), matched[:, 0].astype(int))
+            for i in false:
+                patch = _patch(frame.color, *found.uv[i], size)
+                if patch is not None:
+                    images.append(patch)
+    n = len(images)
+    return Cutouts(np.array(images, dtype=np.uint8).reshape(n, size, size, 3), np.zeros(n, np.float32),
+                   np.zeros(n, np.float32), np.full(n, "hard"), np.full(n, "bootstrap"),
+                   np.full(n, "train"))
+
+
+def train_job(cutout_dirs: list[Path], out: Path, config, bootstrap_rounds: int = 1,
+              bootstrap_scenes: int = 6, bootstrap_epochs: int = 4, progress=None,
+              learn_gate: bool = False) -> dict:
+    """Train, mine hard negatives ``bootstrap_rounds`` times, retrain, and save weights with
+    their colour gate and settings. Returns a summary (numbers for the note and docs)."""
+    from dataclasses import replace
+
+    from skincal.detect.dataset import Cutouts, load_cutouts
+    from skincal.detect.detector import TaxelDetector
+    from skincal.detect.filters import RGB_THESIS, ColorGate
+    from skincal.detect.training import evaluate, save_weights, train
+
+    data = Cutouts.concatenate([load_cutouts(d) for d in cutout_dirs])
+    train_set = data.subset(data.split != "val")
+    val_set = data.subset(data.split == "val")
+    gate = ColorGate.learn(train_set.images[train_set.taxel > 0.5]) if learn_gate else RGB_THESIS
+    result = train(train_set, val_set, config, progress=progress)
+    summary = {"cutouts": len(data), "train": len(train_set), "val": len(val_set),
+               "gate": gate.__dict__, "rounds": []}
+    for round_index in range(bootstrap_rounds):
+        detector = TaxelDetector(result.network, config.network, gate=gate)
+        hard = hard_negatives(detector, config.seed + 1000 + round_index, bootstrap_scenes)
+        summary["rounds"].append({"hard_negatives": len(hard)})
+        if len(hard):
+            train_set = Cutouts.concatenate([train_set, hard])
+            result = train(train_set, val_set, replace(config, epochs=bootstrap_epochs,
+                                                       seed=config.seed + round_index + 1),
+                           network=result.network, progress=progress)
+    loss, accuracy, confusion = evaluate(result.network, val_set) if len(val_set) else (0, 0, None)
+    summary.update({"val_loss": loss, "val_accuracy": accuracy,
+                    "confusion": None if confusion is None else confusion.tolist()})
+    save_weights(result, out, meta={"color_gate": {"space": gate.space, "low": list(gate.low),
+                                                   "high": list(gate.high)},
+                                    "threshold": 0.5, "summary": summary})
+    return summary
+
+
+def _frames_of(inputs: list[Path]):
+    """(name, colour, depth or None, fx or None) for capture folders and image files."""
+    import cv2
+
+    from skincal.capture.folder import read_capture
+
+    for item in inputs:
+        item = Path(item)
+        if item.is_dir():
+            capture = read_capture(item)
+            for frame in capture.frames:
+                yield frame.name, frame.color, frame.depth, capture.intrinsics.fx
+        elif item.is_file():
+            bgr = cv2.imread(str(item), cv2.IMREAD_COLOR)
+            if bgr is None:
+                raise SkincalError("cannot read image", path=item)
+            yield item.stem, bgr[:, :, ::-1].copy(), None, None
+        else:
+            raise SkincalError("no such capture folder or image", path=item)
+
+
+def overlay(color: np.ndarray, detections) -> np.ndarray:
+    import cv2
+
+    image = np.ascontiguousarray(color[:, :, ::-1].copy())
+    for (u, v), kind in zip(detections.uv, detections.kind, strict=True):
+        colour = (60, 255, 60) if kind == "taxel" else (0, 140, 255)
+        centre = (int(round(u * 4)), int(round(v * 4)))
+        cv2.circle(image, centre, 12 if kind == "taxel" else 8, colour, 1, cv2.LINE_AA, shift=2)
+    return image
+
+
+def detect_job(inputs: list[Path], out: Path, weights: Path | None = None) -> list[dict]:
+    """``out/NNNNNN.csv`` (u,v,score,kind) and ``out/NNNNNN.png`` overlays per frame."""
+    import cv2
+
+    from skincal.detect.detector import TaxelDetector
+
+    detector = TaxelDetector.load(weights)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    report = []
+    for index, (name, color, depth, fx) in enumerate(_frames_of(inputs)):
+        found = detector.detect(color, depth, fx)
+        buffer = io.StringIO()
+        writer = csv.writer(buffer, lineterminator="\n")
+        writer.writerow(["u", "v", "score", "kind"])
+        for (u, v), s, k in zip(found.uv, found.score, found.kind, strict=True):
+            writer.writerow([f"{u:.2f}", f"{v:.2f}", f"{s:.3f}", k])
+        atomic_write_text(out / f"{index:06d}.csv", buffer.getvalue())
+        ok, png = cv2.imencode(".png", overlay(color, found))
+        atomic_write_bytes(out / f"{index:06d}.png", png.tobytes())
+        report.append({"frame": name, "taxels": int((found.kind == "taxel").sum()),
+                       "thermal": int((found.kind == "thermal").sum())})
+    if not report:
+        raise SkincalError("no frames to detect in", field="CAPTURE")
+    atomic_write_text(out / "summary.json", json.dumps(report, indent=1))
+    return report
