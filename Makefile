@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint setup system-deps clean
+.PHONY: demo test lint weights setup system-deps clean
 
 setup: $(STAMP)
 
@@ -39,9 +39,15 @@ test: system-deps $(STAMP)
 demo: system-deps $(STAMP)
 	$(BIN)/skincal demo --out demo-output
 
+# The shipped detector weights, reproduced from the twin (seeded; about 8 minutes on 2 cores).
+weights: $(STAMP)
+	$(BIN)/skincal train --twin --twin-scenes 6 --network cnn4 --optimizer adam --epochs 20 \
+	  --bootstrap 3 --bootstrap-scenes 10 --bootstrap-epochs 6 --seed 0 \
+	  --out src/skincal/detect/weights/default.pt
+
 lint: $(STAMP)
-	$(BIN)/ruff check src tests
-	$(BIN)/ruff format --check src tests
+	$(BIN)/ruff check src tests benchmarks scripts
+	$(BIN)/ruff format --check src tests benchmarks scripts
 
 clean:
 	rm -rf $(VENV) demo-output .pytest_cache

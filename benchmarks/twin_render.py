@@ -37,19 +37,28 @@ def main() -> None:
         _, truth, _ = render_capture(part, args.views, (1280, 720), seed=1)
         many = time.perf_counter() - start
         per_view = (many - one) / (args.views - 1)
-        rows.append({"part": name, "taxels": len(truth["taxels"]), "first_view_s": round(one, 3),
-                     "per_extra_view_s": round(per_view, 3),
-                     "visible_per_view": int(np.mean([len(f["visible"]) for f in truth["frames"]]))})
+        rows.append(
+            {
+                "part": name,
+                "taxels": len(truth["taxels"]),
+                "first_view_s": round(one, 3),
+                "per_extra_view_s": round(per_view, 3),
+                "visible_per_view": int(np.mean([len(f["visible"]) for f in truth["frames"]])),
+            }
+        )
     print(f"twin render, 1280x720, {os.cpu_count()} CPU cores\n")
     print("| part | taxels | first view (s, incl. scene) | each further view (s) | visible/view |")
     print("|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['part']} | {r['taxels']} | {r['first_view_s']:.2f} | "
-              f"{r['per_extra_view_s']:.2f} | {r['visible_per_view']} |")
+        print(
+            f"| {r['part']} | {r['taxels']} | {r['first_view_s']:.2f} | "
+            f"{r['per_extra_view_s']:.2f} | {r['visible_per_view']} |"
+        )
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"resolution": "1280x720", "cpu_count": os.cpu_count(),
-                               "rows": rows}, indent=1))
+    out.write_text(
+        json.dumps({"resolution": "1280x720", "cpu_count": os.cpu_count(), "rows": rows}, indent=1)
+    )
 
 
 if __name__ == "__main__":

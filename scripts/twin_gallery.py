@@ -1,6 +1,6 @@
 """Render the example figures of docs/twin.md (seeded; needs the iCub reference files).
 
-    .venv/bin/python scripts/twin_gallery.py docs/images
+.venv/bin/python scripts/twin_gallery.py docs/images
 """
 
 from __future__ import annotations
@@ -47,25 +47,37 @@ def main(out: Path) -> None:
     tiles, closeups = [], []
     for name, style, seed in GALLERY:
         part = load_part(name, robot)
-        capture, truth, views = render_capture(part, 1, (1280, 720), seed, style,
-                                               Variant(remount_mm=0.5, remount_deg=1.0))
+        capture, truth, views = render_capture(
+            part, 1, (1280, 720), seed, style, Variant(remount_mm=0.5, remount_deg=1.0)
+        )
         frame = capture.frames[0]
-        tiles.append(label(cv2.resize(frame.color, (640, 360), interpolation=cv2.INTER_AREA),
-                           f"{name} / style {style} / seed {seed}"))
+        tiles.append(
+            label(
+                cv2.resize(frame.color, (640, 360), interpolation=cv2.INTER_AREA),
+                f"{name} / style {style} / seed {seed}",
+            )
+        )
         if name in ("right_leg_lower", "torso"):
             visible = truth["frames"][0]["visible"]
             u = int(np.median([t["u"] for t in visible]))
             v = int(np.median([t["v"] for t in visible]))
-            crop = frame.color[max(0, v - 90): v + 90, max(0, u - 160): u + 160]
-            closeups.append(label(cv2.resize(crop, (640, 360), interpolation=cv2.INTER_NEAREST),
-                                  f"{name}: 320x180 px crop at full resolution"))
-            depth = frame.depth[max(0, v - 90): v + 90, max(0, u - 160): u + 160]
-            closeups.append(label(cv2.resize(depth_colour(depth), (640, 360),
-                                             interpolation=cv2.INTER_NEAREST),
-                                  f"{name}: depth of the same crop (black = no data)"))
-    grid = np.vstack([np.hstack(tiles[i:i + 2]) for i in range(0, len(tiles), 2)])
+            crop = frame.color[max(0, v - 90) : v + 90, max(0, u - 160) : u + 160]
+            closeups.append(
+                label(
+                    cv2.resize(crop, (640, 360), interpolation=cv2.INTER_NEAREST),
+                    f"{name}: 320x180 px crop at full resolution",
+                )
+            )
+            depth = frame.depth[max(0, v - 90) : v + 90, max(0, u - 160) : u + 160]
+            closeups.append(
+                label(
+                    cv2.resize(depth_colour(depth), (640, 360), interpolation=cv2.INTER_NEAREST),
+                    f"{name}: depth of the same crop (black = no data)",
+                )
+            )
+    grid = np.vstack([np.hstack(tiles[i : i + 2]) for i in range(0, len(tiles), 2)])
     cv2.imwrite(str(out / "twin_gallery.png"), grid[:, :, ::-1])
-    closeup = np.vstack([np.hstack(closeups[i:i + 2]) for i in range(0, len(closeups), 2)])
+    closeup = np.vstack([np.hstack(closeups[i : i + 2]) for i in range(0, len(closeups), 2)])
     cv2.imwrite(str(out / "twin_closeups.png"), closeup[:, :, ::-1])
 
 

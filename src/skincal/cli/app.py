@@ -316,6 +316,106 @@ def synth_cutouts_command(
     )
 
 
+@app.command("detect")
+def detect_command(
+    inputs: list[Path] = typer.Argument(..., help="capture folders and/or image files"),
+    weights: Optional[Path] = typer.Option(None, "--weights", help="default: shipped weights"),
+    out: Path = typer.Option(..., "--out", help="folder for NNNNNN.csv and NNNNNN.png"),
+) -> None:
+    """Detect taxels (and thermal pads) in every frame: CSV u,v,score,kind + overlay PNG."""
+    from skincal.pipeline.detect_jobs import detect_job
+
+    try:
+        report = detect_job(inputs, out, weights)
+    except SkincalError as exc:
+        _fail(exc)
+    taxels = sum(r["taxels"] for r in report)
+    console.print(
+        f"wrote {out}: {len(report)} frame(s), {taxels} taxels "
+        f"({', '.join(str(r['taxels']) for r in report)} per frame)"
+    )
+
+
+@app.command("train")
+def train_command(
+    out: Path = typer.Option(..., "--out", help="weights file to write (.pt)"),
+    cutouts: Optional[list[Path]] = typer.Option(
+        None, "--cutouts", help="cutout folder(s); repeat for more"
+    ),
+    twin: bool = typer.Option(False, "--twin", help="render twin cutouts first (seeded)"),
+    twin_scenes: int = typer.Option(6, "--twin-scenes", help="twin scenes per training part"),
+    network: str = typer.Option("cnn4", "--network", help="mlp, cnn1 ... cnn5"),
+    epochs: int = typer.Option(80, "--epochs"),
+    batch: int = typer.Option(32, "--batch"),
+    lr: float = typer.Option(1e-3, "--lr"),
+    optimizer: str = typer.Option("sgd", "--optimizer", help="sgd (thesis) or adam"),
+    bootstrap: int = typer.Option(1, "--bootstrap", help="hard-negative mining rounds"),
+    bootstrap_scenes: int = typer.Option(8, "--bootstrap-scenes"),
+    bootstrap_epochs: int = typer.Option(5, "--bootstrap-epochs"),
+    learn_gate: bool = typer.Option(False, "--learn-gate", help="learn the colour gate"),
+    seed: int = typer.Option(0, "--seed"),
+) -> None:
+    """Train the taxel classifier from cutout folders (the twin's or labelled photos)."""
+    import tempfile
+
+    from skincal.detect.training import TrainConfig
+    from skincal.pipeline.detect_jobs import make_twin_cutouts, train_job
+
+    folders = list(cutouts or [])
+    try:
+        with tempfile.TemporaryDirectory(prefix="skincal-cutouts-") as scratch:
+            if twin:
+                counts = make_twin_cutouts(Path(scratch) / "twin", seed, scenes=twin_scenes)
+                console.print(
+                    f"rendered {counts['patches']} twin cutouts from {counts['scenes']} scenes"
+                )
+                folders.append(Path(scratch) / "twin")
+            if not folders:
+                raise SkincalError("give --cutouts DIR and/or --twin", field="--cutouts")
+            config = TrainConfig(
+                network=network, epochs=epochs, batch=batch, lr=lr, optimizer=optimizer, seed=seed
+            )
+            summary = train_job(
+                folders,
+                out,
+                config,
+                bootstrap,
+                bootstrap_scenes,
+                bootstrap_epochs,
+                learn_gate=learn_gate,
+            )
+    except SkincalError as exc:
+        _fail(exc)
+    console.print(
+        f"wrote {out}: {network}, validation accuracy {summary['val_accuracy']:.4f} on "
+        f"{summary['val']} cutouts; hard negatives per round: "
+        f"{[r['hard_negatives'] for r in summary['rounds']]}"
+    )
+
+
+@app.command("label")
+def label_command(
+    images: list[Path] = typer.Argument(..., help="photos to label"),
+    out: Path = typer.Option(..., "--out", help="cutout folder (images/ + labels.csv)"),
+    clicks: Optional[Path] = typer.Option(
+        None, "--clicks", help="CSV image,u,v,label to apply without a window"
+    ),
+    size: int = typer.Option(16, "--size"),
+) -> None:
+    """Click taxels in real photos to make training cutouts (or apply --clicks headless)."""
+    from skincal.detect.labelling import apply_clicks, label_interactively
+
+    try:
+        saved = (
+            apply_clicks(images, clicks, out, size)
+            if clicks
+            else label_interactively(images, out, size)
+        )
+    except SkincalError as exc:
+        _fail(exc)
+    console.print(f"saved {saved} cutouts to {out}")
+
+
 @app.command("demo")
 def demo_command(
     out: Path = typer.Option(Path("demo-output"), "--out", help="folder for the demo's outputs"),

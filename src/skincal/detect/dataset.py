@@ -32,13 +32,23 @@ class Cutouts:
         return len(self.images)
 
     def subset(self, mask) -> Cutouts:
-        return Cutouts(self.images[mask], self.taxel[mask], self.thermal[mask], self.kind[mask],
-                       self.scene[mask], self.split[mask])
+        return Cutouts(
+            self.images[mask],
+            self.taxel[mask],
+            self.thermal[mask],
+            self.kind[mask],
+            self.scene[mask],
+            self.split[mask],
+        )
 
     @classmethod
     def concatenate(cls, parts: list[Cutouts]) -> Cutouts:
-        return cls(*(np.concatenate([getattr(p, f) for p in parts]) for f in
-                     ("images", "taxel", "thermal", "kind", "scene", "split")))
+        return cls(
+            *(
+                np.concatenate([getattr(p, f) for p in parts])
+                for f in ("images", "taxel", "thermal", "kind", "scene", "split")
+            )
+        )
 
 
 def _read(path: Path) -> np.ndarray:
@@ -70,7 +80,9 @@ def load_cutouts(folder: str | Path, labels: str | Path | None = None) -> Cutout
                 if not 0.0 <= value <= 1.0:
                     raise SkincalError(
                         f"label must be 0, 1 or a soft value between, got '{row['label']}'",
-                        path=csv_path, line=line, field="label",
+                        path=csv_path,
+                        line=line,
+                        field="label",
                     )
                 images.append(_read(folder / row["file"]))
                 row_kind = row.get("kind") or ("taxel" if value >= 0.5 else "other")
@@ -102,5 +114,11 @@ def load_cutouts(folder: str | Path, labels: str | Path | None = None) -> Cutout
     shapes = {im.shape for im in images}
     if len(shapes) != 1:
         raise SkincalError(f"cutouts differ in size: {sorted(shapes)}", path=folder)
-    return Cutouts(np.stack(images), np.array(taxel, np.float32), np.array(thermal, np.float32),
-                   np.array(kind), np.array(scene), np.array(split))
+    return Cutouts(
+        np.stack(images),
+        np.array(taxel, np.float32),
+        np.array(thermal, np.float32),
+        np.array(kind),
+        np.array(scene),
+        np.array(split),
+    )

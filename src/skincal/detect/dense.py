@@ -31,8 +31,9 @@ def densify(network: nn.Sequential, window: int = WINDOW) -> nn.Sequential:
         elif isinstance(layer, nn.Conv2d):
             if layer.padding not in ((0, 0), 0) or layer.stride not in ((1, 1), 1):
                 raise ValueError("densify needs unpadded stride-1 convolutions")
-            conv = nn.Conv2d(layer.in_channels, layer.out_channels, layer.kernel_size,
-                             dilation=dilation)
+            conv = nn.Conv2d(
+                layer.in_channels, layer.out_channels, layer.kernel_size, dilation=dilation
+            )
             conv.weight.data.copy_(layer.weight.data)
             conv.bias.data.copy_(layer.bias.data)
             layers.append(conv)
@@ -51,11 +52,15 @@ def densify(network: nn.Sequential, window: int = WINDOW) -> nn.Sequential:
                 raise ValueError("a linear layer must follow a flatten")
             if size > 0 and layer.in_features == channels * size * size:
                 conv = nn.Conv2d(channels, layer.out_features, size, dilation=dilation)
-                conv.weight.data.copy_(layer.weight.data.view(layer.out_features, channels, size, size))
+                conv.weight.data.copy_(
+                    layer.weight.data.view(layer.out_features, channels, size, size)
+                )
                 size = 1
             else:
                 conv = nn.Conv2d(layer.in_features, layer.out_features, 1)
-                conv.weight.data.copy_(layer.weight.data.view(layer.out_features, layer.in_features, 1, 1))
+                conv.weight.data.copy_(
+                    layer.weight.data.view(layer.out_features, layer.in_features, 1, 1)
+                )
             conv.bias.data.copy_(layer.bias.data)
             layers.append(conv)
             channels = layer.out_features
@@ -79,15 +84,20 @@ def dense_logits(dense: nn.Sequential, image: np.ndarray, window: int = WINDOW) 
 
 
 @torch.no_grad()
-def sliding_window(network: nn.Sequential, image: np.ndarray, positions: np.ndarray,
-                   batch: int = 1, window: int = WINDOW) -> np.ndarray:
+def sliding_window(
+    network: nn.Sequential,
+    image: np.ndarray,
+    positions: np.ndarray,
+    batch: int = 1,
+    window: int = WINDOW,
+) -> np.ndarray:
     """Reference: ``network`` on each window whose top-left is ``positions`` (N, 2) (x, y),
     ``batch`` windows at a time (1 = the thesis's one-by-one); returns (N, C) logits."""
     network = network.eval()
     tensor = image_tensor(image)[0]
     out = []
     for start in range(0, len(positions), batch):
-        chunk = positions[start:start + batch]
-        windows = torch.stack([tensor[:, y:y + window, x:x + window] for x, y in chunk])
+        chunk = positions[start : start + batch]
+        windows = torch.stack([tensor[:, y : y + window, x : x + window] for x, y in chunk])
         out.append(network(windows).numpy())
     return np.concatenate(out) if out else np.zeros((0, 2), np.float32)

@@ -20,6 +20,9 @@ from skincal.errors import SkincalError
 PAD_PITCH_M = 6.533e-3
 WINDOW_CENTRE = 7.5  # a 16 px window with top-left (x, y) is centred at (x + 7.5, y + 7.5)
 DEFAULT_NMS_PX = 4.0
+# NMS radius as a fraction of the pad pitch in pixels: neighbouring pads seen at 60 degrees
+# incidence are half a pitch apart in the image, so the radius must stay well below that
+NMS_PITCH_FRACTION = 0.33
 
 
 @dataclass(frozen=True)
@@ -44,7 +47,9 @@ def default_weights_path() -> Path:
     return Path(str(resources.files("skincal.detect") / "weights" / "default.pt"))
 
 
-def regions(mask: np.ndarray, margin: int = 8, min_area: int = 16) -> list[tuple[int, int, int, int]]:
+def regions(
+    mask: np.ndarray, margin: int = 8, min_area: int = 16
+) -> list[tuple[int, int, int, int]]:
     """Bounding boxes (x0, y0, x1, y1) of ``mask``'s components, grown by ``margin`` and
     merged where they overlap."""
     import cv2
@@ -54,8 +59,14 @@ def regions(mask: np.ndarray, margin: int = 8, min_area: int = 16) -> list[tuple
     boxes = []
     for x, y, bw, bh, area in stats[1:count]:
         if area >= min_area:
-            boxes.append([max(0, x - margin), max(0, y - margin),
-                          min(w, x + bw + margin), min(h, y + bh + margin)])
+            boxes.append(
+                [
+                    max(0, x - margin),
+                    max(0, y - margin),
+                    min(w, x + bw + margin),
+                    min(h, y + bh + margin),
+                ]
+            )
     merged = True
     while merged and len(boxes) > 1:
         merged = False
@@ -75,8 +86,14 @@ def regions(mask: np.ndarray, margin: int = 8, min_area: int = 16) -> list[tuple
 class TaxelDetector:
     """A trained network, densified, with its gates and peak settings."""
 
-    def __init__(self, network, name: str = "", threshold: float = 0.5,
-                 gate: ColorGate | None = RGB_THESIS, use_depth_gate: bool = True):
+    def __init__(
+        self,
+        network,
+        name: str = "",
+        threshold: float = 0.5,
+        gate: ColorGate | None = RGB_THESIS,
+        use_depth_gate: bool = True,
+    ):
         import torch
 
         from skincal.detect.dense import densify
@@ -92,6 +109,8 @@ class TaxelDetector:
     @classmethod
     def load(cls, path: str | Path | None = None, **kwargs) -> TaxelDetector:
         """Weights from ``path`` (default: the ones shipped in the package); local files only."""
+        import pickle
+
         import torch
 
         from skincal.detect.networks import build_network
@@ -103,9 +122,10 @@ class TaxelDetector:
             data = torch.load(path, map_location="cpu", weights_only=False)
             network = build_network(data["network"])
             network.load_state_dict(data["state_dict"])
-        except (KeyError, RuntimeError, EOFError, ValueError) as exc:
-            raise SkincalError(f"not skincal detector weights ({exc})", path=path,
-                               field="--weights") from None
+        except (KeyError, RuntimeError, EOFError, ValueError, pickle.UnpicklingError) as exc:
+            raise SkincalError(
+                f"not skincal detector weights ({exc})", path=path, field="--weights"
+            ) from None
         meta = data.get("meta", {})
         gate = meta.get("color_gate")
         if gate is not None and "gate" not in kwargs:
@@ -135,12 +155,13 @@ class TaxelDetector:
             # window top-left (x, y) -> centre pixel (x + 8, y + 8) on the integer grid;
             # the 0.5 px shift is added back to the sub-pixel centres
             ph, pw = probability.shape[1:]
-            scores[:, y0 + 8:y0 + 8 + ph, x0 + 8:x0 + 8 + pw] = np.maximum(
-                scores[:, y0 + 8:y0 + 8 + ph, x0 + 8:x0 + 8 + pw], probability)
+            scores[:, y0 + 8 : y0 + 8 + ph, x0 + 8 : x0 + 8 + pw] = np.maximum(
+                scores[:, y0 + 8 : y0 + 8 + ph, x0 + 8 : x0 + 8 + pw], probability
+            )
         return scores, mask
 
     def nms_radius(self, depth: np.ndarray | None, fx: float | None, mask: np.ndarray) -> float:
-        """About half the pad pitch in pixels at the skin's distance."""
+        """``NMS_PITCH_FRACTION`` of the pad pitch in pixels at the skin's distance."""
         if depth is None or fx is None:
             return DEFAULT_NMS_PX
         valid = depth[mask & (depth > 0)]
@@ -149,10 +170,11 @@ class TaxelDetector:
             z = (low + high) / 2
         else:
             z = float(np.median(valid))
-        return float(np.clip(0.5 * fx * PAD_PITCH_M / z, 2.0, 12.0))
+        return float(np.clip(NMS_PITCH_FRACTION * fx * PAD_PITCH_M / z, 2.0, 12.0))
 
-    def detect(self, color: np.ndarray, depth: np.ndarray | None = None,
-               fx: float | None = None) -> Detections:
+    def detect(
+        self, color: np.ndarray, depth: np.ndarray | None = None, fx: float | None = None
+    ) -> Detections:
         """Taxels and thermal pads in one colour image (with aligned depth when given)."""
         if color.ndim != 3 or color.shape[2] != 3 or color.dtype != np.uint8:
             raise SkincalError(f"colour must be (H, W, 3) uint8, got {color.shape} {color.dtype}")
@@ -160,7 +182,9 @@ class TaxelDetector:
         radius = self.nms_radius(depth, fx, mask)
         found = []
         for channel, kind in ((0, "taxel"), (1, "thermal")):
-            peaks = find_peaks(scores[channel], self.threshold, radius * (1.0 if channel == 0 else 0.6))
+            peaks = find_peaks(
+                scores[channel], self.threshold, radius * (1.0 if channel == 0 else 0.6)
+            )
             if not len(peaks):
                 continue
             uv = subpixel(scores[channel], peaks) - 0.5

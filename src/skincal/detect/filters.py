@@ -33,8 +33,9 @@ class ColorGate:
         return np.all((image >= low) & (image <= high), axis=-1)
 
     @classmethod
-    def learn(cls, positives: np.ndarray, space: str = "rgb", coverage: float = 0.995,
-              margin: int = 4) -> ColorGate:
+    def learn(
+        cls, positives: np.ndarray, space: str = "rgb", coverage: float = 0.995, margin: int = 4
+    ) -> ColorGate:
         """The box holding ``coverage`` of the pixels of positive cutouts (N, h, w, 3)
         around their centres, widened by ``margin``."""
         import cv2
@@ -42,7 +43,7 @@ class ColorGate:
         if len(positives) == 0:
             raise SkincalError("no positive cutouts to learn the colour gate from")
         h, w = positives.shape[1:3]
-        centre = positives[:, h // 2 - 2: h // 2 + 2, w // 2 - 2: w // 2 + 2].reshape(-1, 3)
+        centre = positives[:, h // 2 - 2 : h // 2 + 2, w // 2 - 2 : w // 2 + 2].reshape(-1, 3)
         if space == "hsv":
             centre = cv2.cvtColor(centre[None].astype(np.uint8), cv2.COLOR_RGB2HSV)[0]
         tail = (1 - coverage) / 2 * 100
@@ -54,8 +55,9 @@ class ColorGate:
 RGB_THESIS = ColorGate()
 
 
-def depth_range_auto(depth: np.ndarray, min_m: float = 0.15, max_m: float = 1.2,
-                     margin_m: float = 0.08) -> tuple[float, float]:
+def depth_range_auto(
+    depth: np.ndarray, min_m: float = 0.15, max_m: float = 1.2, margin_m: float = 0.08
+) -> tuple[float, float]:
     """The nearest strong mode of the depth histogram, +- ``margin_m``: the skin is the
     surface the camera was pointed at, nearer than the room behind it."""
     valid = depth[(depth > min_m) & (depth < max_m)]
@@ -77,8 +79,13 @@ def depth_gate(depth: np.ndarray, depth_range: tuple[float, float] | None = None
     return (depth >= low) & (depth <= high)
 
 
-def candidate_mask(color: np.ndarray, depth: np.ndarray | None, gate: ColorGate = RGB_THESIS,
-                   depth_range: tuple[float, float] | None = None, grow_px: int = 10) -> np.ndarray:
+def candidate_mask(
+    color: np.ndarray,
+    depth: np.ndarray | None,
+    gate: ColorGate = RGB_THESIS,
+    depth_range: tuple[float, float] | None = None,
+    grow_px: int = 10,
+) -> np.ndarray:
     """Pixels the dense pass must cover: colour gate AND depth gate (holes allowed), grown
     by ``grow_px`` so windows around pads whose centre fails the gate are still evaluated."""
     import cv2

@@ -39,36 +39,79 @@ def mlp() -> nn.Sequential:
 
 def cnn1() -> nn.Sequential:
     """1 convolution + 3 fully connected layers."""
-    return nn.Sequential(Normalise(), nn.Conv2d(3, 8, 5), nn.ReLU(), nn.MaxPool2d(2), nn.Flatten(),
-                         *_fc([8 * 6 * 6, 64, 32, 2]))
+    return nn.Sequential(
+        Normalise(),
+        nn.Conv2d(3, 8, 5),
+        nn.ReLU(),
+        nn.MaxPool2d(2),
+        nn.Flatten(),
+        *_fc([8 * 6 * 6, 64, 32, 2]),
+    )
 
 
 def cnn2() -> nn.Sequential:
     """LeNet-like: 2 convolutions with pooling, then fully connected layers."""
-    return nn.Sequential(Normalise(), nn.Conv2d(3, 6, 5), nn.ReLU(), nn.MaxPool2d(2),
-                         nn.Conv2d(6, 16, 5), nn.ReLU(), nn.MaxPool2d(2), nn.Flatten(),
-                         *_fc([16 * 1 * 1, 32, 16, 2]))
+    return nn.Sequential(
+        Normalise(),
+        nn.Conv2d(3, 6, 5),
+        nn.ReLU(),
+        nn.MaxPool2d(2),
+        nn.Conv2d(6, 16, 5),
+        nn.ReLU(),
+        nn.MaxPool2d(2),
+        nn.Flatten(),
+        *_fc([16 * 1 * 1, 32, 16, 2]),
+    )
 
 
 def cnn3() -> nn.Sequential:
     """2 convolutions, other kernels and channels than CNN2."""
-    return nn.Sequential(Normalise(), nn.Conv2d(3, 16, 3), nn.ReLU(), nn.MaxPool2d(2),
-                         nn.Conv2d(16, 32, 3), nn.ReLU(), nn.MaxPool2d(2), nn.Flatten(),
-                         *_fc([32 * 2 * 2, 64, 32, 2]))
+    return nn.Sequential(
+        Normalise(),
+        nn.Conv2d(3, 16, 3),
+        nn.ReLU(),
+        nn.MaxPool2d(2),
+        nn.Conv2d(16, 32, 3),
+        nn.ReLU(),
+        nn.MaxPool2d(2),
+        nn.Flatten(),
+        *_fc([32 * 2 * 2, 64, 32, 2]),
+    )
 
 
 def cnn4() -> nn.Sequential:
     """3 convolutions + 3 fully connected layers."""
-    return nn.Sequential(Normalise(), nn.Conv2d(3, 16, 3), nn.ReLU(), nn.Conv2d(16, 32, 3), nn.ReLU(),
-                         nn.MaxPool2d(2), nn.Conv2d(32, 32, 3), nn.ReLU(), nn.MaxPool2d(2),
-                         nn.Flatten(), *_fc([32 * 2 * 2, 64, 32, 2]))
+    return nn.Sequential(
+        Normalise(),
+        nn.Conv2d(3, 16, 3),
+        nn.ReLU(),
+        nn.Conv2d(16, 32, 3),
+        nn.ReLU(),
+        nn.MaxPool2d(2),
+        nn.Conv2d(32, 32, 3),
+        nn.ReLU(),
+        nn.MaxPool2d(2),
+        nn.Flatten(),
+        *_fc([32 * 2 * 2, 64, 32, 2]),
+    )
 
 
 def cnn5() -> nn.Sequential:
     """4 convolutions + 3 fully connected layers."""
-    return nn.Sequential(Normalise(), nn.Conv2d(3, 16, 3), nn.ReLU(), nn.Conv2d(16, 16, 3), nn.ReLU(),
-                         nn.MaxPool2d(2), nn.Conv2d(16, 32, 3), nn.ReLU(), nn.Conv2d(32, 32, 3),
-                         nn.ReLU(), nn.Flatten(), *_fc([32 * 2 * 2, 64, 32, 2]))
+    return nn.Sequential(
+        Normalise(),
+        nn.Conv2d(3, 16, 3),
+        nn.ReLU(),
+        nn.Conv2d(16, 16, 3),
+        nn.ReLU(),
+        nn.MaxPool2d(2),
+        nn.Conv2d(16, 32, 3),
+        nn.ReLU(),
+        nn.Conv2d(32, 32, 3),
+        nn.ReLU(),
+        nn.Flatten(),
+        *_fc([32 * 2 * 2, 64, 32, 2]),
+    )
 
 
 NETWORKS = {"mlp": mlp, "cnn1": cnn1, "cnn2": cnn2, "cnn3": cnn3, "cnn4": cnn4, "cnn5": cnn5}
@@ -78,8 +121,9 @@ def build_network(name: str) -> nn.Sequential:
     from skincal.errors import SkincalError
 
     if name not in NETWORKS:
-        raise SkincalError(f"unknown network '{name}'; networks: {', '.join(NETWORKS)}",
-                           field="--network")
+        raise SkincalError(
+            f"unknown network '{name}'; networks: {', '.join(NETWORKS)}", field="--network"
+        )
     return NETWORKS[name]()
 
 

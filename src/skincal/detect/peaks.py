@@ -10,7 +10,9 @@ def find_peaks(score: np.ndarray, threshold: float, radius_px: float) -> np.ndar
     """(N, 2) integer (x, y) of local maxima above ``threshold``, no two closer than
     ``radius_px`` (greedy, highest first). "Nothing found" is an empty (0, 2) array."""
     size = int(2 * np.ceil(radius_px) + 1)
-    local = (score == ndimage.maximum_filter(score, size=size, mode="constant")) & (score > threshold)
+    local = (score == ndimage.maximum_filter(score, size=size, mode="constant")) & (
+        score > threshold
+    )
     ys, xs = np.nonzero(local)
     if not len(xs):
         return np.zeros((0, 2), dtype=int)
@@ -44,5 +46,7 @@ def subpixel(score: np.ndarray, peaks: np.ndarray, half: int = 2) -> np.ndarray:
         weights = np.clip(patch - 0.5 * patch.max(), 0, None)
         yy, xx = np.mgrid[y0:y1, x0:x1]
         total = weights.sum()
-        out[k] = (x, y) if total <= 0 else ((weights * xx).sum() / total, (weights * yy).sum() / total)
+        out[k] = (
+            (x, y) if total <= 0 else ((weights * xx).sum() / total, (weights * yy).sum() / total)
+        )
     return out

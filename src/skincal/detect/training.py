@@ -59,12 +59,16 @@ def evaluate(network: nn.Module, cutouts: Cutouts, thermal_weight: float = 0.5):
     x, y = _tensors(cutouts)
     network.eval()
     with torch.no_grad():
-        logits = torch.cat([network(x[i:i + 2048]) for i in range(0, len(x), 2048)])
+        logits = torch.cat([network(x[i : i + 2048]) for i in range(0, len(x), 2048)])
     loss = _loss(logits, y, thermal_weight).item()
     predicted = (logits[:, 0] > 0).numpy()
     truth = y[:, 0].numpy() >= 0.5  # soft near-miss labels count by their side of 0.5
-    confusion = np.array([[np.sum(~predicted & ~truth), np.sum(predicted & ~truth)],
-                          [np.sum(~predicted & truth), np.sum(predicted & truth)]])
+    confusion = np.array(
+        [
+            [np.sum(~predicted & ~truth), np.sum(predicted & ~truth)],
+            [np.sum(~predicted & truth), np.sum(predicted & truth)],
+        ]
+    )
     return loss, float((predicted == truth).mean()), confusion
 
 
@@ -73,22 +77,34 @@ def _loss(logits, y, thermal_weight):
     return bce(logits[:, 0], y[:, 0]) + thermal_weight * bce(logits[:, 1], y[:, 1])
 
 
-def train(train_set: Cutouts, val_set: Cutouts | None, config: TrainConfig,
-          network: nn.Module | None = None, progress=None) -> TrainResult:
+def train(
+    train_set: Cutouts,
+    val_set: Cutouts | None,
+    config: TrainConfig,
+    network: nn.Module | None = None,
+    progress=None,
+) -> TrainResult:
     """Train ``config.network`` (or continue ``network``); seeded, CPU."""
     torch.manual_seed(config.seed)
     generator = torch.Generator().manual_seed(config.seed)
     network = network or build_network(config.network)
     if config.optimizer == "sgd":
-        optimiser = torch.optim.SGD(network.parameters(), lr=config.lr, momentum=config.momentum,
-                                    weight_decay=config.weight_decay)
+        optimiser = torch.optim.SGD(
+            network.parameters(),
+            lr=config.lr,
+            momentum=config.momentum,
+            weight_decay=config.weight_decay,
+        )
     elif config.optimizer == "adam":
-        optimiser = torch.optim.Adam(network.parameters(), lr=config.lr,
-                                     weight_decay=config.weight_decay)
+        optimiser = torch.optim.Adam(
+            network.parameters(), lr=config.lr, weight_decay=config.weight_decay
+        )
     else:
         from skincal.errors import SkincalError
 
-        raise SkincalError(f"unknown optimizer '{config.optimizer}' (sgd or adam)", field="--optimizer")
+        raise SkincalError(
+            f"unknown optimizer '{config.optimizer}' (sgd or adam)", field="--optimizer"
+        )
     x, y = _tensors(train_set)
     result = TrainResult(network, config)
     for epoch in range(config.epochs):
@@ -96,7 +112,7 @@ def train(train_set: Cutouts, val_set: Cutouts | None, config: TrainConfig,
         order = torch.randperm(len(x), generator=generator)
         total = 0.0
         for start in range(0, len(x), config.batch):
-            index = order[start:start + config.batch]
+            index = order[start : start + config.batch]
             xb = _augment(x[index], generator) if config.augment else x[index]
             loss = _loss(network(xb), y[index], config.thermal_weight)
             optimiser.zero_grad()
@@ -121,6 +137,13 @@ def save_weights(result: TrainResult, path, meta: dict | None = None) -> None:
     from skincal.fileio import atomic_write_bytes
 
     buffer = io.BytesIO()
-    torch.save({"network": result.config.network, "state_dict": result.network.state_dict(),
-                "config": result.config.__dict__, "meta": meta or {}}, buffer)
+    torch.save(
+        {
+            "network": result.config.network,
+            "state_dict": result.network.state_dict(),
+            "config": result.config.__dict__,
+            "meta": meta or {},
+        },
+        buffer,
+    )
     atomic_write_bytes(path, buffer.getvalue())

@@ -16,15 +16,18 @@ from skincal.fileio import atomic_write_bytes, atomic_write_text
 TRAINING_PARTS = ("demo", "right_leg_lower", "left_leg_upper", "torso", "right_foot")
 HELD_OUT_PARTS = ("left_leg_lower", "right_leg_upper", "left_forearm", "right_forearm")
 MATCH_PX = 3.0
+HARD_REPEAT = 3
 
 
-def make_twin_cutouts(out: Path, seed: int = 0, parts=TRAINING_PARTS, scenes: int = 4,
-                      views: int = 2) -> dict:
+def make_twin_cutouts(
+    out: Path, seed: int = 0, parts=TRAINING_PARTS, scenes: int = 4, views: int = 2
+) -> dict:
     from skincal.pipeline.synth_jobs import synth_cutouts
     from skincal.synth.styles import TRAINING_STYLES
 
-    return synth_cutouts(out, list(parts), scenes, views, [(1280, 720), (848, 480)], 16, seed,
-                         list(TRAINING_STYLES))
+    return synth_cutouts(
+        out, list(parts), scenes, views, [(1280, 720), (848, 480)], 16, seed, list(TRAINING_STYLES)
+    )
 
 
 def match(detected_uv: np.ndarray, truth_uv: np.ndarray, radius: float = MATCH_PX):
@@ -35,8 +38,9 @@ def match(detected_uv: np.ndarray, truth_uv: np.ndarray, radius: float = MATCH_P
         return np.zeros((0, 3))
     pairs = []
     tree = cKDTree(truth_uv)
-    for i, (d, j) in enumerate(zip(*tree.query(detected_uv, k=3, distance_upper_bound=radius),
-                                   strict=True)):
+    for i, (d, j) in enumerate(
+        zip(*tree.query(detected_uv, k=3, distance_upper_bound=radius), strict=True)
+    ):
         for dist, idx in zip(np.atleast_1d(d), np.atleast_1d(j), strict=True):
             if np.isfinite(dist):
                 pairs.append((i, idx, dist))
@@ -63,10 +67,19 @@ def hard_negatives(detector, seed: int, scenes: int, parts=TRAINING_PARTS, size:
     for k in range(scenes):
         part = load_part(parts[k % len(parts)])
         style = TRAINING_STYLES[k % len(TRAINING_STYLES)]
-        capture, truth, _ = render_capture(part, 2, (848, 480), int(rng.integers(1 << 31)), style,
-                                           Variant(remount_mm=0.5, remount_deg=1.0))
+        resolution = (1280, 720) if k % 3 else (848, 480)  # mostly the resolution used
+        capture, truth, _ = render_capture(
+            part,
+            2,
+            resolution,
+            int(rng.integers(1 << 31)),
+            style,
+            Variant(remount_mm=0.5, remount_deg=1.0),
+        )
         for frame, truth_frame in zip(capture.frames, truth["frames"], strict=True):
-            found = detector.detect(frame.color, frame.depth, capture.intrinsics.fx).of_kind("taxel")
+            found = detector.detect(frame.color, frame.depth, capture.intrinsics.fx).of_kind(
+                "taxel"
+            )
             truth_uv = np.array([[v["u"], v["v"]] for v in truth_frame["visible"]]).reshape(-1, 2)
             matched = match(found.uv, truth_uv)
             false = np.setdiff1d(np.arange(len(found)), matched[:, 0].astype(int))
@@ -75,14 +88,74 @@ def hard_negatives(detector, seed: int, scenes: int, parts=TRAINING_PARTS, size:
                 if patch is not None:
                     images.append(patch)
     n = len(images)
-    return Cutouts(np.array(images, dtype=np.uint8).reshape(n, size, size, 3), np.zeros(n, np.float32),
-                   np.zeros(n, np.float32), np.full(n, "hard"), np.full(n, "bootstrap"),
-                   np.full(n, "train"))
+    return Cutouts(
+        np.array(images, dtype=np.uint8).reshape(n, size, size, 3),
+        np.zeros(n, np.float32),
+        np.zeros(n, np.float32),
+        np.full(n, "hard"),
+        np.full(n, "bootstrap"),
+        np.full(n, "train"),
+    )
 
 
-def train_job(cutout_dirs: list[Path], out: Path, config, bootstrap_rounds: int = 1,
-              bootstrap_scenes: int = 6, bootstrap_epochs: int = 4, progress=None,
-              learn_gate: bool = False) -> dict:
+def frame_scores(detector, frames) -> np.ndarray:
+    """(K, 4) per threshold of THRESHOLDS: matched-good, good, matched-any, detections."""
+    totals = np.zeros((len(THRESHOLDS), 4))
+    for frame, seen, fx in frames:
+        found = detector.detect(frame.color, frame.depth, fx).of_kind("taxel")
+        good = np.array([[v["u"], v["v"]] for v in seen["visible"] if v["incidence_deg"] <= 60])
+        everything = np.array([[v["u"], v["v"]] for v in seen["visible"]])
+        for k, t in enumerate(THRESHOLDS):
+            uv = found.uv[found.score > t]
+            totals[k] += [
+                len(match(uv, good.reshape(-1, 2))),
+                len(good),
+                len(match(uv, everything.reshape(-1, 2))),
+                len(uv),
+            ]
+    return totals
+
+
+def choose_threshold(detector, seed: int, scenes: int = 4) -> float:
+    """The score threshold with the best F1 on freshly rendered training-part frames."""
+    from skincal.synth.parts import load_part
+    from skincal.synth.styles import TRAINING_STYLES
+    from skincal.synth.twin import Variant, render_capture
+
+    rng = np.random.default_rng(seed)
+    frames = []
+    for k in range(scenes):
+        part = load_part(TRAINING_PARTS[1 + k % (len(TRAINING_PARTS) - 1)])
+        capture, truth, _ = render_capture(
+            part,
+            1,
+            (1280, 720),
+            int(rng.integers(1 << 31)),
+            TRAINING_STYLES[k % len(TRAINING_STYLES)],
+            Variant(remount_mm=0.5, remount_deg=1.0),
+        )
+        frames.append((capture.frames[0], truth["frames"][0], capture.intrinsics.fx))
+    detector.threshold = min(THRESHOLDS)
+    totals = frame_scores(detector, frames)
+    recall = totals[:, 0] / np.maximum(totals[:, 1], 1)
+    precision = totals[:, 2] / np.maximum(totals[:, 3], 1)
+    f1 = 2 * recall * precision / np.maximum(recall + precision, 1e-9)
+    return float(THRESHOLDS[int(np.argmax(f1))])
+
+
+THRESHOLDS = np.round(np.arange(0.3, 0.96, 0.05), 2)
+
+
+def train_job(
+    cutout_dirs: list[Path],
+    out: Path,
+    config,
+    bootstrap_rounds: int = 1,
+    bootstrap_scenes: int = 6,
+    bootstrap_epochs: int = 4,
+    progress=None,
+    learn_gate: bool = False,
+) -> dict:
     """Train, mine hard negatives ``bootstrap_rounds`` times, retrain, and save weights with
     their colour gate and settings. Returns a summary (numbers for the note and docs)."""
     from dataclasses import replace
@@ -97,23 +170,48 @@ def train_job(cutout_dirs: list[Path], out: Path, config, bootstrap_rounds: int 
     val_set = data.subset(data.split == "val")
     gate = ColorGate.learn(train_set.images[train_set.taxel > 0.5]) if learn_gate else RGB_THESIS
     result = train(train_set, val_set, config, progress=progress)
-    summary = {"cutouts": len(data), "train": len(train_set), "val": len(val_set),
-               "gate": gate.__dict__, "rounds": []}
+    summary = {
+        "cutouts": len(data),
+        "train": len(train_set),
+        "val": len(val_set),
+        "gate": gate.__dict__,
+        "rounds": [],
+    }
     for round_index in range(bootstrap_rounds):
         detector = TaxelDetector(result.network, config.network, gate=gate)
         hard = hard_negatives(detector, config.seed + 1000 + round_index, bootstrap_scenes)
         summary["rounds"].append({"hard_negatives": len(hard)})
         if len(hard):
-            train_set = Cutouts.concatenate([train_set, hard])
-            result = train(train_set, val_set, replace(config, epochs=bootstrap_epochs,
-                                                       seed=config.seed + round_index + 1),
-                           network=result.network, progress=progress)
+            # hard negatives are few next to the rest: repeat them so each round counts
+            train_set = Cutouts.concatenate([train_set] + [hard] * HARD_REPEAT)
+            result = train(
+                train_set,
+                val_set,
+                replace(config, epochs=bootstrap_epochs, seed=config.seed + round_index + 1),
+                network=result.network,
+                progress=progress,
+            )
+    threshold = choose_threshold(
+        TaxelDetector(result.network, config.network, gate=gate), config.seed + 2000
+    )
+    summary["threshold"] = threshold
     loss, accuracy, confusion = evaluate(result.network, val_set) if len(val_set) else (0, 0, None)
-    summary.update({"val_loss": loss, "val_accuracy": accuracy,
-                    "confusion": None if confusion is None else confusion.tolist()})
-    save_weights(result, out, meta={"color_gate": {"space": gate.space, "low": list(gate.low),
-                                                   "high": list(gate.high)},
-                                    "threshold": 0.5, "summary": summary})
+    summary.update(
+        {
+            "val_loss": loss,
+            "val_accuracy": accuracy,
+            "confusion": None if confusion is None else confusion.tolist(),
+        }
+    )
+    save_weights(
+        result,
+        out,
+        meta={
+            "color_gate": {"space": gate.space, "low": list(gate.low), "high": list(gate.high)},
+            "threshold": threshold,
+            "summary": summary,
+        },
+    )
     return summary
 
 
@@ -169,8 +267,13 @@ def detect_job(inputs: list[Path], out: Path, weights: Path | None = None) -> li
         atomic_write_text(out / f"{index:06d}.csv", buffer.getvalue())
         ok, png = cv2.imencode(".png", overlay(color, found))
         atomic_write_bytes(out / f"{index:06d}.png", png.tobytes())
-        report.append({"frame": name, "taxels": int((found.kind == "taxel").sum()),
-                       "thermal": int((found.kind == "thermal").sum())})
+        report.append(
+            {
+                "frame": name,
+                "taxels": int((found.kind == "taxel").sum()),
+                "thermal": int((found.kind == "thermal").sum()),
+            }
+        )
     if not report:
         raise SkincalError("no frames to detect in", field="CAPTURE")
     atomic_write_text(out / "summary.json", json.dumps(report, indent=1))

@@ -59,7 +59,18 @@ def synth_capture(
     return truth
 
 
-CUTOUT_KINDS = ("taxel", "near", "thermal", "pcb", "edge", "offset", "glare", "background")
+CUTOUT_KINDS = (
+    "taxel",
+    "near",
+    "thermal",
+    "pcb",
+    "edge",
+    "corner",
+    "gap",
+    "offset",
+    "glare",
+    "background",
+)
 NEAR_SIGMA_PX = 1.0  # soft label exp(-d^2 / 2 sigma^2) of a window d px off a taxel centre
 
 
@@ -149,13 +160,27 @@ def synth_cutouts(
                 near_pad = cv2.dilate(
                     (view.taxel_mask >= 0).astype(np.uint8), np.ones((3, 3), np.uint8)
                 )
+                # corners of modules: skin pixels with much shell around them, which look
+                # like a lone pad to a small window
+                skin_share = cv2.blur(view.skin_mask.astype(np.float32), (9, 9))
+                corner = view.skin_mask & (skin_share < 0.55) & (view.taxel_mask < 0)
+                around = cv2.dilate(view.skin_mask.astype(np.uint8), np.ones((17, 17), np.uint8))
                 pools = {
                     "pcb": skin & ~edge & ~near_pad.astype(bool),
                     "edge": edge,
+                    "corner": corner,
+                    "gap": around.astype(bool) & ~view.skin_mask,
                     "glare": view.saturated & view.skin_mask,
                     "background": ~cv2.dilate(view.skin_mask.astype(np.uint8), kernel).astype(bool),
                 }
-                shares = {"pcb": 0.3, "edge": 0.15, "glare": 0.1, "background": 0.45}
+                shares = {
+                    "pcb": 0.25,
+                    "edge": 0.15,
+                    "corner": 0.15,
+                    "gap": 0.1,
+                    "glare": 0.1,
+                    "background": 0.25,
+                }
                 for kind, pool in pools.items():
                     ys, xs = np.nonzero(pool)
                     if not len(xs):

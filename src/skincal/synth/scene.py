@@ -88,7 +88,9 @@ def build_scene(part, sheet: SkinSheet, look, rng: np.random.Generator) -> TwinS
     # around a limb)
     k = np.arange(400) + 0.5
     polar, azimuth = np.arccos(1 - 2 * k / 400), np.pi * (1 + 5**0.5) * k
-    candidates = np.c_[np.sin(polar) * np.cos(azimuth), np.sin(polar) * np.sin(azimuth), np.cos(polar)]
+    candidates = np.c_[
+        np.sin(polar) * np.cos(azimuth), np.sin(polar) * np.sin(azimuth), np.cos(polar)
+    ]
     facing = (sheet.truth_normals @ candidates.T > 0.6).sum(axis=0)
     outward = candidates[int(np.argmax(facing))]
     spread = taxels - centre

@@ -3,8 +3,8 @@
 Every module's outline (shrunk to leave the gap between modules) is subdivided and its vertices
 are moved to the closest point of the shell plus the PCB thickness along the shell's normal, so
 the flexible PCB follows the shell. Each vertex keeps its flat pad-offset coordinates, which the
-renderer interpolates to draw pads and traces. Pad centres are draped the same way: that is
-where the ground truth says the taxels are.
+renderer interpolates to draw pads and traces. The ground truth of a pad is the point of the
+rendered sheet at the pad centre's coordinates, with that triangle's normal.
 """
 
 from __future__ import annotations
@@ -107,24 +107,48 @@ def build_skin_sheet(
         pad_thermal[module] = np.array([k is PadKind.THERMAL for k in geometry.kinds])
         pad_radius[module] = geometry.radii_gui * geometry.gui_unit_m
         rgb[module] = (module_rgb or {}).get(module, skin_green(rng))
-    # truth: draped pad centres, in the model's row order
-    rows_T = np.array([model.placements[int(m)].T_frame_module for m in model.module_ids])
-    offsets = np.array(
-        [pad_uv[int(m)][p] for m, p in zip(model.module_ids, model.pads, strict=True)]
-    )
-    flat_pads = np.einsum("nij,nj->ni", rows_T[:, :3, :2], offsets) + rows_T[:, :3, 3]
-    closest, normals = _drape(flat_pads, scene)
-    sign = np.where(np.einsum("ij,ij->i", normals, rows_T[:, :3, 2]) < 0, -1.0, 1.0)[:, None]
-    normals = normals * sign
+    vertices_all = np.vstack(vertices)
+    faces_all = np.vstack(faces)
+    uv_all = np.vstack(uvs)
+    face_module_all = np.concatenate(face_module)
+    # truth: each pad centre on the sheet exactly as rendered (its uv located in the sheet's
+    # triangles, the draped vertices interpolated), so pixels, depth and truth agree
+    positions = np.zeros((len(model.module_ids), 3))
+    normals = np.zeros((len(model.module_ids), 3))
+    for module in np.unique(model.module_ids):
+        rows = np.flatnonzero(model.module_ids == module)
+        module_faces = faces_all[face_module_all == module]
+        a, b, c = (uv_all[module_faces[:, k]] for k in range(3))
+        q = pad_uv[int(module)][model.pads[rows]]
+        # barycentric coordinates of every pad in every face of the module
+        v0, v1 = b - a, c - a
+        d = v0[:, 0] * v1[:, 1] - v0[:, 1] * v1[:, 0]
+        rel = q[:, None, :] - a[None]
+        w1 = (rel[..., 0] * v1[None, :, 1] - rel[..., 1] * v1[None, :, 0]) / d[None]
+        w2 = (v0[None, :, 0] * rel[..., 1] - v0[None, :, 1] * rel[..., 0]) / d[None]
+        w0 = 1 - w1 - w2
+        inside = np.minimum(np.minimum(w0, w1), w2)
+        face = np.argmax(inside, axis=1)  # the containing face (or the nearest, at an edge)
+        k = np.arange(len(rows))
+        tri = vertices_all[module_faces[face]]
+        positions[rows] = (
+            w0[k, face, None] * tri[:, 0]
+            + w1[k, face, None] * tri[:, 1]
+            + w2[k, face, None] * tri[:, 2]
+        )
+        n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        module_normal = model.placements[int(module)].T_frame_module[:3, 2]
+        normals[rows] = n * np.where(n @ module_normal < 0, -1.0, 1.0)[:, None]
     return SkinSheet(
-        vertices=np.vstack(vertices),
-        faces=np.vstack(faces),
-        uv=np.vstack(uvs),
-        face_module=np.concatenate(face_module),
+        vertices=vertices_all,
+        faces=faces_all,
+        uv=uv_all,
+        face_module=face_module_all,
         pad_uv=pad_uv,
         pad_thermal=pad_thermal,
         pad_radius_m=pad_radius,
-        truth_positions=closest + normals * PCB_THICKNESS_M,
-        truth_normals=normals / np.linalg.norm(normals, axis=1, keepdims=True),
+        truth_positions=positions,
+        truth_normals=normals,
         rgb=rgb,
     )

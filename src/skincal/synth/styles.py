@@ -58,9 +58,17 @@ STYLES: dict[str, StyleRanges] = {
         exposure=(0.45, 0.7), read_noise=(2.5, 5.0), shot_noise=(0.05, 0.1), jpeg_probability=0.6
     ),
     # kept out of the detector's training: its benchmark measures on looks it never saw
-    "mixed": StyleRanges(exposure=(0.7, 1.2), specular=(0.2, 0.5), pad_specular=(0.4, 1.0),
-                         shininess=(40.0, 120.0), side_light=(0.2, 0.6), blur_px=(0.6, 1.1),
-                         clutter=(4, 10), green_clutter_probability=0.6, jpeg_probability=0.5),
+    "mixed": StyleRanges(
+        exposure=(0.7, 1.2),
+        specular=(0.2, 0.5),
+        pad_specular=(0.4, 1.0),
+        shininess=(40.0, 120.0),
+        side_light=(0.2, 0.6),
+        blur_px=(0.6, 1.1),
+        clutter=(4, 10),
+        green_clutter_probability=0.6,
+        jpeg_probability=0.5,
+    ),
 }
 TRAINING_STYLES = ("default", "lab", "clutter", "dim")
 

@@ -1,0 +1,171 @@
+"""Detector benchmark on twin frames from parts, styles and seeds never used in training.
+
+    .venv/bin/python benchmarks/detector.py [--frames-per-part 4]
+        [--out benchmarks/results/detector.json]
+
+Accuracy (recall of visible taxels at incidence <= 60 degrees, precision against all visible
+taxels, median centre error, matching within 3 px) of the shipped detector and of the LoG
+baseline; speed per 1280x720 frame of the dense pass, of the thesis-style sliding window (each
+candidate pixel's window through the same network, one window at a time) and of the batched
+sliding window, all in this one run on this machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from skincal.detect.baseline import log_blobs
+from skincal.detect.dense import sliding_window
+from skincal.detect.detector import TaxelDetector
+from skincal.pipeline.detect_jobs import HELD_OUT_PARTS, match
+from skincal.synth.parts import load_part
+from skincal.synth.twin import Variant, render_capture
+
+TEST_STYLES = ("mixed", "glare")
+ONE_BY_ONE_SAMPLE = 3000  # windows timed one at a time; the full count is extrapolated
+
+
+def frames(per_part: int):
+    for k, name in enumerate(HELD_OUT_PARTS):
+        part = load_part(name)
+        for j in range(per_part):
+            style = TEST_STYLES[j % len(TEST_STYLES)]
+            capture, truth, views = render_capture(
+                part,
+                1,
+                (1280, 720),
+                50_000 + 97 * k + j,
+                style,
+                Variant(remount_mm=0.5, remount_deg=1.0),
+            )
+            yield name, style, capture.frames[0], truth["frames"][0], capture.intrinsics, views[0]
+
+
+def score(found, seen):
+    good = np.array(
+        [[v["u"], v["v"]] for v in seen["visible"] if v["incidence_deg"] <= 60]
+    ).reshape(-1, 2)
+    everything = np.array([[v["u"], v["v"]] for v in seen["visible"]]).reshape(-1, 2)
+    recall_pairs = match(found.uv, good)
+    precision_pairs = match(found.uv, everything)
+    return len(recall_pairs), len(good), len(precision_pairs), len(found), list(recall_pairs[:, 2])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--frames-per-part", type=int, default=4)
+    parser.add_argument("--out", default="benchmarks/results/detector.json")
+    args = parser.parse_args()
+    torch.set_num_threads(os.cpu_count() or 1)
+    detector = TaxelDetector.load()
+    totals = {m: np.zeros(4) for m in ("dense", "log")}
+    errors = {m: [] for m in totals}
+    by_style = {}
+    timing = {"dense": [], "sliding_one_by_one": [], "sliding_batched": [], "windows": []}
+    glare_misses = []
+    for index, (_part, style, frame, seen, intrinsics, view) in enumerate(
+        frames(args.frames_per_part)
+    ):
+        start = time.perf_counter()
+        found = detector.detect(frame.color, frame.depth, intrinsics.fx).of_kind("taxel")
+        timing["dense"].append(time.perf_counter() - start)
+        baseline = log_blobs(frame.color, frame.depth)
+        for method, result in (("dense", found), ("log", baseline)):
+            tp_r, n_good, tp_p, n_found, err = score(result, seen)
+            totals[method] += [tp_r, n_good, tp_p, n_found]
+            errors[method] += err
+            if method == "dense":
+                s = by_style.setdefault(style, np.zeros(4))
+                s += [tp_r, n_good, tp_p, n_found]
+        # which missed taxels sat under glare
+        good = [v for v in seen["visible"] if v["incidence_deg"] <= 60]
+        pairs = match(found.uv, np.array([[v["u"], v["v"]] for v in good]).reshape(-1, 2))
+        missed = set(range(len(good))) - set(pairs[:, 1].astype(int).tolist())
+        for i in missed:
+            x, y = int(round(good[i]["u"])), int(round(good[i]["v"]))
+            glare_misses.append(
+                bool(view.saturated[max(0, y - 3) : y + 4, max(0, x - 3) : x + 4].any())
+            )
+        if index < 2:  # the sliding windows are slow: time them on two frames
+            _, mask = detector.score_maps(frame.color, frame.depth)
+            ys, xs = np.nonzero(mask[8:-7, 8:-7])
+            positions = np.c_[xs, ys]
+            timing["windows"].append(len(positions))
+            sample = positions[
+                np.random.default_rng(0).permutation(len(positions))[:ONE_BY_ONE_SAMPLE]
+            ]
+            start = time.perf_counter()
+            sliding_window(detector.network, frame.color, sample, batch=1)
+            per_window = (time.perf_counter() - start) / len(sample)
+            timing["sliding_one_by_one"].append(per_window * len(positions))
+            start = time.perf_counter()
+            sliding_window(detector.network, frame.color, positions, batch=4096)
+            timing["sliding_batched"].append(time.perf_counter() - start)
+    results = {}
+    for method in totals:
+        tp_r, n_good, tp_p, n_found = totals[method]
+        results[method] = {
+            "recall": tp_r / max(1, n_good),
+            "precision": tp_p / max(1, n_found),
+            "median_error_px": float(np.median(errors[method])) if errors[method] else None,
+            "visible_taxels": int(n_good),
+            "detections": int(n_found),
+        }
+    styles = {
+        s: {"recall": v[0] / max(1, v[1]), "precision": v[2] / max(1, v[3])}
+        for s, v in by_style.items()
+    }
+    speed = {k: float(np.mean(v)) for k, v in timing.items() if v}
+    speed["speedup_vs_one_by_one"] = speed["sliding_one_by_one"] / speed["dense"]
+    speed["speedup_vs_batched"] = speed["sliding_batched"] / speed["dense"]
+    summary = {
+        "parts": HELD_OUT_PARTS,
+        "styles": TEST_STYLES,
+        "frames": len(timing["dense"]),
+        "cpu_count": os.cpu_count(),
+        "accuracy": results,
+        "by_style": styles,
+        "speed_s": speed,
+        "missed_under_glare": float(np.mean(glare_misses)) if glare_misses else 0.0,
+        "network": detector.name,
+    }
+    print(
+        f"detector benchmark: {summary['frames']} held-out 1280x720 frames "
+        f"({', '.join(HELD_OUT_PARTS)}; "
+        f"styles {', '.join(TEST_STYLES)}), {os.cpu_count()} CPU cores\n"
+    )
+    print("| method | recall | precision | median centre error (px) |")
+    print("|---|---|---|---|")
+    for method, r in results.items():
+        label = {"dense": f"{detector.name} dense (shipped)", "log": "LoG blobs (baseline)"}[method]
+        error = "-" if r["median_error_px"] is None else f"{r['median_error_px']:.2f}"
+        print(f"| {label} | {r['recall']:.4f} | {r['precision']:.4f} | {error} |")
+    print("\n| style | recall | precision |\n|---|---|---|")
+    for style, r in styles.items():
+        print(f"| {style} | {r['recall']:.4f} | {r['precision']:.4f} |")
+    print("\n| per 1280x720 frame | seconds |\n|---|---|")
+    print(f"| dense pass (gates + network + peaks) | {speed['dense']:.3f} |")
+    print(
+        f"| sliding window, one window at a time (thesis; {ONE_BY_ONE_SAMPLE} timed, "
+        f"{int(speed['windows'])} windows extrapolated) | {speed['sliding_one_by_one']:.1f} |"
+    )
+    print(f"| sliding window, batched 4096 | {speed['sliding_batched']:.2f} |")
+    print(
+        f"\ndense is {speed['speedup_vs_one_by_one']:.0f}x faster than one-by-one, "
+        f"{speed['speedup_vs_batched']:.1f}x faster than batched; "
+        f"{100 * summary['missed_under_glare']:.0f}% of missed taxels sat under saturated glare"
+    )
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(summary, indent=1))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,94 @@
+"""Dense evaluation equals the window-by-window classifier; peaks recover drawn disks."""
+
+import numpy as np
+import pytest
+import torch
+
+from skincal.detect.baseline import log_blobs
+from skincal.detect.dense import dense_logits, densify, sliding_window
+from skincal.detect.filters import ColorGate, depth_range_auto
+from skincal.detect.networks import NETWORKS
+from skincal.detect.peaks import find_peaks, subpixel
+
+
+@pytest.mark.parametrize("name", sorted(NETWORKS))
+def test_dense_pass_equals_sliding_window(name):
+    torch.manual_seed(1)
+    network = NETWORKS[name]().eval()
+    for p in network.parameters():  # non-trivial weights, not just the initialisation
+        p.data.normal_(0, 0.2)
+    image = np.random.default_rng(2).integers(0, 256, (37, 45, 3), dtype=np.uint8)
+    dense = dense_logits(densify(network), image)
+    assert dense.shape == (2, 37 - 15, 45 - 15)
+    ys, xs = np.mgrid[0 : dense.shape[1], 0 : dense.shape[2]]
+    positions = np.c_[xs.ravel(), ys.ravel()]
+    one_by_one = sliding_window(network, image, positions[:50], batch=1)
+    batched = sliding_window(network, image, positions, batch=128)
+    scale = max(1.0, np.abs(batched).max())
+    np.testing.assert_allclose(dense.reshape(2, -1).T, batched, atol=1e-4 * scale)
+    np.testing.assert_allclose(one_by_one, batched[:50], atol=1e-4 * scale)
+
+
+def blob_image(centres, shape=(60, 80), sigma=1.6):
+    yy, xx = np.mgrid[0 : shape[0], 0 : shape[1]]
+    image = np.zeros(shape)
+    for x, y in centres:
+        image += np.exp(-((xx - x) ** 2 + (yy - y) ** 2) / (2 * sigma**2))
+    return image
+
+
+def test_peaks_recover_blobs_at_known_subpixel_positions():
+    centres = np.array([[10.3, 12.7], [30.5, 40.2], [55.8, 20.1], [70.2, 50.6]])
+    score = blob_image(centres)
+    peaks = find_peaks(score, 0.5, 4.0)
+    assert len(peaks) == len(centres)
+    found = subpixel(score, peaks)
+    for c in centres:
+        assert np.min(np.linalg.norm(found - c, axis=1)) < 0.12
+
+
+def test_nothing_found_is_an_empty_array():
+    peaks = find_peaks(np.zeros((20, 20)), 0.5, 3.0)
+    assert peaks.shape == (0, 2)
+    assert subpixel(np.zeros((20, 20)), peaks).shape == (0, 2)
+
+
+def test_nms_keeps_the_stronger_of_two_close_peaks():
+    score = blob_image([[20, 20]]) + 0.8 * blob_image([[23, 20]])
+    assert len(find_peaks(score, 0.3, 4.0)) == 1
+    assert len(find_peaks(score, 0.3, 1.0)) >= 1
+
+
+def test_colour_gate_thesis_box_and_learning():
+    gate = ColorGate()
+    colours = np.array([[[40, 120, 60], [100, 120, 60], [40, 200, 60], [0, 52, 14]]], np.uint8)
+    assert gate.mask(colours).tolist() == [[True, False, False, True]]
+    rng = np.random.default_rng(0)
+    positives = np.zeros((200, 16, 16, 3), np.uint8)
+    positives[..., 0] = rng.integers(20, 40, (200, 16, 16))
+    positives[..., 1] = rng.integers(100, 140, (200, 16, 16))
+    positives[..., 2] = rng.integers(50, 70, (200, 16, 16))
+    learned = ColorGate.learn(positives, margin=0)
+    assert learned.low[1] >= 95 and learned.high[1] <= 145
+    assert ColorGate("hsv", (35, 50, 40), (90, 255, 255)).mask(colours)[0, 0]
+
+
+def test_automatic_depth_range_finds_the_near_surface():
+    depth = np.full((100, 100), 1.3, np.float32)
+    depth[30:70, 30:70] = 0.42
+    low, high = depth_range_auto(depth)
+    assert low < 0.42 < high < 1.0
+
+
+def test_log_baseline_finds_drawn_disks():
+    import cv2
+
+    image = np.zeros((80, 100, 3), np.uint8)
+    image[:] = (30, 90, 50)  # PCB green, inside the thesis gate
+    centres = [(20, 20), (50, 40), (80, 60)]
+    for x, y in centres:
+        cv2.circle(image, (x, y), 3, (60, 170, 90), -1)
+    found = log_blobs(image)
+    assert len(found) == 3
+    for c in centres:
+        assert np.min(np.linalg.norm(found.uv - np.array(c), axis=1)) <= 1.0

@@ -1,0 +1,133 @@
+"""The shipped detector on twin renders, the training tools, labelling and the command."""
+
+import csv
+
+import numpy as np
+import pytest
+import torch
+
+from skincal.detect.dataset import load_cutouts
+from skincal.detect.detector import Detections, TaxelDetector, default_weights_path
+from skincal.detect.labelling import apply_clicks
+from skincal.detect.training import TrainConfig, save_weights, train
+from skincal.errors import SkincalError
+from skincal.pipeline.detect_jobs import match
+
+
+@pytest.fixture(scope="module")
+def detector():
+    return TaxelDetector.load()
+
+
+def test_shipped_weights_load_from_the_package(detector):
+    assert default_weights_path().stat().st_size < 1_000_000
+    assert detector.name
+
+
+def test_detector_finds_twin_taxels(detector):
+    from skincal.synth.parts import load_part
+    from skincal.synth.twin import render_capture
+
+    capture, truth, _ = render_capture(load_part("demo"), 2, (1280, 720), seed=9001, style="mixed")
+    recalls, precisions, errors = [], [], []
+    for frame, seen in zip(capture.frames, truth["frames"], strict=True):
+        found = detector.detect(frame.color, frame.depth, capture.intrinsics.fx).of_kind("taxel")
+        good = np.array([[v["u"], v["v"]] for v in seen["visible"] if v["incidence_deg"] <= 60])
+        everything = np.array([[v["u"], v["v"]] for v in seen["visible"]])
+        recalls.append(len(match(found.uv, good)) / len(good))
+        precisions.append(len(match(found.uv, everything)) / max(1, len(found)))
+        errors += list(match(found.uv, good)[:, 2])
+    assert np.mean(recalls) > 0.9 and np.mean(precisions) > 0.9
+    assert np.median(errors) < 0.8
+
+
+def test_empty_scene_gives_no_detections(detector):
+    found = detector.detect(np.full((120, 160, 3), 200, np.uint8))
+    assert isinstance(found, Detections) and found.uv.shape == (0, 2)
+    with pytest.raises(SkincalError, match="uint8"):
+        detector.detect(np.zeros((10, 10), np.float32))
+
+
+def test_bad_weights_file(tmp_path):
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(SkincalError, match="weights"):
+        TaxelDetector.load(bad)
+    with pytest.raises(SkincalError, match="not found"):
+        TaxelDetector.load(tmp_path / "absent.pt")
+
+
+def test_training_learns_and_weights_round_trip(tmp_path):
+    from skincal.pipeline.synth_jobs import synth_cutouts
+
+    synth_cutouts(
+        tmp_path / "cuts", ["demo"], scenes_per_part=3, views=1, resolution=(640, 480), seed=3
+    )
+    data = load_cutouts(tmp_path / "cuts")
+    train_set, val_set = data.subset(data.split == "train"), data.subset(data.split == "val")
+    result = train(train_set, val_set, TrainConfig(network="cnn2", epochs=4, optimizer="adam"))
+    assert result.train_loss[-1] < result.train_loss[0]
+    assert result.val_accuracy[-1] > 0.8
+    save_weights(result, tmp_path / "w.pt")
+    loaded = TaxelDetector.load(tmp_path / "w.pt")
+    x = torch.rand(4, 3, 16, 16) * 255
+    assert torch.allclose(loaded.network(x), result.network(x))
+
+
+def test_thesis_folder_layout_and_bad_labels(tmp_path):
+    import cv2
+
+    for label in ("1", "0"):
+        (tmp_path / "thesis" / label).mkdir(parents=True)
+        for k in range(3):
+            cv2.imwrite(
+                str(tmp_path / "thesis" / label / f"{k}.png"), np.zeros((16, 16, 3), np.uint8)
+            )
+    data = load_cutouts(tmp_path / "thesis")
+    assert len(data) == 6 and data.taxel.sum() == 3
+    (tmp_path / "bad").mkdir()
+    (tmp_path / "bad" / "labels.csv").write_text("file,label\nx.png,yes\n")
+    with pytest.raises(SkincalError) as info:
+        load_cutouts(tmp_path / "bad")
+    assert info.value.line == 2 and info.value.field == "label"
+
+
+def test_headless_labelling(tmp_path):
+    import cv2
+
+    image = np.zeros((60, 80, 3), np.uint8)
+    cv2.circle(image, (30, 30), 4, (90, 170, 60), -1)
+    path = tmp_path / "photo.png"
+    cv2.imwrite(str(path), image)
+    clicks = tmp_path / "clicks.csv"
+    clicks.write_text("image,u,v,label\nphoto.png,30,30,1\nphoto.png,60,20,0\nphoto.png,2,2,1\n")
+    saved = apply_clicks([path], clicks, tmp_path / "labels")
+    assert saved == 2  # the click at the border cannot give a whole cutout
+    rows = list(csv.DictReader((tmp_path / "labels" / "labels.csv").open()))
+    assert [r["label"] for r in rows] == ["1", "0"]
+    data = load_cutouts(tmp_path / "labels")
+    assert data.images.shape == (2, 16, 16, 3)
+    assert data.images[0, 8, 8, 1] > 150  # the disk is at the cutout's centre
+    (tmp_path / "clicks2.csv").write_text("image,u,v,label\nother.png,1,1,1\n")
+    with pytest.raises(SkincalError, match="not among the inputs"):
+        apply_clicks([path], tmp_path / "clicks2.csv", tmp_path / "labels")
+
+
+def test_detect_command_writes_csv_and_overlays(tmp_path):
+    from typer.testing import CliRunner
+
+    from skincal.cli.app import app
+    from skincal.pipeline.synth_jobs import synth_capture
+
+    synth_capture(tmp_path / "cap", "demo", views=2, resolution=(640, 480), seed=5)
+    result = CliRunner().invoke(
+        app, ["detect", str(tmp_path / "cap"), "--out", str(tmp_path / "det")]
+    )
+    assert result.exit_code == 0, result.stdout
+    rows = (tmp_path / "det" / "000000.csv").read_text().splitlines()
+    assert rows[0] == "u,v,score,kind" and len(rows) > 10
+    assert (tmp_path / "det" / "000001.png").exists()
+    result = CliRunner().invoke(
+        app, ["detect", str(tmp_path / "nothing"), "--out", str(tmp_path / "d2")]
+    )
+    assert result.exit_code == 2
