@@ -65,6 +65,9 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(os.cpu_count() or 1)
     detector = TaxelDetector.load()
+    warm = np.zeros((720, 1280, 3), np.uint8)
+    warm[300:420, 500:700] = (40, 120, 60)
+    detector.detect(warm)  # the first call pays torch's one-off start-up
     totals = {m: np.zeros(4) for m in ("dense", "log")}
     errors = {m: [] for m in totals}
     by_style = {}

@@ -18,6 +18,29 @@ from torch import nn
 from skincal.detect.networks import WINDOW, Normalise
 
 
+class DilatedMaxPool(nn.Module):
+    """Stride-1 max-pool of a k x k kernel with dilation d, as elementwise maxima of shifted
+    views (torch's dilated max_pool2d is several times slower on the CPU)."""
+
+    def __init__(self, kernel: int, dilation: int):
+        super().__init__()
+        self.kernel = kernel
+        self.dilation = dilation
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        reach = (self.kernel - 1) * self.dilation
+        h, w = x.shape[-2] - reach, x.shape[-1] - reach
+        rows = None
+        for i in range(self.kernel):
+            part = x[..., i * self.dilation : i * self.dilation + h, :]
+            rows = part if rows is None else torch.maximum(rows, part)
+        out = None
+        for j in range(self.kernel):
+            part = rows[..., j * self.dilation : j * self.dilation + w]
+            out = part if out is None else torch.maximum(out, part)
+        return out
+
+
 def densify(network: nn.Sequential, window: int = WINDOW) -> nn.Sequential:
     """A fully convolutional copy of ``network`` (weights shared by value, not trained)."""
     layers: list[nn.Module] = []
@@ -42,7 +65,7 @@ def densify(network: nn.Sequential, window: int = WINDOW) -> nn.Sequential:
         elif isinstance(layer, nn.MaxPool2d):
             k = layer.kernel_size if isinstance(layer.kernel_size, int) else layer.kernel_size[0]
             s = layer.stride if isinstance(layer.stride, int) else layer.stride[0]
-            layers.append(nn.MaxPool2d(k, stride=1, dilation=dilation))
+            layers.append(DilatedMaxPool(k, dilation))
             dilation *= s
             size = (size - k) // s + 1
         elif isinstance(layer, nn.Flatten):
