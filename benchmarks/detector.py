@@ -24,7 +24,7 @@ import torch
 from skincal.detect.baseline import log_blobs
 from skincal.detect.dense import sliding_window
 from skincal.detect.detector import TaxelDetector
-from skincal.pipeline.detect_jobs import HELD_OUT_PARTS, match
+from skincal.pipeline.detect_jobs import HELD_OUT_PARTS, evaluate_frame, match
 from skincal.synth.parts import load_part
 from skincal.synth.twin import Variant, render_capture
 
@@ -46,16 +46,6 @@ def frames(per_part: int):
                 Variant(remount_mm=0.5, remount_deg=1.0),
             )
             yield name, style, capture.frames[0], truth["frames"][0], capture.intrinsics, views[0]
-
-
-def score(found, seen):
-    good = np.array(
-        [[v["u"], v["v"]] for v in seen["visible"] if v["incidence_deg"] <= 60]
-    ).reshape(-1, 2)
-    everything = np.array([[v["u"], v["v"]] for v in seen["visible"]]).reshape(-1, 2)
-    recall_pairs = match(found.uv, good)
-    precision_pairs = match(found.uv, everything)
-    return len(recall_pairs), len(good), len(precision_pairs), len(found), list(recall_pairs[:, 2])
 
 
 def main() -> None:
@@ -81,7 +71,7 @@ def main() -> None:
         timing["dense"].append(time.perf_counter() - start)
         baseline = log_blobs(frame.color, frame.depth)
         for method, result in (("dense", found), ("log", baseline)):
-            tp_r, n_good, tp_p, n_found, err = score(result, seen)
+            tp_r, n_good, tp_p, n_found, err = evaluate_frame(result.uv, seen)
             totals[method] += [tp_r, n_good, tp_p, n_found]
             errors[method] += err
             if method == "dense":

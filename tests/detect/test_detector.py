@@ -11,7 +11,7 @@ from skincal.detect.detector import Detections, TaxelDetector, default_weights_p
 from skincal.detect.labelling import apply_clicks
 from skincal.detect.training import TrainConfig, save_weights, train
 from skincal.errors import SkincalError
-from skincal.pipeline.detect_jobs import match
+from skincal.pipeline.detect_jobs import evaluate_frame
 
 
 @pytest.fixture(scope="module")
@@ -32,11 +32,10 @@ def test_detector_finds_twin_taxels(detector):
     recalls, precisions, errors = [], [], []
     for frame, seen in zip(capture.frames, truth["frames"], strict=True):
         found = detector.detect(frame.color, frame.depth, capture.intrinsics.fx).of_kind("taxel")
-        good = np.array([[v["u"], v["v"]] for v in seen["visible"] if v["incidence_deg"] <= 60])
-        everything = np.array([[v["u"], v["v"]] for v in seen["visible"]])
-        recalls.append(len(match(found.uv, good)) / len(good))
-        precisions.append(len(match(found.uv, everything)) / max(1, len(found)))
-        errors += list(match(found.uv, good)[:, 2])
+        hits, good, right, n_found, frame_errors = evaluate_frame(found.uv, seen)
+        recalls.append(hits / good)
+        precisions.append(right / max(1, n_found))
+        errors += frame_errors
     assert np.mean(recalls) > 0.9 and np.mean(precisions) > 0.9
     assert np.median(errors) < 0.8
 

@@ -1,10 +1,10 @@
 """``skincal demo``: the embedded default, on the project's own demo part (no ../shared).
 
-Until the image pipeline lands (twin, detector, calibrate), the demo runs the model stage end
-to end: the demo layout is wrapped on its cylinder shell; module frames are given with
-scrambled x axes (as URDF frames are: only the normal and centre can be trusted); skincal
-resolves every module's in-plane angle from the layout, writes the positions file and sidecar,
-lints it against the layout, plots it, and measures the result against the exact construction.
+Until calibration lands, the demo runs the stages that exist, each measured against truth:
+the model (the demo layout wrapped on its cylinder shell, module frames given with scrambled x
+axes as URDF frames are; skincal resolves every in-plane angle from the layout, writes the
+positions file and sidecar, lints and plots them), then the twin (a rendered RGB-D capture of
+the part) and the detector (taxels found in every view, compared with the twin's truth).
 """
 
 from __future__ import annotations
@@ -52,6 +52,7 @@ def run_demo(out: str | Path, seed: int = 7) -> list[str]:
         model_from_positions(read_positions(positions_path), layout),
     )
     serious = [f for f in report.findings if f.severity.value == "error"]
+    detection = _detect_on_twin(out, seed)
     return [
         f"skincal demo: part '{layout.name}' ({len(layout.modules)} modules, "
         f"{model.n_taxels} taxels) on a {DEMO_RADIUS_M * 1e3:.0f} mm cylinder shell",
@@ -61,6 +62,32 @@ def run_demo(out: str | Path, seed: int = 7) -> list[str]:
         f"median {np.median(errors_mm):.4f} mm",
         f"lint of the written file against the layout: {len(serious)} error(s)",
         f"wrote {positions_path}, {sidecar}, {out / 'demo_part.png'}, {out / 'demo_part.html'}",
-        "calibration from RGB-D images (twin, detector, calibrate) is not built yet: "
+        f"twin capture: {detection['views']} views 1280x720 in {out / 'capture'}; detector: "
+        f"recall {detection['recall']:.3f}, precision {detection['precision']:.3f}, median "
+        f"centre error {detection['error_px']:.2f} px ({out / 'detections'})",
+        "calibration from the images (lift, fuse, identify, anchor) is not built yet: "
         "see the issues",
     ]
+
+
+def _detect_on_twin(out: Path, seed: int) -> dict:
+    from skincal.pipeline.detect_jobs import detect_job, evaluate_frame
+    from skincal.pipeline.synth_jobs import synth_capture
+
+    truth = synth_capture(out / "capture", "demo", views=2, seed=seed, style="lab")
+    detect_job([out / "capture"], out / "detections")
+    totals = np.zeros(4)
+    errors = []
+    for index, seen in enumerate(truth["frames"]):
+        rows = (out / "detections" / f"{index:06d}.csv").read_text().splitlines()[1:]
+        uv = np.array([[float(v) for v in r.split(",")[:2]] for r in rows if r.endswith("taxel")])
+        *counts, frame_errors = evaluate_frame(uv.reshape(-1, 2), seen)
+        totals += counts
+        errors += frame_errors
+    hits, good, matched_any, found = totals
+    return {
+        "views": len(truth["frames"]),
+        "recall": hits / max(1, good),
+        "precision": matched_any / max(1, found),
+        "error_px": float(np.median(errors)) if errors else float("nan"),
+    }

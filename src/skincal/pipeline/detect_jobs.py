@@ -54,6 +54,18 @@ def match(detected_uv: np.ndarray, truth_uv: np.ndarray, radius: float = MATCH_P
     return np.array(out).reshape(-1, 3)
 
 
+def evaluate_frame(uv: np.ndarray, seen: dict, max_incidence_deg: float = 60.0):
+    """Detections ``uv`` (N, 2) against one truth frame: (matched good, good, matched any,
+    detections, centre errors). Recall counts visible taxels up to ``max_incidence_deg``;
+    precision counts a detection right when it matches any visible taxel."""
+    good = np.array(
+        [[v["u"], v["v"]] for v in seen["visible"] if v["incidence_deg"] <= max_incidence_deg]
+    ).reshape(-1, 2)
+    everything = np.array([[v["u"], v["v"]] for v in seen["visible"]]).reshape(-1, 2)
+    pairs = match(uv, good)
+    return len(pairs), len(good), len(match(uv, everything)), len(uv), list(pairs[:, 2])
+
+
 def hard_negatives(detector, seed: int, scenes: int, parts=TRAINING_PARTS, size: int = 16):
     """False detections on freshly rendered training scenes, as negative cutouts."""
     from skincal.detect.dataset import Cutouts
@@ -103,16 +115,8 @@ def frame_scores(detector, frames) -> np.ndarray:
     totals = np.zeros((len(THRESHOLDS), 4))
     for frame, seen, fx in frames:
         found = detector.detect(frame.color, frame.depth, fx).of_kind("taxel")
-        good = np.array([[v["u"], v["v"]] for v in seen["visible"] if v["incidence_deg"] <= 60])
-        everything = np.array([[v["u"], v["v"]] for v in seen["visible"]])
         for k, t in enumerate(THRESHOLDS):
-            uv = found.uv[found.score > t]
-            totals[k] += [
-                len(match(uv, good.reshape(-1, 2))),
-                len(good),
-                len(match(uv, everything.reshape(-1, 2))),
-                len(uv),
-            ]
+            totals[k] += evaluate_frame(found.uv[found.score > t], seen)[:4]
     return totals
 
 
