@@ -83,6 +83,41 @@ def regions(
     return [tuple(int(v) for v in b) for b in boxes]
 
 
+def dense_skin_regions(
+    uv,
+    kind,
+    mask,
+    depth,
+    pitch_px,
+    jump_m: float = 0.01,
+    min_taxels: int = 3,
+    min_density: float = 0.15,
+) -> np.ndarray:
+    """(N,) bool: detections in gated regions that look like skin.
+
+    The gated area is cut along depth jumps (a green object behind the part is another
+    surface), and a region must hold taxel detections as densely as a skin sheet does (a
+    module holds 10 taxels in about 7.6 pitch^2): green clutter and textures hold a few.
+    """
+    import cv2
+
+    d = depth.astype(np.float32)
+    jump = np.zeros(mask.shape, bool)
+    for dy, dx in ((0, 1), (1, 0)):
+        a, b = d[: d.shape[0] - dy, : d.shape[1] - dx], d[dy:, dx:]
+        edge = (a > 0) & (b > 0) & (np.abs(a - b) > jump_m)
+        jump[: d.shape[0] - dy, : d.shape[1] - dx] |= edge
+    count, labels = cv2.connectedComponents((mask & ~jump).astype(np.uint8), connectivity=4)
+    ij = np.clip(np.round(uv).astype(int), 0, [mask.shape[1] - 1, mask.shape[0] - 1])
+    region = labels[ij[:, 1], ij[:, 0]]
+    areas = np.bincount(labels.ravel(), minlength=count)
+    taxels = np.bincount(region[kind == "taxel"], minlength=count)
+    density = taxels / np.maximum(areas / pitch_px**2, 1e-9)
+    good = (taxels >= min_taxels) & (density >= min_density)
+    good[0] = True  # outside every region (detections on a jump pixel): no evidence either way
+    return good[region]
+
+
 class TaxelDetector:
     """A trained network, densified, with its gates and peak settings."""
 
@@ -93,18 +128,18 @@ class TaxelDetector:
         threshold: float = 0.5,
         gate: ColorGate | None = RGB_THESIS,
         use_depth_gate: bool = True,
+        region_filter: bool = True,
     ):
-        import torch
 
         from skincal.detect.dense import densify
 
-        torch.set_num_threads(max(1, torch.get_num_threads()))
         self.network = network.eval()
         self.dense = densify(self.network)
         self.name = name
         self.threshold = threshold
         self.gate = gate
         self.use_depth_gate = use_depth_gate
+        self.region_filter = region_filter
 
     @classmethod
     def load(cls, path: str | Path | None = None, **kwargs) -> TaxelDetector:
@@ -192,6 +227,9 @@ class TaxelDetector:
         if not found:
             return Detections.empty()
         uv, score, kind = (np.concatenate(c) for c in zip(*found, strict=True))
+        if self.region_filter and depth is not None:
+            keep = dense_skin_regions(uv, kind, mask, depth, radius / NMS_PITCH_FRACTION)
+            uv, score, kind = uv[keep], score[keep], kind[keep]
         # a pad is one kind: where a taxel and a thermal peak coincide, the stronger one wins
         keep = np.ones(len(uv), bool)
         taxels = np.flatnonzero(kind == "taxel")
