@@ -118,7 +118,7 @@ def test_detect_command_writes_csv_and_overlays(tmp_path):
     from skincal.cli.app import app
     from skincal.pipeline.synth_jobs import synth_capture
 
-    synth_capture(tmp_path / "cap", "demo", views=2, resolution=(640, 480), seed=5)
+    synth_capture(tmp_path / "cap", "demo", views=2, resolution=(1280, 720), seed=5)
     result = CliRunner().invoke(
         app, ["detect", str(tmp_path / "cap"), "--out", str(tmp_path / "det")]
     )
