@@ -37,6 +37,8 @@ RobotOpt = typer.Option(None, "--robot", help="icub-models robot name (default i
 UrdfOpt = typer.Option(None, "--urdf", help="a URDF file instead of --robot")
 LinkOpt = typer.Option(None, "--link", help="link whose frame the model is expressed in")
 PositionsOpt = typer.Option(None, "--positions", help="a taxel positions file")
+MirrorFromOpt = typer.Option(None, "--mirror-from", help="opposite-side link")
+MirrorIniOpt = typer.Option(None, "--mirror-ini", help="opposite-side .ini")
 PatternOpt = typer.Option(
     r"^(?P<prefix>.+)_skin_(?P<module>\d+)$",
     "--frame-pattern",
@@ -89,8 +91,8 @@ def model_show(
     urdf: Optional[Path] = UrdfOpt,
     link: Optional[str] = LinkOpt,
     positions: Optional[Path] = PositionsOpt,
-    mirror_from: Optional[str] = typer.Option(None, "--mirror-from", help="opposite-side link"),
-    mirror_ini: Optional[Path] = typer.Option(None, "--mirror-ini", help="opposite-side .ini"),
+    mirror_from: Optional[str] = MirrorFromOpt,
+    mirror_ini: Optional[Path] = MirrorIniOpt,
     frame_pattern: str = PatternOpt,
 ) -> None:
     """Print a summary of a skin model."""
@@ -137,8 +139,8 @@ def model_export(
     urdf: Optional[Path] = UrdfOpt,
     link: Optional[str] = LinkOpt,
     positions: Optional[Path] = PositionsOpt,
-    mirror_from: Optional[str] = typer.Option(None, "--mirror-from", help="opposite-side link"),
-    mirror_ini: Optional[Path] = typer.Option(None, "--mirror-ini", help="opposite-side .ini"),
+    mirror_from: Optional[str] = MirrorFromOpt,
+    mirror_ini: Optional[Path] = MirrorIniOpt,
     frame_pattern: str = PatternOpt,
     out: Path = typer.Option(..., "--out", help="positions file to write (+ .taxels.csv)"),
     rows: Optional[int] = typer.Option(
@@ -175,8 +177,8 @@ def model_plot(
     urdf: Optional[Path] = UrdfOpt,
     link: Optional[str] = LinkOpt,
     positions: Optional[Path] = PositionsOpt,
-    mirror_from: Optional[str] = typer.Option(None, "--mirror-from", help="opposite-side link"),
-    mirror_ini: Optional[Path] = typer.Option(None, "--mirror-ini", help="opposite-side .ini"),
+    mirror_from: Optional[str] = MirrorFromOpt,
+    mirror_ini: Optional[Path] = MirrorIniOpt,
     frame_pattern: str = PatternOpt,
     out: Path = typer.Option(..., "--out", help="FILE.png (2D layout + 3D view) or FILE.html"),
 ) -> None:

@@ -3,6 +3,7 @@ from a positions file, and mirrored to the other body side."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -334,19 +335,7 @@ def model_from_positions(
         )
         for module, fit in fits.items()
     }
-    return SkinModel(
-        model.frame,
-        model.taxel_ids,
-        model.module_ids,
-        model.pads,
-        model.positions,
-        normals,
-        model.thermal,
-        sources,
-        placements,
-        model.findings,
-        model.part,
-    )
+    return replace(model, normals=normals, sources=sources, placements=placements)
 
 
 def fit_modules(model: SkinModel, by_id, geometry: ModuleGeometry, mesh=None) -> dict:

@@ -10,7 +10,7 @@ Modules without a twin are reported and not placed.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -182,16 +182,4 @@ def mirror_model(
             f.check == "module-sets-differ" and set(f.triangles) <= set(pairing.unpaired_target)
         )
     ]
-    return SkinModel(
-        model.frame,
-        model.taxel_ids,
-        model.module_ids,
-        model.pads,
-        model.positions,
-        model.normals,
-        model.thermal,
-        model.sources,
-        model.placements,
-        tuple(kept) + tuple(findings),
-        model.part,
-    )
+    return replace(model, findings=tuple(kept) + tuple(findings))

@@ -8,7 +8,7 @@ module: its pose and how it was obtained.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -103,19 +103,7 @@ class SkinModel:
         return self.positions[rows[0]]
 
     def with_findings(self, findings) -> SkinModel:
-        return SkinModel(
-            self.frame,
-            self.taxel_ids,
-            self.module_ids,
-            self.pads,
-            self.positions,
-            self.normals,
-            self.thermal,
-            self.sources,
-            self.placements,
-            tuple(self.findings) + tuple(findings),
-            self.part,
-        )
+        return replace(self, findings=tuple(self.findings) + tuple(findings))
 
     def to_positions_file(self, n_rows: int | None = None, centre_pad: int = 3) -> PositionsFile:
         """The model as a positions file: one row per taxel id, zero rows elsewhere.
