@@ -18,6 +18,7 @@ ALLOWED = {
     "identify": {"model", "geometry"},
     "anchor": {"model", "recon", "geometry"},
     "evaluate": {"model", "geometry"},
+    "cli": {"pipeline"},
 }
 SHARED = {"errors", "fileio", "data"}  # lowest-level modules every layer may use
 

@@ -183,8 +183,7 @@ def model_plot(
     out: Path = typer.Option(..., "--out", help="FILE.png (2D layout + 3D view) or FILE.html"),
 ) -> None:
     """Plot the layout (module outlines, module and taxel ids) and the 3D model."""
-    from skincal.pipeline.model_jobs import build_model
-    from skincal.report.model_plot import plot_model
+    from skincal.pipeline.model_jobs import build_model, plot_model
 
     if out.suffix.lower() not in (".png", ".html"):
         _fail(SkincalError("must end in .png or .html", path=out, field="--out"))
@@ -254,8 +253,7 @@ def synth_capture_command(
     out: Path = typer.Option(..., "--out", help="capture folder to write"),
 ) -> None:
     """Render a twin capture (capture folder + truth.json)."""
-    from skincal.pipeline.synth_jobs import synth_capture
-    from skincal.synth.twin import Variant, parse_resolution
+    from skincal.pipeline.synth_jobs import Variant, parse_resolution, synth_capture
 
     try:
         truth = synth_capture(
@@ -296,8 +294,7 @@ def synth_cutouts_command(
     seed: int = typer.Option(0, "--seed"),
 ) -> None:
     """Write a labelled cutout dataset with scene-level train/val splits."""
-    from skincal.pipeline.synth_jobs import synth_cutouts
-    from skincal.synth.twin import parse_resolution
+    from skincal.pipeline.synth_jobs import parse_resolution, synth_cutouts
 
     try:
         counts = synth_cutouts(
@@ -360,8 +357,7 @@ def train_command(
     """Train the taxel classifier from cutout folders (the twin's or labelled photos)."""
     import tempfile
 
-    from skincal.detect.training import TrainConfig
-    from skincal.pipeline.detect_jobs import make_twin_cutouts, train_job
+    from skincal.pipeline.detect_jobs import TrainConfig, make_twin_cutouts, train_job
 
     folders = list(cutouts or [])
     try:
@@ -405,14 +401,10 @@ def label_command(
     size: int = typer.Option(16, "--size"),
 ) -> None:
     """Click taxels in real photos to make training cutouts (or apply --clicks headless)."""
-    from skincal.detect.labelling import apply_clicks, label_interactively
+    from skincal.pipeline.detect_jobs import label_job
 
     try:
-        saved = (
-            apply_clicks(images, clicks, out, size)
-            if clicks
-            else label_interactively(images, out, size)
-        )
+        saved = label_job(images, out, clicks, size)
     except SkincalError as exc:
         _fail(exc)
     console.print(f"saved {saved} cutouts to {out}")

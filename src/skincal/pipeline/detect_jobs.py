@@ -12,6 +12,16 @@ import numpy as np
 from skincal.errors import SkincalError
 from skincal.fileio import atomic_write_bytes, atomic_write_text
 
+
+def __getattr__(name):
+    # TrainConfig lives with the training code, which imports torch; load it only when asked
+    if name == "TrainConfig":
+        from skincal.detect.training import TrainConfig
+
+        return TrainConfig
+    raise AttributeError(name)
+
+
 # The detector is trained on these parts and styles; its benchmark uses the others.
 TRAINING_PARTS = ("demo", "right_leg_lower", "left_leg_upper", "torso", "right_foot")
 HELD_OUT_PARTS = ("left_leg_lower", "right_leg_upper", "left_forearm", "right_forearm")
@@ -282,3 +292,12 @@ def detect_job(inputs: list[Path], out: Path, weights: Path | None = None) -> li
         raise SkincalError("no frames to detect in", field="CAPTURE")
     atomic_write_text(out / "summary.json", json.dumps(report, indent=1))
     return report
+
+
+def label_job(images: list[Path], out: Path, clicks: Path | None = None, size: int = 16) -> int:
+    """Label photos: from a clicks CSV (headless), else in a window. Returns cutouts saved."""
+    from skincal.detect.labelling import apply_clicks, label_interactively
+
+    if clicks is not None:
+        return apply_clicks(images, clicks, out, size)
+    return label_interactively(images, out, size)

@@ -15,6 +15,9 @@ from skincal.model.positions import read_positions, write_positions
 from skincal.model.sidecar import write_sidecar
 from skincal.model.skin_model import SkinModel
 from skincal.model.urdf import DEFAULT_FRAME_PATTERN, RobotDescription
+from skincal.report.model_plot import plot_model
+
+__all__ = ["ModelRequest", "build_model", "export_model", "lint_files", "plot_model"]
 
 TAXELS_PER_BOARD = 16 * PADS_PER_MODULE  # an MTB board reads 16 modules
 

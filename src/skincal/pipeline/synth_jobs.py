@@ -12,7 +12,9 @@ import numpy as np
 from skincal.capture.folder import write_capture
 from skincal.errors import SkincalError
 from skincal.synth.parts import load_part
-from skincal.synth.twin import Variant, render_capture
+from skincal.synth.twin import Variant, parse_resolution, render_capture
+
+__all__ = ["Variant", "parse_resolution", "synth_capture", "synth_cutouts"]
 
 
 def _mask_png(mask: np.ndarray) -> bytes:
