@@ -192,3 +192,27 @@ def test_cutouts_have_scene_level_splits(tmp_path):
 
     patch = cv2.imread(str(tmp_path / "cuts" / rows[0]["file"]))
     assert patch.shape == (16, 16, 3)
+
+
+def test_truth_normals_are_unit_vectors_on_every_named_part(icub_data, robot):
+    from skincal.synth.skin_sheet import build_skin_sheet
+    from skincal.synth.twin import apply_variant
+
+    for name in PARTS:
+        part = load_part(name, robot, icub_data)
+        for seed in range(3):  # remounted modules can fold a sheet triangle on a shell edge
+            rng = np.random.default_rng(seed)
+            model, _, _ = apply_variant(part.model, part.layout, Variant(0.5, 1.0, 1, 0), rng)
+            sheet = build_skin_sheet(model, part.layout, part.shell, rng)
+            assert np.all(np.isfinite(sheet.truth_positions)), name
+            lengths = np.linalg.norm(sheet.truth_normals, axis=1)
+            np.testing.assert_allclose(lengths, 1.0, atol=1e-9, err_msg=name)
+
+
+def test_triangle_normals_face_the_reference_and_survive_folded_triangles():
+    from skincal.synth.skin_sheet import triangle_normals
+
+    flat = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], float)
+    folded = np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0]], float)  # no area
+    normals = triangle_normals(np.stack([flat, flat[::-1], folded]), np.array([0, 0.6, 0.8]))
+    np.testing.assert_allclose(normals, [[0, 0, 1], [0, 0, 1], [0, 0.6, 0.8]])

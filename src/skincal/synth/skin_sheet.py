@@ -56,6 +56,18 @@ def _triangle_grid(n: int) -> tuple[np.ndarray, np.ndarray]:
     return np.array(weights), np.array(faces)
 
 
+def triangle_normals(triangles: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """Unit normals (N, 3) of triangles (N, 3, 3), on the side of ``reference`` (3,).
+
+    Draping can fold a small triangle flat onto a shell edge; a triangle without area takes
+    ``reference`` itself rather than a NaN.
+    """
+    n = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    n = np.where(length > 1e-12, n / np.maximum(length, 1e-300), reference)
+    return n * np.where(n @ reference < 0, -1.0, 1.0)[:, None]
+
+
 def _drape(points: np.ndarray, scene) -> tuple[np.ndarray, np.ndarray]:
     """Closest points on the shell and its outward normals there."""
     import open3d as o3d
@@ -136,10 +148,8 @@ def build_skin_sheet(
             + w1[k, face, None] * tri[:, 1]
             + w2[k, face, None] * tri[:, 2]
         )
-        n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-        n /= np.linalg.norm(n, axis=1, keepdims=True)
         module_normal = model.placements[int(module)].T_frame_module[:3, 2]
-        normals[rows] = n * np.where(n @ module_normal < 0, -1.0, 1.0)[:, None]
+        normals[rows] = triangle_normals(tri, module_normal)
     return SkinSheet(
         vertices=vertices_all,
         faces=faces_all,
