@@ -138,32 +138,16 @@ def test_model_export_from_positions_and_refusal_to_overwrite_input(icub_data, t
     source = tmp_path / "right_foot.txt"
     source.write_text((icub_data / "positions" / "right_foot.txt").read_text())
     before = source.read_text()
-    result = run(
-        "model",
-        "export",
-        "--ini",
-        icub_data / "skinGui" / "right_foot.ini",
-        "--positions",
-        source,
-        "--out",
-        source,
-    )
+
+    def export(out):
+        ini = icub_data / "skinGui" / "right_foot.ini"
+        return run("model", "export", "--ini", ini, "--positions", source, "--out", out)
+
+    result = export(source)
     assert result.exit_code == 2 and "overwrite" in result.stderr
     assert source.read_text() == before
     out = tmp_path / "with_normals.txt"
-    assert (
-        run(
-            "model",
-            "export",
-            "--ini",
-            icub_data / "skinGui" / "right_foot.ini",
-            "--positions",
-            source,
-            "--out",
-            out,
-        ).exit_code
-        == 0
-    )
+    assert export(out).exit_code == 0
     written = read_positions(out)
     np.testing.assert_array_equal(written.positions, read_positions(source).positions)
 

@@ -131,18 +131,18 @@ def test_capture_folder_and_truth_json(tmp_path):
 
 
 def test_bad_arguments_give_clear_errors(icub_data, robot, tmp_path):
+    reference = icub_data / "positions" / "right_leg_lower.txt"
+
+    def custom(positions, link):
+        ini = icub_data / "skinGui" / "right_leg_lower.ini"
+        return load_part("custom", robot, ini=ini, positions=positions, link=link)
+
     with pytest.raises(SkincalError, match="unknown part 'nope'"):
         load_part("nope")
     with pytest.raises(SkincalError, match="not in robot"):
-        load_part(
-            "custom",
-            robot,
-            ini=icub_data / "skinGui" / "right_leg_lower.ini",
-            positions=icub_data / "positions" / "right_leg_lower.txt",
-            link="r_shank",
-        )
+        custom(reference, "r_shank")
     shifted = tmp_path / "shifted.txt"
-    lines = (icub_data / "positions" / "right_leg_lower.txt").read_text().splitlines()
+    lines = reference.read_text().splitlines()
     start = lines.index("[calibration]")
     rows = []
     for line in lines[start + 1 :]:
@@ -152,21 +152,9 @@ def test_bad_arguments_give_clear_errors(icub_data, robot, tmp_path):
         rows.append(" ".join(f"{v:.6f}" for v in values))
     shifted.write_text("\n".join(lines[: start + 1] + rows) + "\n")
     with pytest.raises(SkincalError, match="not in that link's frame"):
-        load_part(
-            "custom",
-            robot,
-            ini=icub_data / "skinGui" / "right_leg_lower.ini",
-            positions=shifted,
-            link="r_lower_leg",
-        )
+        custom(shifted, "r_lower_leg")
     with pytest.raises(SkincalError, match="not in link 'l_lower_leg'"):
-        load_part(
-            "custom",
-            robot,
-            ini=icub_data / "skinGui" / "right_leg_lower.ini",
-            positions=icub_data / "positions" / "right_leg_lower.txt",
-            link="l_lower_leg",
-        )
+        custom(reference, "l_lower_leg")
     with pytest.raises(SkincalError, match="WIDTHxHEIGHT"):
         parse_resolution("big")
     with pytest.raises(SkincalError, match="unknown style"):

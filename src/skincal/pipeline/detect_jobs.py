@@ -79,7 +79,7 @@ def evaluate_frame(uv: np.ndarray, seen: dict, max_incidence_deg: float = 60.0):
 def hard_negatives(detector, seed: int, scenes: int, parts=TRAINING_PARTS, size: int = 16):
     """False detections on freshly rendered training scenes, as negative cutouts."""
     from skincal.detect.dataset import Cutouts
-    from skincal.pipeline.synth_jobs import _patch
+    from skincal.pipeline.synth_jobs import cutout
     from skincal.synth.parts import load_part
     from skincal.synth.styles import TRAINING_STYLES
     from skincal.synth.twin import Variant, render_capture
@@ -106,7 +106,7 @@ def hard_negatives(detector, seed: int, scenes: int, parts=TRAINING_PARTS, size:
             matched = match(found.uv, truth_uv)
             false = np.setdiff1d(np.arange(len(found)), matched[:, 0].astype(int))
             for i in false:
-                patch = _patch(frame.color, *found.uv[i], size)
+                patch = cutout(frame.color, *found.uv[i], size)
                 if patch is not None:
                     images.append(patch)
     n = len(images)

@@ -76,7 +76,8 @@ CUTOUT_KINDS = (
 NEAR_SIGMA_PX = 1.0  # soft label exp(-d^2 / 2 sigma^2) of a window d px off a taxel centre
 
 
-def _patch(image: np.ndarray, u: float, v: float, size: int) -> np.ndarray | None:
+def cutout(image: np.ndarray, u: float, v: float, size: int) -> np.ndarray | None:
+    """A size x size patch centred at (u, v) (sub-pixel, bilinear); None past the border."""
     import cv2
 
     half = size / 2.0
@@ -194,7 +195,7 @@ def synth_cutouts(
                 for sample in samples:
                     kind, u, v = sample[:3]
                     label = sample[3] if len(sample) > 3 else float(kind == "taxel")
-                    patch = _patch(image, u, v, size)
+                    patch = cutout(image, u, v, size)
                     if patch is None:
                         continue
                     name = f"{scene_id}_{index:02d}_{len(rows):07d}.png"
