@@ -1,0 +1,175 @@
+"""Name the observed modules from the 2D layout alone.
+
+The layout fixes, for every module, where its neighbours are and how they are turned relative
+to it. An observed module, once given a layout id, predicts the layout position of each
+observed neighbour (its offset in the module's own frame, taken into layout axes by the
+module's orientation and mirror), and the neighbour takes the layout module found there if its
+own pads are turned the way the layout says. Growing from a seed module over the observed
+neighbourhood names every module it reaches; every layout module is tried as the seed's id and
+the growth that explains the most modules wins. The runner-up says how unique the answer is
+(a skin with a repeating layout seen only in part can be ambiguous: then a prior decides).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from skincal.geometry.transforms import wrap_angle
+from skincal.identify.modules import ObservedModule
+from skincal.model.layout import SkinLayout
+from skincal.model.module_geometry import GUI_UNIT_M
+
+NEIGHBOUR_M = 0.026  # observed modules this close are neighbours (first ring about 16 mm)
+SNAP_GUI = 5.0  # a predicted layout position names the layout module within this
+TURN_DEG = 25.0  # a neighbour's own orientation may disagree this much with the layout's
+
+
+@dataclass(frozen=True)
+class LayoutMatch:
+    """Ids of observed modules from the layout.
+
+    ``module_ids`` (M,) int layout id of every observed module (-1: not reached);
+    ``variant`` (M,) int which of the module's pad labellings (0: primary, k: alternative k-1)
+    the layout agrees with; ``residual_gui`` (M,) distance from the predicted layout position,
+    GUI units; ``score`` modules named; ``runner_up`` modules named by the best growth that
+    names a different set of ids; ``hypotheses`` ranked ``(score, ids)`` of distinct answers.
+    """
+
+    module_ids: np.ndarray
+    variant: np.ndarray
+    residual_gui: np.ndarray
+    score: float
+    runner_up: float
+    hypotheses: tuple = ()
+
+    def __bool__(self) -> bool:
+        return self.score > 0
+
+    @property
+    def unique(self) -> bool:
+        return self.score > self.runner_up
+
+
+def _frames(module: ObservedModule) -> list[np.ndarray]:
+    return [T for T, _, _ in module.labellings]
+
+
+def _overruled(module: ObservedModule, variant: int) -> bool:
+    """The layout's labelling contradicts what the module's own pads said."""
+    return variant > 0 and module.labellings[variant][2] < module.score - 0.5
+
+
+def _layout_axes(sensor) -> np.ndarray:
+    """(2, 2) template axes -> layout axes (orientation after mirror)."""
+    a = np.radians(sensor.orientation_deg)
+    rotation = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    return rotation @ np.diag([-1.0 if sensor.mirror else 1.0, 1.0])
+
+
+def _angle_of(A: np.ndarray) -> float:
+    return float(np.arctan2(A[1, 0], A[0, 0]))
+
+
+def _grow(seed, seed_variant, seed_id, modules, neighbours, sensors, centres, tree):
+    n = len(modules)
+    ids = np.full(n, -1)
+    variant = np.zeros(n, int)
+    residual = np.full(n, np.nan)
+    ids[seed], variant[seed], residual[seed] = seed_id, seed_variant, 0.0
+    used = {seed_id}
+    queue = [seed]
+    while queue:
+        o = queue.pop(0)
+        T_o = _frames(modules[o])[variant[o]]
+        A_o = _layout_axes(sensors[ids[o]])
+        c_o = centres[ids[o]]
+        for j in neighbours[o]:
+            if ids[j] >= 0:
+                continue
+            local = (modules[j].centre - T_o[:3, 3]) @ T_o[:3, :3]
+            predicted = c_o + A_o @ (local[:2] / GUI_UNIT_M)
+            distance, m = tree.query(predicted)
+            if distance > SNAP_GUI or m in used:
+                continue
+            # the layout's turn between the two modules vs the observed one, for each labelling
+            A_m = _layout_axes(sensors[m])
+            best, best_v = np.inf, -1
+            for v, T_j in enumerate(_frames(modules[j])):
+                x_in_o = T_o[:3, :3].T @ T_j[:3, 0]
+                observed_turn = np.arctan2(x_in_o[1], x_in_o[0])
+                # mirror flags flip the sense of the turn in layout axes
+                layout_turn = _angle_of(A_o.T @ A_m)
+                mismatch = abs(wrap_angle(observed_turn - layout_turn))
+                if mismatch < best:
+                    best, best_v = mismatch, v
+            if best > np.radians(TURN_DEG):
+                continue
+            ids[j], variant[j], residual[j] = m, best_v, distance
+            used.add(m)
+            queue.append(j)
+    return ids, variant, residual
+
+
+def match_layout(
+    modules: list[ObservedModule],
+    layout: SkinLayout,
+    seeds: int = 3,
+    preferred: np.ndarray | None = None,
+) -> LayoutMatch:
+    """Layout ids for ``modules`` (observed, any common frame).
+
+    ``preferred`` (M,) int ids another source (a prior) suggests, -1 where it says nothing:
+    among growths naming equally many modules, the one agreeing most with it wins.
+    No module or no layout module: a falsy result."""
+    from scipy.spatial import cKDTree
+
+    sensors = list(layout.modules)
+    n = len(modules)
+    if n == 0 or not sensors:
+        return LayoutMatch(np.full(n, -1), np.zeros(n, int), np.full(n, np.nan), 0, 0)
+    centres = np.array([s.xy for s in sensors])
+    layout_ids = np.array([s.module_id for s in sensors])
+    tree = cKDTree(centres)
+    points = np.array([m.centre for m in modules])
+    pairs = cKDTree(points).query_ball_point(points, NEIGHBOUR_M)
+    # nearest first, so that growth takes the best-determined step first
+    neighbours = [
+        sorted((j for j in p if j != i), key=lambda j, i=i: np.linalg.norm(points[j] - points[i]))
+        for i, p in enumerate(pairs)
+    ]
+    order = sorted(range(n), key=lambda i: (modules[i].ambiguous, -modules[i].score))
+    results = {}
+    for seed in order[:seeds]:
+        for v in range(1 if not modules[seed].ambiguous else len(_frames(modules[seed]))):
+            for k in range(len(sensors)):
+                ids, variant, residual = _grow(
+                    seed, v, k, modules, neighbours, sensors, centres, tree
+                )
+                named = ids >= 0
+                agree = 0
+                if preferred is not None:
+                    agree = int(np.sum(named & (layout_ids[np.maximum(ids, 0)] == preferred)))
+                key = tuple(np.where(named, layout_ids[np.maximum(ids, 0)], -1))
+                overruled = sum(_overruled(modules[i], variant[i]) for i in np.flatnonzero(named))
+                # an answer that overrules the pads' own turn of many modules is a wrong one
+                rank = (float(named.sum() - 0.75 * overruled), agree, -float(np.nansum(residual)))
+                if key not in results or rank > results[key][0]:
+                    results[key] = (rank, ids, variant, residual)
+    ranked = sorted(results.values(), key=lambda r: r[0], reverse=True)
+    (score, _, _), ids, variant, residual = ranked[0]
+    best_key = tuple(np.where(ids >= 0, layout_ids[np.maximum(ids, 0)], -1))
+    # the runner-up: the best growth that names the modules differently
+    runner_up = 0
+    for rank, other, _, _ in ranked[1:]:
+        key = tuple(np.where(other >= 0, layout_ids[np.maximum(other, 0)], -1))
+        both = (np.array(key) >= 0) & (np.array(best_key) >= 0)
+        if np.any(np.array(key)[both] != np.array(best_key)[both]):
+            runner_up = rank[0]
+            break
+    module_ids = np.where(ids >= 0, layout_ids[np.maximum(ids, 0)], -1)
+    hypotheses = tuple(
+        (r[0][0], np.where(r[1] >= 0, layout_ids[np.maximum(r[1], 0)], -1)) for r in ranked[:5]
+    )
+    return LayoutMatch(module_ids, variant, residual, score, runner_up, hypotheses)

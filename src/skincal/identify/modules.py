@@ -1,0 +1,235 @@
+"""Group fused pads into modules: the module template (10 taxels + 2 thermal pads) fitted
+around candidate centre pads in each one's tangent plane.
+
+Every fused taxel is tried as the module's centre pad; the template's in-plane angle comes from
+the directions to its neighbours, and the angle that explains the most pads (thermal pads count
+double: they break the taxels' 3-fold symmetry) wins. Only the template itself is tried, never
+its mirror image: a module is a rigid board seen from outside, and the set of pads of the
+10-pad module is mirror-symmetric (about the bisector of its thermal pads), so a mirrored
+hypothesis would explain every module equally well with the wrong pad labels.
+Modules are then accepted greedily, best first, each pad belonging to one module. A module
+whose thermal pads were not seen keeps all the angles that explain its taxels equally well
+(``alternatives``): the layout or the prior decides between them later.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from skincal.geometry.fit import fit_rigid
+from skincal.model.module_geometry import TRIANGLE_10PAD, ModuleGeometry, PadKind
+
+MATCH_M = 1.6e-3  # a template pad is explained by a detection this close (pitch 6.5 mm)
+MIN_TAXELS = 5  # of 10: a module needs half its taxels seen
+THERMAL_WEIGHT = 2.0
+
+
+@dataclass(frozen=True)
+class ObservedModule:
+    """One module found in the fused pads.
+
+    ``T_ref_module`` (4, 4): template frame (x = pad offsets' x axis, z = outward normal,
+    origin at the template's reference point) in the fused frame; ``pad_of`` (12,) int
+    fused pad index of every template pad (-1: not seen); ``alternatives``: further
+    ``(T_ref_module, pad_of, score)`` relabellings by the template's symmetric rotations
+    (the same taxels, turned); ``score`` agreement of the detected kinds with the labelling
+    (thermal pads double); ``rms_m``: fit residual, metres.
+    """
+
+    T_ref_module: np.ndarray
+    pad_of: np.ndarray
+    score: float
+    n_taxels: int
+    n_thermal: int
+    rms_m: float
+    alternatives: tuple = ()
+
+    @property
+    def centre(self) -> np.ndarray:
+        return self.T_ref_module[:3, 3]
+
+    @property
+    def normal(self) -> np.ndarray:
+        """(3,) outward unit normal."""
+        return self.T_ref_module[:3, 2]
+
+    @property
+    def labellings(self) -> list[tuple[np.ndarray, np.ndarray, float]]:
+        """Primary labelling first, then the alternatives: (T_ref_module, pad_of, score)."""
+        return [(self.T_ref_module, self.pad_of, self.score), *self.alternatives]
+
+    @property
+    def ambiguous(self) -> bool:
+        """The detected pads do not tell the module's turn (its thermal pads were not seen)."""
+        return any(score >= self.score - 0.5 for _, _, score in self.alternatives)
+
+
+def _tangent_basis(normal: np.ndarray) -> np.ndarray:
+    """(3, 3) columns e1, e2, normal: a right-handed frame with z = ``normal``."""
+    helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(helper, normal)
+    e1 /= np.linalg.norm(e1)
+    return np.c_[e1, np.cross(normal, e1), normal]
+
+
+def _score_hypotheses(local, local_kind, template, kinds_thermal, angles, centre_pad):
+    """Scores (A,) and matches (A, 12) of template rotations ``angles`` about the centre pad."""
+    rel = template - template[centre_pad]
+    c, s = np.cos(angles), np.sin(angles)
+    predicted = np.stack(
+        [
+            c[:, None] * rel[:, 0] - s[:, None] * rel[:, 1],
+            s[:, None] * rel[:, 0] + c[:, None] * rel[:, 1],
+        ],
+        axis=-1,
+    )  # (A, 12, 2)
+    d = np.linalg.norm(predicted[:, :, None, :] - local[None, None, :, :2], axis=-1)  # (A, 12, K)
+    same_kind = kinds_thermal[:, None] == (local_kind == "thermal")[None, :]
+    d = np.where(same_kind[None], d, np.inf)
+    nearest = d.argmin(axis=2)
+    best = np.take_along_axis(d, nearest[..., None], axis=2)[..., 0]
+    matched = best < MATCH_M
+    weight = np.where(kinds_thermal, THERMAL_WEIGHT, 1.0)
+    score = ((1.0 - (np.where(matched, best, MATCH_M) / MATCH_M) ** 2) * matched * weight).sum(1)
+    return score, np.where(matched, nearest, -1)
+
+
+def find_modules(
+    points: np.ndarray,
+    normals: np.ndarray,
+    kind: np.ndarray,
+    geometry: ModuleGeometry = TRIANGLE_10PAD,
+) -> list[ObservedModule]:
+    """Modules in fused pads ``points`` (N, 3) metres, ``normals`` (N, 3), ``kind`` (N,).
+
+    Returns the accepted modules, best first; none found: an empty list."""
+    from scipy.spatial import cKDTree
+
+    points = np.asarray(points, float)
+    kind = np.asarray(kind)
+    if len(points) < MIN_TAXELS:
+        return []
+    tree = cKDTree(points)
+    offsets = geometry.offsets_m
+    centre_pad = geometry.centre_pad
+    reach = np.linalg.norm(offsets - offsets[centre_pad], axis=1).max() + MATCH_M
+    pitch = np.sort(np.linalg.norm(offsets - offsets[centre_pad], axis=1))[1]
+    kinds_thermal = np.array([k is PadKind.THERMAL for k in geometry.kinds])
+    taxel_pads = ~kinds_thermal
+    template = offsets
+    rel = template - template[centre_pad]
+    radius = np.linalg.norm(rel, axis=1)
+    close = np.flatnonzero(taxel_pads & (radius > 0) & (radius < 1.3 * pitch))
+    rel_angles = np.arctan2(rel[close, 1], rel[close, 0])
+    hypotheses = []
+    for i in np.flatnonzero(kind == "taxel"):
+        near = np.array(tree.query_ball_point(points[i], reach))
+        if len(near) < MIN_TAXELS:
+            continue
+        # tangent plane from the neighbourhood (the fused normal of one pad is noisier)
+        normal = normals[near].mean(axis=0)
+        normal /= np.linalg.norm(normal)
+        basis = _tangent_basis(normal)
+        local = (points[near] - points[i]) @ basis
+        ring = (np.linalg.norm(local[:, :2], axis=1) > 0.7 * pitch) & (
+            np.linalg.norm(local[:, :2], axis=1) < 1.3 * pitch
+        )
+        ring &= kind[near] == "taxel"
+        if ring.sum() < 2:
+            continue
+        observed = np.arctan2(local[ring, 1], local[ring, 0])
+        angles = (observed[:, None] - rel_angles[None, :]).ravel()
+        score, match = _score_hypotheses(
+            local, kind[near], template, kinds_thermal, angles, centre_pad
+        )
+        top = int(np.argmax(score))
+        n_taxels = int((match[top][taxel_pads] >= 0).sum())
+        if n_taxels < MIN_TAXELS:
+            continue
+        hypotheses.append(
+            (
+                float(score[top]),
+                int(i),
+                np.where(match[top] >= 0, near[np.maximum(match[top], 0)], -1),
+            )
+        )
+    hypotheses.sort(key=lambda h: -h[0])
+    symmetries = symmetric_rotations(geometry)
+    claimed = np.zeros(len(points), bool)
+    modules: list[ObservedModule] = []
+    for _, i, pad_of in hypotheses:
+        if claimed[i]:
+            continue
+        seen = pad_of[pad_of >= 0]
+        if claimed[seen].sum() > 1:
+            continue
+        pad_of = np.where((pad_of >= 0) & claimed[pad_of.clip(0)], -1, pad_of)
+        n_taxels = int((pad_of[taxel_pads] >= 0).sum())
+        fit = _fit_module(template, pad_of, points)
+        if fit is None or n_taxels < MIN_TAXELS:
+            continue
+        T, rms = fit
+        claimed[pad_of[pad_of >= 0]] = True
+        own = _labelling_score(pad_of, kind, kinds_thermal)
+        alternatives = []
+        for angle, permutation in symmetries:
+            relabelled = np.full(len(pad_of), -1)
+            relabelled[permutation[permutation >= 0]] = pad_of[permutation >= 0]
+            c, s_ = np.cos(angle), np.sin(angle)
+            Rz = np.eye(4)
+            Rz[:2, :2] = [[c, s_], [-s_, c]]  # inverse rotation: T' = T @ Rz(-angle)
+            alternatives.append(
+                (T @ Rz, relabelled, _labelling_score(relabelled, kind, kinds_thermal))
+            )
+        modules.append(
+            ObservedModule(
+                T,
+                pad_of,
+                own,
+                n_taxels,
+                int((pad_of[kinds_thermal] >= 0).sum()),
+                rms,
+                tuple(alternatives),
+            )
+        )
+    return modules
+
+
+def _labelling_score(pad_of: np.ndarray, kind: np.ndarray, kinds_thermal: np.ndarray) -> float:
+    """Pads whose detected kind agrees with the template's; thermal pads count double."""
+    seen = pad_of >= 0
+    detected_thermal = np.zeros(len(pad_of), bool)
+    detected_thermal[seen] = kind[pad_of[seen]] == "thermal"
+    agree = seen & (detected_thermal == kinds_thermal)
+    return float(np.sum(np.where(kinds_thermal, THERMAL_WEIGHT, 1.0) * agree))
+
+
+def symmetric_rotations(geometry: ModuleGeometry, tolerance_m: float = 0.3e-3):
+    """Rotations about the template origin that map most taxels onto taxels: (angle_rad,
+    permutation (12,) int, pad j -> pad permutation[j] or -1) for each, identity excluded.
+    For the 10-pad module: 120 and 240 degrees (its taxels are 3-fold symmetric)."""
+    offsets = geometry.offsets_m
+    taxels = np.array([k is PadKind.TAXEL for k in geometry.kinds])
+    found = []
+    for k in range(1, 6):
+        angle = k * np.pi / 3
+        c, s = np.cos(angle), np.sin(angle)
+        rotated = offsets @ np.array([[c, -s], [s, c]]).T
+        d = np.linalg.norm(rotated[:, None] - offsets[None], axis=-1)
+        target = d.argmin(axis=1)
+        ok = (d.min(axis=1) < tolerance_m) & (taxels == taxels[target])
+        if ok[taxels].mean() >= 0.8:
+            found.append((angle, np.where(ok, target, -1)))
+    return found
+
+
+def _fit_module(template: np.ndarray, pad_of: np.ndarray, points: np.ndarray):
+    """``(T_ref_module, rms)`` of the flat template fitted to its seen pads, or None."""
+    seen = pad_of >= 0
+    if seen.sum() < 3:
+        return None
+    local = np.c_[template, np.zeros(len(template))]
+    fit = fit_rigid(local[seen], points[pad_of[seen]])
+    return fit.transform, fit.rms

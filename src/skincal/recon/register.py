@@ -1,0 +1,228 @@
+"""Register views to each other without known camera poses.
+
+Three steps, each fixing what the previous cannot: a global match of FPFH features of the
+whole depth scene (no initial guess; the room and the neighbouring links are as rigid as the
+part), point-to-plane ICP with a robust kernel on the depth near the skin (sub-millimetre on
+shape), then the taxels themselves (ICP on the detections, inside half a pad pitch), which pin
+the sliding along a limb's axis that depth alone leaves loose on a near-cylinder.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from skincal.capture.types import CameraIntrinsics
+from skincal.geometry.fit import fit_rigid
+from skincal.recon.lift import LiftedTaxels, depth_points
+
+GLOBAL_VOXEL_M = 5e-3
+FINE_VOXEL_M = 1.5e-3
+SKIN_MARGIN_M = 0.04  # depth kept around the detected taxels for the fine ICP
+TAXEL_PAIR_M = 2.5e-3  # under half the pad pitch: a pair is the same pad
+MIN_TAXEL_PAIRS = 12
+
+
+@dataclass(frozen=True)
+class ViewRegistration:
+    """Pose of view ``view`` in the reference view's camera frame.
+
+    ``T_ref_cam`` (4, 4); ``converged`` false with ``reason`` when the view could not be
+    registered (its taxels are then left out); ``method``: 'reference' | 'poses' | 'depth+taxels';
+    ``fitness`` share of the view's skin depth within 2 mm of the other view after ICP;
+    ``rms_m`` depth rms after ICP, metres; ``taxel_pairs`` detections paired with the other
+    view; ``taxel_rms_m`` their rms distance, metres.
+    """
+
+    view: int
+    T_ref_cam: np.ndarray
+    converged: bool
+    method: str
+    fitness: float = 1.0
+    rms_m: float = 0.0
+    taxel_pairs: int = 0
+    taxel_rms_m: float = 0.0
+    reason: str = ""
+
+    def __bool__(self) -> bool:
+        return self.converged
+
+
+def _cloud(points: np.ndarray, voxel: float, normal_radius: float):
+    import open3d as o3d
+
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points.astype(np.float64)))
+    cloud = cloud.voxel_down_sample(voxel)
+    cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=normal_radius, max_nn=30))
+    cloud.orient_normals_towards_camera_location(np.zeros(3))
+    return cloud
+
+
+@dataclass
+class ViewClouds:
+    """Depth of one view, in its camera frame: the scene for the global match, the skin's
+    surroundings for ICP, and its lifted taxels."""
+
+    scene: object
+    skin: object
+    taxels: LiftedTaxels
+
+
+def view_clouds(depth: np.ndarray, intrinsics: CameraIntrinsics, taxels: LiftedTaxels):
+    """Clouds of one frame for registration; depth beyond the skin by 0.3 m is dropped."""
+    from scipy.spatial import cKDTree
+
+    points = depth_points(depth, intrinsics).reshape(-1, 3)
+    points = points[points[:, 2] > 0]
+    if len(taxels):
+        far = float(np.percentile(taxels.points[:, 2], 95)) + 0.3
+        points = points[points[:, 2] < far]
+    scene = _cloud(points, GLOBAL_VOXEL_M, 3 * GLOBAL_VOXEL_M)
+    if len(taxels):
+        near, _ = cKDTree(taxels.points).query(points, distance_upper_bound=SKIN_MARGIN_M)
+        points = points[np.isfinite(near)]
+    skin = _cloud(points, FINE_VOXEL_M, 4 * FINE_VOXEL_M)
+    return ViewClouds(scene, skin, taxels)
+
+
+def _global(source: ViewClouds, target: ViewClouds, seed: int = 0):
+    import open3d as o3d
+
+    reg = o3d.pipelines.registration
+    feature = o3d.geometry.KDTreeSearchParamHybrid(radius=5 * GLOBAL_VOXEL_M, max_nn=100)
+    fs = reg.compute_fpfh_feature(source.scene, feature)
+    ft = reg.compute_fpfh_feature(target.scene, feature)
+    o3d.utility.random.seed(seed)
+    distance = 2.0 * GLOBAL_VOXEL_M
+    result = reg.registration_ransac_based_on_feature_matching(
+        source.scene,
+        target.scene,
+        fs,
+        ft,
+        True,
+        distance,
+        reg.TransformationEstimationPointToPoint(False),
+        3,
+        [
+            reg.CorrespondenceCheckerBasedOnEdgeLength(0.9),
+            reg.CorrespondenceCheckerBasedOnDistance(distance),
+        ],
+        reg.RANSACConvergenceCriteria(200000, 0.999),
+    )
+    return np.asarray(result.transformation), float(result.fitness)
+
+
+def _icp(source: ViewClouds, target: ViewClouds, T_init: np.ndarray):
+    import open3d as o3d
+
+    reg = o3d.pipelines.registration
+    T = T_init
+    result = None
+    for distance in (8e-3, 4e-3, 2e-3):
+        estimation = reg.TransformationEstimationPointToPlane(reg.TukeyLoss(k=distance))
+        result = reg.registration_icp(
+            source.skin,
+            target.skin,
+            distance,
+            T,
+            estimation,
+            reg.ICPConvergenceCriteria(max_iteration=40),
+        )
+        T = np.asarray(result.transformation)
+    return T, float(result.fitness), float(result.inlier_rmse)
+
+
+def _taxel_icp(source: LiftedTaxels, target: LiftedTaxels, T: np.ndarray, iterations: int = 8):
+    """Refine ``T`` (target <- source) on detections: pairs of the same kind within
+    ``TAXEL_PAIR_M``; returns (T, pairs, rms)."""
+    from scipy.spatial import cKDTree
+
+    trees = {k: cKDTree(target.points[target.kind == k]) for k in ("taxel", "thermal")}
+    pairs, rms = 0, 0.0
+    for _ in range(iterations):
+        src, dst = [], []
+        moved = source.points @ T[:3, :3].T + T[:3, 3]
+        for k, tree in trees.items():
+            mine = source.kind == k
+            if tree.n == 0 or not mine.any():
+                continue
+            d, j = tree.query(moved[mine], distance_upper_bound=TAXEL_PAIR_M)
+            good = np.isfinite(d)
+            src.append(source.points[mine][good])
+            dst.append(target.points[target.kind == k][j[good]])
+        src, dst = np.concatenate(src), np.concatenate(dst)
+        if len(src) < MIN_TAXEL_PAIRS:
+            return T, len(src), rms
+        fit = fit_rigid(src, dst)
+        T_new = fit.transform
+        pairs, rms = len(src), fit.rms
+        if np.abs(T_new - T).max() < 1e-7:
+            break
+        T = T_new
+    return T, pairs, rms
+
+
+def register_pair(source: ViewClouds, target: ViewClouds, seed: int = 0):
+    """``T_target_source`` (4, 4) and its quality: (T, fitness, rms, pairs, taxel_rms, reason).
+
+    ``reason`` is empty on success, else says what failed."""
+    T, global_fitness = _global(source, target, seed)
+    if global_fitness < 0.05:
+        return T, global_fitness, np.inf, 0, np.inf, "no global match of the depth scenes"
+    T, fitness, rms = _icp(source, target, T)
+    T, pairs, taxel_rms = _taxel_icp(source.taxels, target.taxels, T)
+    # the taxel refinement may only correct what ICP could not see; refit the depth after it
+    T, fitness, rms = _icp(source, target, T) if pairs >= MIN_TAXEL_PAIRS else (T, fitness, rms)
+    if pairs < MIN_TAXEL_PAIRS:
+        reason = f"only {pairs} taxels paired with the other view (need {MIN_TAXEL_PAIRS})"
+        return T, fitness, rms, pairs, taxel_rms, reason
+    if fitness < 0.3:
+        return T, fitness, rms, pairs, taxel_rms, f"depth overlap {fitness:.0%} after ICP"
+    return T, fitness, rms, pairs, taxel_rms, ""
+
+
+def register_views(clouds: list[ViewClouds], reference: int, seed: int = 0):
+    """Register every view to ``reference``: directly, else through a view already registered.
+
+    Returns one ``ViewRegistration`` per view, in order."""
+    n = len(clouds)
+    results: dict[int, ViewRegistration] = {
+        reference: ViewRegistration(reference, np.eye(4), True, "reference")
+    }
+    pending = [i for i in range(n) if i != reference]
+    failures: dict[int, str] = {}
+    tried: set[tuple[int, int]] = set()
+    progress = True
+    while pending and progress:
+        progress = False
+        for i in list(pending):
+            anchors = sorted(
+                (j for j in results if results[j]), key=lambda j: (j != reference, abs(j - i))
+            )
+            for j in anchors:
+                if (i, j) in tried:
+                    continue
+                tried.add((i, j))
+                T_j_i, fitness, rms, pairs, taxel_rms, reason = register_pair(
+                    clouds[i], clouds[j], seed
+                )
+                if reason:
+                    failures[i] = f"to view {j}: {reason}"
+                    continue
+                results[i] = ViewRegistration(
+                    i,
+                    results[j].T_ref_cam @ T_j_i,
+                    True,
+                    "depth+taxels",
+                    fitness,
+                    rms,
+                    pairs,
+                    taxel_rms,
+                )
+                pending.remove(i)
+                progress = True
+                break
+    for i in pending:
+        results[i] = ViewRegistration(i, np.eye(4), False, "depth+taxels", reason=failures[i])
+    return [results[i] for i in range(n)]
