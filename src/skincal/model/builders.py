@@ -27,7 +27,8 @@ from skincal.model.skin_model import ModulePlacement, SkinModel
 NEIGHBOUR_MISFIT_GUI = 3.0
 
 
-def _rows_for_module(module_id: int, geometry: ModuleGeometry):
+def module_pad_rows(module_id: int, geometry: ModuleGeometry):
+    """Taxel ids (12,), pad indices (12,) and thermal flags (12,) of one module's rows."""
     pads = np.arange(geometry.n_pads)
     thermal = np.array([k is PadKind.THERMAL for k in geometry.kinds])
     return module_id * PADS_PER_MODULE + pads, pads, thermal
@@ -57,7 +58,7 @@ def flat_model_from_layout(layout: SkinLayout) -> SkinModel:
     """The layout as a flat sheet: z = 0, normals +z, metres (GUI unit = 1.016 mm)."""
     per_module, placements = [], {}
     for sensor in layout.modules:
-        ids, pads, thermal = _rows_for_module(sensor.module_id, sensor.geometry)
+        ids, pads, thermal = module_pad_rows(sensor.module_id, sensor.geometry)
         xy = sensor.pads_gui() * GUI_UNIT_M
         positions = np.c_[xy, np.zeros(len(xy))]
         normals = np.tile([0.0, 0.0, 1.0], (len(xy), 1))
@@ -151,7 +152,7 @@ def model_from_module_frames(
         local = np.c_[tangent, np.zeros(len(tangent))]
         positions = local @ T_frame_module[:3, :3].T + T_frame_module[:3, 3]
         normal = T_frame_module[:3, 2] / np.linalg.norm(T_frame_module[:3, 2])
-        pad_ids, pads, thermal = _rows_for_module(module, sensor.geometry)
+        pad_ids, pads, thermal = module_pad_rows(module, sensor.geometry)
         per_module.append(
             (
                 pad_ids,
@@ -380,7 +381,7 @@ def model_from_module_poses(
     per_module, placements = [], {}
     for module, T in sorted(poses.items()):
         module_geometry = by_id[module].geometry if module in by_id else geometry
-        pad_ids, pads, thermal = _rows_for_module(module, module_geometry)
+        pad_ids, pads, thermal = module_pad_rows(module, module_geometry)
         local = np.c_[module_geometry.offsets_m, np.zeros(len(pads))]
         positions = local @ T[:3, :3].T + T[:3, 3]
         per_module.append(

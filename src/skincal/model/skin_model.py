@@ -50,6 +50,8 @@ class SkinModel:
     placements: dict[int, ModulePlacement] = field(default_factory=dict)
     findings: tuple[Finding, ...] = ()
     part: str = ""
+    n_views: np.ndarray | None = None  # (N,) int views that measured each pad (calibrations)
+    std_m: np.ndarray | None = None  # (N,) spread of those views, metres (NaN: one view)
 
     def __post_init__(self) -> None:
         n = len(self.taxel_ids)
@@ -61,6 +63,10 @@ class SkinModel:
         for name in ("positions", "normals"):
             if getattr(self, name).shape != (n, 3):
                 raise ValueError(f"SkinModel.{name} must be ({n}, 3)")
+        for name in ("n_views", "std_m"):
+            value = getattr(self, name)
+            if value is not None and len(value) != n:
+                raise ValueError(f"SkinModel.{name} has {len(value)} rows, expected {n}")
 
     @property
     def n_taxels(self) -> int:
@@ -89,6 +95,8 @@ class SkinModel:
             placements={k: v for k, v in self.placements.items() if k in kept},
             findings=self.findings,
             part=self.part,
+            n_views=None if self.n_views is None else self.n_views[mask],
+            std_m=None if self.std_m is None else self.std_m[mask],
         )
 
     def module_rows(self, module_id: int) -> np.ndarray:
@@ -147,8 +155,8 @@ class SkinModel:
                     "nx": self.normals[i, 0],
                     "ny": self.normals[i, 1],
                     "nz": self.normals[i, 2],
-                    "n_views": 0,
-                    "std_mm": float("nan"),
+                    "n_views": 0 if self.n_views is None else int(self.n_views[i]),
+                    "std_mm": float("nan") if self.std_m is None else float(self.std_m[i] * 1e3),
                     "confidence": placement.confidence if placement else 1.0,
                     "source": str(self.sources[i]),
                 }

@@ -1,0 +1,134 @@
+"""Anchor on the link's CAD mesh: the observed depth surface of the part registered to the
+mesh, with no initial guess.
+
+The skin lies ``skin_thickness_m`` above the shell, so the observed points on the skin are
+first moved down by it along their normals; then FPFH features and RANSAC propose poses
+(several seeds, since a limb is nearly a cylinder and one run can settle on a turned pose), each
+is refined by point-to-plane ICP with a robust kernel, and the pose whose ICP leaves the most
+of the surface on the mesh wins.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from skincal.anchor.result import AnchorResult
+
+SKIN_THICKNESS_M = 0.6e-3  # skin PCB above the shell; an option, measured on your skin
+VOXEL_M = 4e-3
+SKIN_REACH_M = 8e-3  # observed points this close to a taxel are on the skin
+MIN_FITNESS = 0.5
+
+
+def _o3d_cloud(points: np.ndarray, normals: np.ndarray | None = None):
+    import open3d as o3d
+
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, float)))
+    if normals is not None:
+        cloud.normals = o3d.utility.Vector3dVector(np.asarray(normals, float))
+    return cloud
+
+
+def mesh_cloud(mesh, spacing_m: float = 2e-3):
+    """Points and outward normals sampled on a trimesh (link frame), about ``spacing_m`` apart."""
+    import open3d as o3d
+
+    o3d_mesh = o3d.geometry.TriangleMesh(
+        o3d.utility.Vector3dVector(np.asarray(mesh.vertices, float)),
+        o3d.utility.Vector3iVector(np.asarray(mesh.faces, np.int32)),
+    )
+    o3d_mesh.compute_vertex_normals()
+    n = int(np.clip(mesh.area / spacing_m**2, 5000, 200000))
+    return o3d_mesh.sample_points_uniformly(n, use_triangle_normal=True)
+
+
+def anchor_by_mesh(
+    surface_ref: np.ndarray,
+    surface_normals_ref: np.ndarray,
+    taxels_ref: np.ndarray,
+    mesh,
+    skin_thickness_m: float = SKIN_THICKNESS_M,
+    tries: int = 6,
+    seed: int = 0,
+) -> AnchorResult:
+    """``T_link_ref`` registering the observed ``surface_ref`` (P, 3) with outward normals
+    (P, 3) onto ``mesh`` (trimesh, link frame); ``taxels_ref`` (N, 3) mark the skin."""
+    import open3d as o3d
+    from scipy.spatial import cKDTree
+
+    reg = o3d.pipelines.registration
+    if len(surface_ref) < 100 or len(taxels_ref) == 0:
+        return AnchorResult(
+            np.eye(4), "link-mesh", False, np.inf, len(surface_ref), "too little depth surface"
+        )
+    on_skin = np.isfinite(
+        cKDTree(taxels_ref).query(surface_ref, distance_upper_bound=SKIN_REACH_M)[0]
+    )
+    shell_points = surface_ref - on_skin[:, None] * skin_thickness_m * surface_normals_ref
+    source = _o3d_cloud(shell_points, surface_normals_ref).voxel_down_sample(VOXEL_M)
+    target_dense = mesh_cloud(mesh)
+    target = target_dense.voxel_down_sample(VOXEL_M)
+    feature = o3d.geometry.KDTreeSearchParamHybrid(radius=5 * VOXEL_M, max_nn=100)
+    source.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=3 * VOXEL_M, max_nn=30))
+    source.orient_normals_to_align_with_direction(np.asarray(surface_normals_ref).mean(axis=0))
+    fs = reg.compute_fpfh_feature(source, feature)
+    ft = reg.compute_fpfh_feature(target, feature)
+    fine_source = _o3d_cloud(shell_points, surface_normals_ref).voxel_down_sample(1.5e-3)
+    sample = np.asarray(fine_source.points)
+    sample_normals = np.asarray(fine_source.normals)
+    target_normals = np.asarray(target_dense.normals)
+    target_tree = cKDTree(np.asarray(target_dense.points))
+    best = None
+    for attempt in range(tries):
+        o3d.utility.random.seed(seed + attempt)
+        result = reg.registration_ransac_based_on_feature_matching(
+            source,
+            target,
+            fs,
+            ft,
+            True,
+            2 * VOXEL_M,
+            reg.TransformationEstimationPointToPoint(False),
+            3,
+            [
+                reg.CorrespondenceCheckerBasedOnEdgeLength(0.9),
+                reg.CorrespondenceCheckerBasedOnDistance(2 * VOXEL_M),
+                reg.CorrespondenceCheckerBasedOnNormal(np.radians(30)),
+            ],
+            reg.RANSACConvergenceCriteria(100000, 0.999),
+        )
+        T = np.asarray(result.transformation)
+        fine = None
+        for distance in (8e-3, 4e-3, 2e-3, 1e-3):
+            fine = reg.registration_icp(
+                fine_source,
+                target_dense,
+                distance,
+                T,
+                reg.TransformationEstimationPointToPlane(reg.TukeyLoss(k=distance)),
+                reg.ICPConvergenceCriteria(max_iteration=50),
+            )
+            T = np.asarray(fine.transformation)
+        # normals must agree too: a pose turned inside out can sit on a thin shell
+        moved = sample @ T[:3, :3].T + T[:3, 3]
+        d, j = target_tree.query(moved, distance_upper_bound=3e-3)
+        near = np.isfinite(d)
+        agree = (sample_normals[near] @ T[:3, :3].T * target_normals[j[near]]).sum(axis=1) > 0.5
+        key = (float(agree.sum()) / len(sample), -float(fine.inlier_rmse))
+        if best is None or key > best[0]:
+            best = (key, T, fine)
+    if best is None or best[0][0] < MIN_FITNESS:
+        fitness = 0.0 if best is None else best[0][0]
+        return AnchorResult(
+            np.eye(4) if best is None else best[1],
+            "link-mesh",
+            False,
+            np.inf,
+            len(surface_ref),
+            f"only {fitness:.0%} of the observed surface lies on the link's mesh "
+            "after registration: wrong --link, or too little of the link seen",
+        )
+    _, T, fine = best
+    return AnchorResult(
+        T, "link-mesh", True, float(fine.inlier_rmse), int(len(fine.correspondence_set))
+    )

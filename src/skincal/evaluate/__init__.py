@@ -1,0 +1,1 @@
+"""Compare calibrations with each other and with references (files, motion capture, truth)."""

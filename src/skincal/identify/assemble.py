@@ -1,0 +1,137 @@
+"""The calibrated skin: identified pads as a ``SkinModel`` in the link frame.
+
+Each identified module is a rigid template placed on its pads (one link of the piecewise-rigid
+sheet) plus a quadratic height field through its measured pads, because a module's flexible
+board follows the curved shell: a pad it did not see is filled from that surface
+(``layout-fill``), and every pad's normal is the surface's normal there, smoother than the
+per-pad depth planes. Measured pads keep their measured position (``measured``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from skincal.identify.identify import Identification
+from skincal.model.builders import module_pad_rows
+from skincal.model.layout import SkinLayout
+from skincal.model.module_geometry import PADS_PER_MODULE
+from skincal.model.skin_model import ModulePlacement, SkinModel
+
+MEASURED, FILLED = "measured", "layout-fill"
+
+
+def _height_field(xy: np.ndarray, z: np.ndarray):
+    """Coefficients of z(x, y): quadratic with >= 7 points, a plane with >= 3, else flat."""
+    x, y = xy[:, 0], xy[:, 1]
+    if len(z) >= 7:
+        A = np.c_[np.ones_like(x), x, y, x * x, x * y, y * y]
+    elif len(z) >= 3:
+        A = np.c_[np.ones_like(x), x, y]
+    else:
+        return np.zeros(6)
+    coefficients = np.linalg.lstsq(A, z, rcond=None)[0]
+    return np.r_[coefficients, np.zeros(6 - len(coefficients))]
+
+
+def _surface(c: np.ndarray, xy: np.ndarray):
+    """Heights (K,) and unit normals (K, 3) of the height field ``c`` at ``xy`` (K, 2)."""
+    x, y = xy[:, 0], xy[:, 1]
+    z = c[0] + c[1] * x + c[2] * y + c[3] * x * x + c[4] * x * y + c[5] * y * y
+    dz_dx = c[1] + 2 * c[3] * x + c[4] * y
+    dz_dy = c[2] + c[4] * x + 2 * c[5] * y
+    n = np.c_[-dz_dx, -dz_dy, np.ones_like(x)]
+    return z, n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
+def calibrated_model(
+    identification: Identification,
+    points_ref: np.ndarray,
+    layout: SkinLayout,
+    T_link_ref: np.ndarray,
+    frame: str,
+    n_views: np.ndarray,
+    std_m: np.ndarray,
+    fill: bool = True,
+) -> SkinModel:
+    """Identified modules of ``identification`` in the link frame.
+
+    ``points_ref`` (N, 3) fused pads, metres; ``n_views`` (N,), ``std_m`` (N,) per fused pad;
+    ``fill`` places the pads of identified modules that were not measured."""
+    by_id = layout.by_id()
+    R, t = T_link_ref[:3, :3], T_link_ref[:3, 3]
+    columns = {
+        k: [] for k in ("ids", "modules", "pads", "p", "n", "thermal", "src", "views", "std")
+    }
+    placements = {}
+    for identity in identification.identities:
+        module = identity.module_id
+        if module < 0 or module not in by_id:
+            continue
+        geometry = by_id[module].geometry
+        T_ref_module = identification.T_ref_module(identity.index)
+        pad_of = identification.pad_of(identity.index)
+        seen = pad_of >= 0
+        local = (points_ref[pad_of[seen]] - T_ref_module[:3, 3]) @ T_ref_module[:3, :3]
+        offsets = geometry.offsets_m
+        field = _height_field(local[:, :2], local[:, 2])
+        heights, local_normals = _surface(field, offsets)
+        pad_ids, pads, thermal = module_pad_rows(module, geometry)
+        positions_local = np.c_[offsets, heights]
+        positions_local[seen] = local
+        positions_ref = positions_local @ T_ref_module[:3, :3].T + T_ref_module[:3, 3]
+        normals_ref = local_normals @ T_ref_module[:3, :3].T
+        keep = seen | fill
+        views = np.zeros(PADS_PER_MODULE, int)
+        views[seen] = n_views[pad_of[seen]]
+        spread = np.full(PADS_PER_MODULE, np.nan)
+        spread[seen] = std_m[pad_of[seen]]
+        columns["ids"].append(pad_ids[keep])
+        columns["modules"].append(np.full(int(keep.sum()), module))
+        columns["pads"].append(pads[keep])
+        columns["p"].append(positions_ref[keep] @ R.T + t)
+        columns["n"].append(normals_ref[keep] @ R.T)
+        columns["thermal"].append(thermal[keep])
+        columns["src"].append(np.where(seen, MEASURED, FILLED)[keep])
+        columns["views"].append(views[keep])
+        columns["std"].append(spread[keep])
+        placements[module] = ModulePlacement(
+            module,
+            T_link_ref @ T_ref_module,
+            identity.method,
+            identity.confidence,
+            identification.modules[identity.index].rms_m * 1e3,
+            0,
+        )
+    if not placements:
+        empty = np.zeros(0)
+        return SkinModel(
+            frame,
+            empty.astype(int),
+            empty.astype(int),
+            empty.astype(int),
+            np.zeros((0, 3)),
+            np.zeros((0, 3)),
+            empty.astype(bool),
+            empty.astype(str),
+            {},
+            (),
+            layout.name,
+            empty.astype(int),
+            empty,
+        )
+    cat = {k: np.concatenate(v) for k, v in columns.items()}
+    order = np.argsort(cat["ids"], kind="stable")
+    return SkinModel(
+        frame=frame,
+        taxel_ids=cat["ids"][order],
+        module_ids=cat["modules"][order],
+        pads=cat["pads"][order],
+        positions=cat["p"][order],
+        normals=cat["n"][order],
+        thermal=cat["thermal"][order],
+        sources=cat["src"][order],
+        placements=placements,
+        part=layout.name,
+        n_views=cat["views"][order],
+        std_m=cat["std"][order],
+    )

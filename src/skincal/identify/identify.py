@@ -1,0 +1,191 @@
+"""Assign taxel ids to fused pads: modules found, named from the layout, checked against a
+prior when there is one.
+
+Where layout and prior disagree the layout wins (it is this robot's wiring, and the observed
+arrangement of the pads agrees with it), and every disagreement is reported. A module the
+layout growth did not reach takes the prior's id when the prior has one free for it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from skincal.geometry.transforms import invert_transform
+from skincal.identify.layout_match import LayoutMatch, match_layout
+from skincal.identify.modules import ObservedModule, find_modules
+from skincal.identify.prior import PriorRegistration, register_to_prior
+from skincal.model.layout import SkinLayout
+from skincal.model.module_geometry import PADS_PER_MODULE, TRIANGLE_10PAD
+from skincal.model.skin_model import SkinModel
+
+PRIOR_MODULE_M = 6e-3  # an observed module takes the prior module whose centre is this close
+
+
+@dataclass(frozen=True)
+class ModuleIdentity:
+    """How observed module ``index`` was named: ``module_id`` (-1: not identified),
+    ``labelling`` index into its labellings, ``method`` 'layout' | 'layout+prior' | 'prior' |
+    'unidentified', ``confidence`` in [0, 1], ``note`` what disagreed."""
+
+    index: int
+    module_id: int
+    labelling: int
+    method: str
+    confidence: float
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class Identification:
+    """``modules`` found; ``identities`` one per module; ``pad_ids`` (N,) int taxel id of every
+    fused pad (-1: none); ``layout`` the layout match; ``prior`` the prior registration (None
+    without a prior); ``findings`` disagreements and doubts, one line each."""
+
+    modules: list[ObservedModule]
+    identities: list[ModuleIdentity]
+    pad_ids: np.ndarray
+    layout: LayoutMatch
+    prior: PriorRegistration | None
+    findings: tuple[str, ...]
+
+    @property
+    def n_identified(self) -> int:
+        return sum(i.module_id >= 0 for i in self.identities)
+
+    def T_ref_module(self, index: int) -> np.ndarray:
+        identity = self.identities[index]
+        return self.modules[index].labellings[identity.labelling][0]
+
+    def pad_of(self, index: int) -> np.ndarray:
+        return self.modules[index].labellings[self.identities[index].labelling][1]
+
+
+def _turn_deg(T_a: np.ndarray, T_b: np.ndarray) -> float:
+    x = T_a[:3, :3].T @ T_b[:3, 0]
+    return float(np.degrees(np.arctan2(x[1], x[0])))
+
+
+def _prior_suggestions(modules, prior: SkinModel, T_prior_ref):
+    """Per observed module: (prior module id or -1, labelling closest to the prior's turn)."""
+    ids = np.full(len(modules), -1)
+    labelling = np.zeros(len(modules), int)
+    placed = list(prior.placements.values())
+    if not placed:
+        return ids, labelling
+    centres = np.array([p.T_frame_module[:3, 3] for p in placed])
+    for k, module in enumerate(modules):
+        centre = T_prior_ref[:3, :3] @ module.centre + T_prior_ref[:3, 3]
+        d = np.linalg.norm(centres - centre, axis=1)
+        j = int(np.argmin(d))
+        if d[j] > PRIOR_MODULE_M:
+            continue
+        ids[k] = placed[j].module_id
+        turns = [
+            abs(_turn_deg(placed[j].T_frame_module, T_prior_ref @ T))
+            for T, _, _ in module.labellings
+        ]
+        labelling[k] = int(np.argmin(turns))
+    return ids, labelling
+
+
+def identify(
+    points: np.ndarray,
+    normals: np.ndarray,
+    kind: np.ndarray,
+    layout: SkinLayout,
+    prior: SkinModel | None = None,
+) -> Identification:
+    """Identify fused pads ``points`` (N, 3) metres, ``normals`` (N, 3), ``kind`` (N,)."""
+    names = [s.geometry.name for s in layout.modules]
+    geometry = (
+        next(s.geometry for s in layout.modules if s.geometry.name == max(names, key=names.count))
+        if names
+        else TRIANGLE_10PAD
+    )
+    modules = find_modules(points, normals, kind, geometry)
+    findings: list[str] = []
+    registration = None
+    prior_ids = np.full(len(modules), -1)
+    prior_labelling = np.zeros(len(modules), int)
+    if prior is not None:
+        registration = register_to_prior(modules, points, kind, prior)
+        if registration:
+            prior_ids, prior_labelling = _prior_suggestions(
+                modules, prior, registration.T_prior_ref
+            )
+        else:
+            findings.append(f"prior not used: {registration.reason}")
+    match = match_layout(modules, layout, preferred=prior_ids if registration else None)
+    if match and not match.unique and not registration:
+        findings.append(
+            f"the layout fits the modules seen in more than one way ({match.score:g} vs "
+            f"{match.runner_up:g} modules): give a prior (--prior) to decide"
+        )
+    margin = (match.score - match.runner_up) / max(match.score, 1.0)
+    identities: list[ModuleIdentity] = []
+    used: set[int] = set()
+    for k, module in enumerate(modules):
+        layout_id = int(match.module_ids[k])
+        if layout_id >= 0:
+            used.add(layout_id)
+    for k, module in enumerate(modules):
+        layout_id, variant = int(match.module_ids[k]), int(match.variant[k])
+        note = ""
+        overruled = variant > 0 and module.labellings[variant][2] < module.score - 0.5
+        if layout_id >= 0:
+            method, confidence = "layout", float(np.clip(0.5 + margin, 0.5, 0.95))
+            if prior_ids[k] == layout_id:
+                method, confidence = "layout+prior", 1.0
+                if prior_labelling[k] != variant:
+                    turn = round(variant * 120 - prior_labelling[k] * 120) % 360
+                    note = f"turned by {turn} degrees against the prior"
+            elif prior_ids[k] >= 0:
+                note = f"the prior has module {prior_ids[k]} here; the layout says {layout_id}"
+                confidence = min(confidence, 0.8)
+            if overruled:
+                note = (note + "; " if note else "") + "pad labels from the layout's turn"
+                confidence *= 0.8
+            identities.append(ModuleIdentity(k, layout_id, variant, method, confidence, note))
+        elif prior_ids[k] >= 0 and int(prior_ids[k]) not in used:
+            used.add(int(prior_ids[k]))
+            identities.append(
+                ModuleIdentity(
+                    k,
+                    int(prior_ids[k]),
+                    int(prior_labelling[k]),
+                    "prior",
+                    0.6,
+                    "named by the prior only (the layout growth did not reach it)",
+                )
+            )
+        else:
+            identities.append(ModuleIdentity(k, -1, 0, "unidentified", 0.0, "not identified"))
+        if identities[-1].note and identities[-1].module_id >= 0:
+            findings.append(f"module {identities[-1].module_id}: {identities[-1].note}")
+    unidentified = sum(i.module_id < 0 for i in identities)
+    if unidentified:
+        findings.append(
+            f"{unidentified} module(s) seen but not identified: their pads are left out"
+        )
+    pad_ids = np.full(len(points), -1)
+    for identity in identities:
+        if identity.module_id < 0:
+            continue
+        pad_of = modules[identity.index].labellings[identity.labelling][1]
+        seen = np.flatnonzero(pad_of >= 0)
+        pad_ids[pad_of[seen]] = identity.module_id * PADS_PER_MODULE + seen
+    return Identification(modules, identities, pad_ids, match, registration, tuple(findings))
+
+
+def module_frames_in(identification: Identification, T_target_ref: np.ndarray) -> dict:
+    """Module id -> ``T_target_module`` (4, 4) of every identified module."""
+    frames = {}
+    for identity in identification.identities:
+        if identity.module_id >= 0:
+            frames[identity.module_id] = T_target_ref @ identification.T_ref_module(identity.index)
+    return frames
+
+
+__all__ = ["Identification", "ModuleIdentity", "identify", "invert_transform", "module_frames_in"]

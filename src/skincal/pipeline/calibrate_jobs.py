@@ -1,0 +1,236 @@
+"""The calibrate job: capture -> detect -> lift -> fuse -> identify -> anchor -> positions file.
+
+``calibrate`` does the work on loaded inputs and returns everything a report needs;
+``calibrate_job`` loads the user's files, runs it, and writes the outputs atomically.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from skincal.anchor.result import AnchorResult
+from skincal.capture.types import Capture
+from skincal.errors import CaptureError, RegistrationError, SkincalError
+from skincal.identify.identify import Identification
+from skincal.model.layout import SkinLayout
+from skincal.model.skin_model import SkinModel
+from skincal.recon.fuse import FusedTaxels
+from skincal.recon.register import ViewRegistration
+
+ANCHORS = ("auto", "prior", "mesh", "poses")
+
+
+@dataclass
+class Calibration:
+    """Everything one calibration produced. ``model``: the calibrated taxels in the link frame;
+    ``fused`` pads in the reference view's camera frame; ``detections`` per frame;
+    ``timings`` seconds per stage; ``findings`` one line each."""
+
+    model: SkinModel
+    fused: FusedTaxels
+    identification: Identification
+    anchor: AnchorResult
+    registrations: list[ViewRegistration]
+    reference_view: int
+    detections: list
+    link: str
+    timings: dict[str, float] = field(default_factory=dict)
+    findings: list[str] = field(default_factory=list)
+
+    @property
+    def n_taxels(self) -> int:
+        return self.model.n_taxels
+
+    def summary(self) -> str:
+        measured = int(np.sum((self.model.sources == "measured") & ~self.model.thermal))
+        return (
+            f"{self.n_taxels} taxels ({measured} measured) in {self.identification.n_identified} "
+            f"modules; anchor: {self.anchor.describe()}; "
+            f"{sum(self.timings.values()):.1f} s"
+        )
+
+
+def _detect_and_lift(capture: Capture, detector):
+    from skincal.recon.lift import lift_detections
+
+    detections, lifted = [], []
+    for index, frame in enumerate(capture.frames):
+        found = detector.detect(frame.color, frame.depth, capture.intrinsics.fx)
+        detections.append(found)
+        lifted.append(
+            lift_detections(
+                found.uv, frame.depth, capture.intrinsics, found.kind, found.score, index
+            )
+        )
+    return detections, lifted
+
+
+def _register(capture: Capture, lifted, reference: int, use_poses: bool):
+    from skincal.recon.register import register_views, view_clouds
+
+    clouds = [
+        view_clouds(frame.depth, capture.intrinsics, taxels)
+        for frame, taxels in zip(capture.frames, lifted, strict=True)
+    ]
+    poses = [frame.T_link_cam for frame in capture.frames]
+    if use_poses and all(T is not None for T in poses):
+        T_ref_link = np.linalg.inv(poses[reference])
+        registrations = [
+            ViewRegistration(i, T_ref_link @ T, True, "poses" if i != reference else "reference")
+            for i, T in enumerate(poses)
+        ]
+    else:
+        registrations = register_views(clouds, reference)
+    return clouds, registrations
+
+
+def _surface(clouds, registrations):
+    points, normals = [], []
+    for cloud, registration in zip(clouds, registrations, strict=True):
+        if not registration:
+            continue
+        T = registration.T_ref_cam
+        points.append(np.asarray(cloud.skin.points) @ T[:3, :3].T + T[:3, 3])
+        normals.append(np.asarray(cloud.skin.normals) @ T[:3, :3].T)
+    return np.concatenate(points), np.concatenate(normals)
+
+
+def calibrate(
+    capture: Capture,
+    layout: SkinLayout,
+    link: str,
+    prior: SkinModel | None = None,
+    mesh=None,
+    anchor: str = "auto",
+    detector=None,
+    fill: bool = True,
+    skin_thickness_m: float | None = None,
+) -> Calibration:
+    """Calibrate one skin part from ``capture``; raises a ``SkincalError`` naming what is
+    missing when the capture or the anchor cannot give a result."""
+    from skincal.anchor.mesh import SKIN_THICKNESS_M, anchor_by_mesh
+    from skincal.anchor.poses import anchor_by_poses
+    from skincal.anchor.prior import anchor_by_prior
+    from skincal.detect.detector import TaxelDetector
+    from skincal.identify.assemble import calibrated_model
+    from skincal.identify.identify import identify
+    from skincal.recon.fuse import fuse_taxels
+    from skincal.recon.lift import LiftedTaxels
+
+    if anchor not in ANCHORS:
+        raise SkincalError(f"unknown anchor '{anchor}'; use {', '.join(ANCHORS)}", field="--anchor")
+    if not capture.frames:
+        raise CaptureError("the capture has no frames", path=capture.source or None)
+    timings: dict[str, float] = {}
+    start = time.perf_counter()
+    detector = detector or TaxelDetector.load()
+    detections, lifted = _detect_and_lift(capture, detector)
+    timings["detect+lift"] = time.perf_counter() - start
+    counts = [int(np.sum(t.kind == "taxel")) for t in lifted]
+    if max(counts) < 5:
+        raise CaptureError(
+            f"no skin found: {max(counts)} taxels with depth in the best frame "
+            "(is the skin in view, uncovered, and is there depth?)",
+            path=capture.source or None,
+        )
+    reference = int(np.argmax(counts))
+    poses_known = all(f.T_link_cam is not None for f in capture.frames)
+    if anchor == "poses" and not poses_known:
+        raise CaptureError("--anchor poses needs poses.json in the capture", field="poses.json")
+    if anchor == "auto":
+        anchor = "prior" if prior is not None else "poses" if poses_known else "mesh"
+    start = time.perf_counter()
+    clouds, registrations = _register(capture, lifted, reference, use_poses=anchor == "poses")
+    findings = [f"view {r.view} left out: {r.reason}" for r in registrations if not r]
+    observations = LiftedTaxels.concatenate(
+        [t.transformed(r.T_ref_cam) for t, r in zip(lifted, registrations, strict=True) if r]
+    )
+    fused = fuse_taxels(observations, "ref")
+    timings["register+fuse"] = time.perf_counter() - start
+    start = time.perf_counter()
+    identification = identify(fused.points, fused.normals, fused.kind, layout, prior)
+    findings += list(identification.findings)
+    timings["identify"] = time.perf_counter() - start
+    if identification.n_identified == 0:
+        raise RegistrationError(
+            f"no module of layout '{layout.name}' could be identified in the views "
+            f"({len(identification.modules)} module(s) seen): is it the .ini of this part?",
+            path=layout.path,
+        )
+    start = time.perf_counter()
+    if anchor == "prior":
+        if prior is None:
+            raise SkincalError("--anchor prior needs --prior", field="--anchor")
+        result = anchor_by_prior(fused.points, identification.pad_ids, prior)
+    elif anchor == "poses":
+        result = anchor_by_poses(
+            [f.T_link_cam for f in capture.frames],
+            [r.T_ref_cam if r else None for r in registrations],
+            reference,
+        )
+    else:
+        if mesh is None:
+            raise SkincalError(
+                "anchoring on the link mesh needs the robot's URDF (--robot or --urdf)",
+                field="--link",
+            )
+        surface, normals = _surface(clouds, registrations)
+        result = anchor_by_mesh(
+            surface,
+            normals,
+            fused.points[fused.kind == "taxel"],
+            mesh,
+            SKIN_THICKNESS_M if skin_thickness_m is None else skin_thickness_m,
+        )
+    timings["anchor"] = time.perf_counter() - start
+    if not result:
+        raise RegistrationError(
+            f"anchoring in link '{link}' failed: {result.reason}", field="--link"
+        )
+    model = calibrated_model(
+        identification,
+        fused.points,
+        layout,
+        result.T_link_ref,
+        link,
+        fused.n_views,
+        fused.std_m,
+        fill,
+    )
+    return Calibration(
+        model,
+        fused,
+        identification,
+        result,
+        registrations,
+        reference,
+        detections,
+        link,
+        timings,
+        findings,
+    )
+
+
+def load_prior(prior: str, layout: SkinLayout, robot, link: str) -> SkinModel:
+    """``--prior urdf`` (module frames of ``link`` + layout) or a positions file in ``link``."""
+    from skincal.model.builders import model_from_positions, model_from_urdf
+    from skincal.model.positions import read_positions
+
+    if prior == "urdf":
+        return model_from_urdf(layout, robot, link)
+    path = Path(prior)
+    if not path.is_file():
+        raise SkincalError("no such prior file (give 'urdf' or a positions file)", path=path)
+    positions = read_positions(path)
+    if positions.name != link:
+        raise SkincalError(
+            f"the prior is in frame '{positions.name}', not in link '{link}'",
+            path=path,
+            field="name",
+        )
+    mesh = robot.link_mesh(link) if robot is not None else None
+    return model_from_positions(positions, layout, mesh)
