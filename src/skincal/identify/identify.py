@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from skincal.geometry.transforms import invert_transform
+from skincal.identify.grow import grow_from_layout
 from skincal.identify.layout_match import LayoutMatch, match_layout
 from skincal.identify.modules import ObservedModule, find_modules
 from skincal.identify.prior import PriorRegistration, register_to_prior
@@ -126,10 +126,7 @@ def identify(
     margin = (match.score - match.runner_up) / max(match.score, 1.0)
     identities: list[ModuleIdentity] = []
     used: set[int] = set()
-    for k, module in enumerate(modules):
-        layout_id = int(match.module_ids[k])
-        if layout_id >= 0:
-            used.add(layout_id)
+    used.update(int(m) for m in match.module_ids if m >= 0)
     for k, module in enumerate(modules):
         layout_id, variant = int(match.module_ids[k]), int(match.variant[k])
         note = ""
@@ -164,6 +161,43 @@ def identify(
             identities.append(ModuleIdentity(k, -1, 0, "unidentified", 0.0, "not identified"))
         if identities[-1].note and identities[-1].module_id >= 0:
             findings.append(f"module {identities[-1].module_id}: {identities[-1].note}")
+    # modules the finder missed or grouped wrongly: placed from identified neighbours
+    placed = {
+        i.module_id: tuple(modules[i.index].labellings[i.labelling][:2])
+        for i in identities
+        if i.module_id >= 0
+    }
+    owner = np.zeros(len(points), bool)
+    for _, pad_of in placed.values():
+        owner[pad_of[pad_of >= 0]] = True
+    added = grow_from_layout(points, kind, layout, placed, owner)
+    if added:
+        claimed = np.zeros(len(points), bool)
+        for module in added.values():
+            claimed[module.pad_of[module.pad_of >= 0]] = True
+        kept = [
+            i
+            for i in identities
+            if i.module_id >= 0
+            or not claimed[modules[i.index].pad_of[modules[i.index].pad_of >= 0]].any()
+        ]
+        identities = []
+        new_modules = []
+        for i in kept:
+            identities.append(
+                ModuleIdentity(
+                    len(new_modules), i.module_id, i.labelling, i.method, i.confidence, i.note
+                )
+            )
+            new_modules.append(modules[i.index])
+        for module_id, module in sorted(added.items()):
+            identities.append(
+                ModuleIdentity(
+                    len(new_modules), module_id, 0, "layout (placed from neighbours)", 0.7
+                )
+            )
+            new_modules.append(module)
+        modules = new_modules
     unidentified = sum(i.module_id < 0 for i in identities)
     if unidentified:
         findings.append(
@@ -188,4 +222,4 @@ def module_frames_in(identification: Identification, T_target_ref: np.ndarray) -
     return frames
 
 
-__all__ = ["Identification", "ModuleIdentity", "identify", "invert_transform", "module_frames_in"]
+__all__ = ["Identification", "ModuleIdentity", "identify", "module_frames_in"]

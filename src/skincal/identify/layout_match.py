@@ -22,7 +22,8 @@ from skincal.model.layout import SkinLayout
 from skincal.model.module_geometry import GUI_UNIT_M
 
 NEIGHBOUR_M = 0.026  # observed modules this close are neighbours (first ring about 16 mm)
-SNAP_GUI = 5.0  # a predicted layout position names the layout module within this
+SNAP_GUI = 7.0  # a predicted layout position names the layout module within this (under
+# half the spacing of neighbouring modules, about 16 GUI units)
 TURN_DEG = 25.0  # a neighbour's own orientation may disagree this much with the layout's
 
 
@@ -89,7 +90,10 @@ def _grow(seed, seed_variant, seed_id, modules, neighbours, sensors, centres, tr
             if ids[j] >= 0:
                 continue
             local = (modules[j].centre - T_o[:3, 3]) @ T_o[:3, :3]
-            predicted = c_o + A_o @ (local[:2] / GUI_UNIT_M)
+            # unrolled: the tangent-plane direction with the 3D distance (a curved shell
+            # shortens the projection)
+            flat = local[:2] * np.linalg.norm(local) / max(np.linalg.norm(local[:2]), 1e-9)
+            predicted = c_o + A_o @ (flat / GUI_UNIT_M)
             distance, m = tree.query(predicted)
             if distance > SNAP_GUI or m in used:
                 continue

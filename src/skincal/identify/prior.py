@@ -97,24 +97,24 @@ def register_to_prior(
                 if score > best[0]:
                     best = (score, T)
     T = best[1]
-    inliers, rms, iteration = 0, np.inf, 0
-    for iteration, limit in enumerate((tolerance, tolerance, 0.75 * tolerance, 0.5 * tolerance)):
+    inliers, rms, iterations = 0, np.inf, 0
+    for limit in (tolerance, tolerance, 0.75 * tolerance, 0.5 * tolerance):
         rows, distance = nearest_prior_rows(points, kind, prior, T, limit)
         good = rows >= 0
         if good.sum() < MIN_INLIERS:
             break
         fit = fit_rigid(points[good], prior.positions[rows[good]])
         T = fit.transform
-        inliers, rms = int(good.sum()), fit.rms
+        inliers, rms, iterations = int(good.sum()), fit.rms, iterations + 1
     if inliers < MIN_INLIERS:
         return PriorRegistration(
             T,
             False,
             inliers,
             rms,
-            iteration,
+            iterations,
             count,
             f"only {inliers} pads lie within {tolerance * 1e3:.1f} mm of the prior's "
             f"(need {MIN_INLIERS}): is it the prior of this part?",
         )
-    return PriorRegistration(T, True, inliers, rms, iteration + 1, count)
+    return PriorRegistration(T, True, inliers, rms, iterations, count)

@@ -166,6 +166,21 @@ def calibrate(
         if prior is None:
             raise SkincalError("--anchor prior needs --prior", field="--anchor")
         result = anchor_by_prior(fused.points, identification.pad_ids, prior)
+        if result and mesh is not None:
+            from skincal.anchor.refine import refine_on_mesh
+
+            row_of = {int(t): i for i, t in enumerate(prior.taxel_ids)}
+            pads = [i for i, t in enumerate(identification.pad_ids) if int(t) in row_of]
+            surface, normals = _surface(clouds, registrations)
+            result = refine_on_mesh(
+                result,
+                surface,
+                normals,
+                fused.points[pads],
+                prior.positions[[row_of[int(identification.pad_ids[i])] for i in pads]],
+                mesh,
+                SKIN_THICKNESS_M if skin_thickness_m is None else skin_thickness_m,
+            )
     elif anchor == "poses":
         result = anchor_by_poses(
             [f.T_link_cam for f in capture.frames],
