@@ -18,6 +18,7 @@ SKIN_THICKNESS_M = 0.6e-3  # skin PCB above the shell; an option, measured on yo
 VOXEL_M = 4e-3
 SKIN_REACH_M = 8e-3  # observed points this close to a taxel are on the skin
 MIN_FITNESS = 0.5
+GOOD_AGREEMENT = 0.85  # share of the surface on the mesh with agreeing normals: stop trying
 
 
 def _o3d_cloud(points: np.ndarray, normals: np.ndarray | None = None):
@@ -50,6 +51,7 @@ def anchor_by_mesh(
     skin_thickness_m: float = SKIN_THICKNESS_M,
     tries: int = 6,
     seed: int = 0,
+    debug_keys: list | None = None,
 ) -> AnchorResult:
     """``T_link_ref`` registering the observed ``surface_ref`` (P, 3) with outward normals
     (P, 3) onto ``mesh`` (trimesh, link frame); ``taxels_ref`` (N, 3) mark the skin."""
@@ -69,13 +71,12 @@ def anchor_by_mesh(
     target_dense = mesh_cloud(mesh)
     target = target_dense.voxel_down_sample(VOXEL_M)
     feature = o3d.geometry.KDTreeSearchParamHybrid(radius=5 * VOXEL_M, max_nn=100)
-    source.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=3 * VOXEL_M, max_nn=30))
-    source.orient_normals_to_align_with_direction(np.asarray(surface_normals_ref).mean(axis=0))
+    source.normalize_normals()  # the voxel averages of the views' outward normals
     fs = reg.compute_fpfh_feature(source, feature)
     ft = reg.compute_fpfh_feature(target, feature)
     fine_source = _o3d_cloud(shell_points, surface_normals_ref).voxel_down_sample(1.5e-3)
-    sample = np.asarray(fine_source.points)
-    sample_normals = np.asarray(fine_source.normals)
+    sample = np.asarray(source.points)
+    sample_normals = np.asarray(source.normals)
     target_normals = np.asarray(target_dense.normals)
     target_tree = cKDTree(np.asarray(target_dense.points))
     best = None
@@ -97,28 +98,22 @@ def anchor_by_mesh(
             ],
             reg.RANSACConvergenceCriteria(100000, 0.999),
         )
-        T = np.asarray(result.transformation)
-        fine = None
-        for distance in (8e-3, 4e-3, 2e-3, 1e-3):
-            fine = reg.registration_icp(
-                fine_source,
-                target_dense,
-                distance,
-                T,
-                reg.TransformationEstimationPointToPlane(reg.TukeyLoss(k=distance)),
-                reg.ICPConvergenceCriteria(max_iteration=50),
-            )
-            T = np.asarray(fine.transformation)
-        # normals must agree too: a pose turned inside out can sit on a thin shell
-        moved = sample @ T[:3, :3].T + T[:3, 3]
-        d, j = target_tree.query(moved, distance_upper_bound=3e-3)
-        near = np.isfinite(d)
-        agree = (sample_normals[near] @ T[:3, :3].T * target_normals[j[near]]).sum(axis=1) > 0.5
-        key = (float(agree.sum()) / len(sample), -float(fine.inlier_rmse))
-        if best is None or key > best[0]:
-            best = (key, T, fine)
-    if best is None or best[0][0] < MIN_FITNESS:
-        fitness = 0.0 if best is None else best[0][0]
+        # coarse ICP on the voxel clouds to judge the proposal; the fine one for the winner only
+        T = _icp(source, target, np.asarray(result.transformation), (8e-3, 4e-3))[0]
+        key = _agreement(sample, sample_normals, target_tree, target_normals, T)
+        if debug_keys is not None:
+            debug_keys.append(key)
+        if best is None or key > best[0] + 1e-9:
+            best = (key, T)
+        elif abs(key - best[0]) < 0.01 and _same_pose(T, best[1]):
+            break  # a second proposal landed on the best pose: consensus
+        if key >= GOOD_AGREEMENT:
+            break
+    if best is not None:
+        T, fine = _icp(fine_source, target_dense, best[1], (3e-3, 1.5e-3))
+        best = (_agreement(sample, sample_normals, target_tree, target_normals, T), T, fine)
+    if best is None or best[0] < MIN_FITNESS:
+        fitness = 0.0 if best is None else best[0]
         return AnchorResult(
             np.eye(4) if best is None else best[1],
             "link-mesh",
@@ -132,3 +127,37 @@ def anchor_by_mesh(
     return AnchorResult(
         T, "link-mesh", True, float(fine.inlier_rmse), int(len(fine.correspondence_set))
     )
+
+
+def _icp(source, target, T, distances):
+    import open3d as o3d
+
+    reg = o3d.pipelines.registration
+    result = None
+    for distance in distances:
+        result = reg.registration_icp(
+            source,
+            target,
+            distance,
+            T,
+            reg.TransformationEstimationPointToPlane(reg.TukeyLoss(k=distance)),
+            reg.ICPConvergenceCriteria(max_iteration=40),
+        )
+        T = np.asarray(result.transformation)
+    return T, result
+
+
+def _agreement(sample, sample_normals, target_tree, target_normals, T) -> float:
+    """Share of the surface within 3 mm of the mesh with agreeing normals (a pose turned
+    inside out can sit on a thin shell with opposite normals)."""
+    moved = sample @ T[:3, :3].T + T[:3, 3]
+    d, j = target_tree.query(moved, distance_upper_bound=3e-3)
+    near = np.isfinite(d)
+    agree = (sample_normals[near] @ T[:3, :3].T * target_normals[j[near]]).sum(axis=1) > 0.5
+    return float(agree.sum()) / len(sample)
+
+
+def _same_pose(T_a: np.ndarray, T_b: np.ndarray, metres: float = 2e-3, degrees: float = 1.0):
+    delta = np.linalg.inv(T_a) @ T_b
+    angle = np.degrees(np.arccos(np.clip((np.trace(delta[:3, :3]) - 1) / 2, -1, 1)))
+    return np.linalg.norm(delta[:3, 3]) < metres and angle < degrees

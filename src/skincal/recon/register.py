@@ -22,6 +22,8 @@ FINE_VOXEL_M = 1.5e-3
 SKIN_MARGIN_M = 0.04  # depth kept around the detected taxels for the fine ICP
 TAXEL_PAIR_M = 2.5e-3  # under half the pad pitch: a pair is the same pad
 MIN_TAXEL_PAIRS = 12
+MIN_PAIRED_SHARE = 0.25  # of the view with fewer taxels: a real overlap pairs many
+MAX_TAXEL_RMS_M = 1.0e-3
 
 
 @dataclass(frozen=True)
@@ -163,23 +165,42 @@ def _taxel_icp(source: LiftedTaxels, target: LiftedTaxels, T: np.ndarray, iterat
     return T, pairs, rms
 
 
-def register_pair(source: ViewClouds, target: ViewClouds, seed: int = 0):
-    """``T_target_source`` (4, 4) and its quality: (T, fitness, rms, pairs, taxel_rms, reason).
-
-    ``reason`` is empty on success, else says what failed."""
+def _pair_once(source: ViewClouds, target: ViewClouds, seed: int):
     T, global_fitness = _global(source, target, seed)
     if global_fitness < 0.05:
-        return T, global_fitness, np.inf, 0, np.inf, "no global match of the depth scenes"
+        return T, global_fitness, np.inf, 0, np.inf
     T, fitness, rms = _icp(source, target, T)
     T, pairs, taxel_rms = _taxel_icp(source.taxels, target.taxels, T)
-    # the taxel refinement may only correct what ICP could not see; refit the depth after it
-    T, fitness, rms = _icp(source, target, T) if pairs >= MIN_TAXEL_PAIRS else (T, fitness, rms)
-    if pairs < MIN_TAXEL_PAIRS:
-        reason = f"only {pairs} taxels paired with the other view (need {MIN_TAXEL_PAIRS})"
-        return T, fitness, rms, pairs, taxel_rms, reason
-    if fitness < 0.3:
-        return T, fitness, rms, pairs, taxel_rms, f"depth overlap {fitness:.0%} after ICP"
-    return T, fitness, rms, pairs, taxel_rms, ""
+    if pairs >= MIN_TAXEL_PAIRS:
+        # the taxels may only correct what ICP could not see; refit the depth after them
+        T, fitness, rms = _icp(source, target, T)
+    return T, fitness, rms, pairs, taxel_rms
+
+
+def register_pair(source: ViewClouds, target: ViewClouds, seed: int = 0, tries: int = 3):
+    """``T_target_source`` (4, 4) and its quality: (T, fitness, rms, pairs, taxel_rms, reason).
+
+    The global match is random: up to ``tries`` seeds, until the taxels of both views agree
+    (enough of them paired, rms under ``MAX_TAXEL_RMS_M``); a near-cylinder seen from two
+    sides can match turned, which the taxels reject. ``reason`` is empty on success."""
+    needed = max(
+        MIN_TAXEL_PAIRS, int(MIN_PAIRED_SHARE * min(len(source.taxels), len(target.taxels)))
+    )
+    best = None
+    for attempt in range(tries):
+        T, fitness, rms, pairs, taxel_rms = _pair_once(source, target, seed + attempt)
+        if best is None or (pairs, -taxel_rms) > (best[3], -best[4]):
+            best = (T, fitness, rms, pairs, taxel_rms)
+        if pairs >= needed and taxel_rms <= MAX_TAXEL_RMS_M and fitness >= 0.3:
+            return T, fitness, rms, pairs, taxel_rms, ""
+    T, fitness, rms, pairs, taxel_rms = best
+    if pairs < needed:
+        reason = f"only {pairs} taxels paired with the other view (need {needed})"
+    elif taxel_rms > MAX_TAXEL_RMS_M:
+        reason = f"paired taxels {taxel_rms * 1e3:.1f} mm apart (rms) after registration"
+    else:
+        reason = f"depth overlap {fitness:.0%} after ICP"
+    return T, fitness, rms, pairs, taxel_rms, reason
 
 
 def register_views(clouds: list[ViewClouds], reference: int, seed: int = 0):
