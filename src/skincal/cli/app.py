@@ -410,6 +410,104 @@ def label_command(
     console.print(f"saved {saved} cutouts to {out}")
 
 
+@app.command("calibrate")
+def calibrate_command(
+    capture: Path = typer.Argument(..., help="capture folder (design.md)"),
+    ini: Path = IniOpt,
+    link: str = typer.Option(..., "--link", help="link whose frame the taxels are given in"),
+    out: Path = typer.Option(..., "--out", help="positions file to write (.txt)"),
+    robot: Optional[str] = RobotOpt,
+    urdf: Optional[Path] = UrdfOpt,
+    prior: Optional[str] = typer.Option(
+        None, "--prior", help="'urdf' (URDF module frames) or a positions file"
+    ),
+    anchor: str = typer.Option(
+        "auto", "--anchor", help="auto, prior, mesh, poses (auto: prior > poses.json > mesh)"
+    ),
+    report: Optional[Path] = typer.Option(None, "--report", help="folder for figures + numbers"),
+    no_fill: bool = typer.Option(
+        False, "--no-fill", help="only measured taxels (no layout fill of unseen pads)"
+    ),
+    skin_thickness_mm: Optional[float] = typer.Option(
+        None, "--skin-thickness-mm", help="skin above the link's CAD surface (default 0.6)"
+    ),
+    weights: Optional[Path] = typer.Option(None, "--weights", help="detector weights"),
+) -> None:
+    """Calibrate a skin part: taxel positions, normals and ids in the link frame."""
+    from skincal.pipeline.calibrate_jobs import calibrate_job
+
+    try:
+        calibration = calibrate_job(
+            capture,
+            ini,
+            link,
+            out,
+            robot,
+            urdf,
+            prior,
+            anchor,
+            report,
+            not no_fill,
+            None if skin_thickness_mm is None else skin_thickness_mm * 1e-3,
+            weights,
+        )
+    except SkincalError as exc:
+        _fail(exc)
+    for line in calibration.findings:
+        console.print(f"[yellow]note:[/] {line}", highlight=False, soft_wrap=True)
+    console.print(f"wrote {out}: {calibration.summary()}", highlight=False, soft_wrap=True)
+
+
+@app.command("compare")
+def compare_command(
+    result: Path = typer.Argument(..., help="calibration (positions file)"),
+    reference: Path = typer.Argument(
+        ..., help="positions file, CSV taxel_id,x,y,z (metres), or a twin truth.json"
+    ),
+    ids_from: Optional[Path] = typer.Option(
+        None, "--ids-from", help="twin truth.json: compare the taxels its views saw"
+    ),
+    as_json: bool = typer.Option(False, "--json", help="one JSON document on stdout"),
+    report: Optional[Path] = typer.Option(None, "--report", help="folder for figures"),
+    max_mean_mm: Optional[float] = typer.Option(
+        None, "--max-mean-mm", help="exit 1 when the mean absolute error is above this"
+    ),
+) -> None:
+    """Per-taxel errors of a calibration against a reference (absolute, shape, wrong ids)."""
+    from skincal.pipeline.compare_jobs import compare_job
+
+    try:
+        comparison, summary = compare_job(result, reference, ids_from, report)
+    except SkincalError as exc:
+        _fail(exc)
+    if as_json:
+        summary["per_module"] = comparison.per_module()
+        sys.stdout.write(json.dumps(summary) + "\n")
+    else:
+        table = Table(title=f"{result} vs {reference} (mm)")
+        for column in ("error", "mean", "median", "p95", "max"):
+            table.add_column(column)
+        for key in ("absolute", "shape"):
+            values = summary[key]
+            table.add_row(
+                key,
+                *(
+                    "-" if values[k] is None else f"{values[k]:.2f}"
+                    for k in ("mean_mm", "median_mm", "p95_mm", "max_mm")
+                ),
+            )
+        console.print(table)
+        console.print(
+            f"compared {summary['compared']} of {summary['reference']} reference taxels "
+            f"(coverage {summary['coverage']:.1%}); wrong ids {summary['wrong_ids']} "
+            f"({summary['wrong_id_fraction']:.1%}); extra {summary['extra']}",
+            highlight=False,
+        )
+    mean = summary["absolute"]["mean_mm"]
+    if max_mean_mm is not None and (mean is None or mean > max_mean_mm):
+        raise typer.Exit(1)
+
+
 @app.command("demo")
 def demo_command(
     out: Path = typer.Option(Path("demo-output"), "--out", help="folder for the demo's outputs"),

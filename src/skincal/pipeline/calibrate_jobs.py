@@ -249,3 +249,58 @@ def load_prior(prior: str, layout: SkinLayout, robot, link: str) -> SkinModel:
         )
     mesh = robot.link_mesh(link) if robot is not None else None
     return model_from_positions(positions, layout, mesh)
+
+
+def calibrate_job(
+    capture_path: Path,
+    ini: Path,
+    link: str,
+    out: Path,
+    robot_name: str | None = None,
+    urdf: Path | None = None,
+    prior: str | None = None,
+    anchor: str = "auto",
+    report: Path | None = None,
+    fill: bool = True,
+    skin_thickness_m: float | None = None,
+    weights: Path | None = None,
+) -> Calibration:
+    """Calibrate ``capture_path`` and write ``out`` (positions file), its sidecar and, with
+    ``report``, the report folder. Inputs are never overwritten; outputs are atomic."""
+    from skincal.capture.folder import read_capture
+    from skincal.detect.detector import TaxelDetector
+    from skincal.model.layout import read_layout
+    from skincal.model.urdf import RobotDescription
+    from skincal.pipeline.model_jobs import export_model
+
+    out = Path(out)
+    if out.suffix.lower() != ".txt":
+        raise SkincalError("the positions file must end in .txt", path=out, field="--out")
+    capture = read_capture(capture_path)
+    layout = read_layout(ini)
+    robot = RobotDescription.load(robot=robot_name, urdf=urdf)
+    robot.check_link(link)
+    prior_model = load_prior(prior, layout, robot, link) if prior else None
+    try:
+        mesh = robot.link_mesh(link)
+    except SkincalError:
+        mesh = None  # a link without a mesh: anchor by prior or poses only
+    detector = TaxelDetector.load(weights)
+    calibration = calibrate(
+        capture,
+        layout,
+        link,
+        prior_model,
+        mesh,
+        anchor,
+        detector,
+        fill,
+        skin_thickness_m,
+    )
+    protect = tuple(p for p in (ini, Path(prior) if prior and prior != "urdf" else None, urdf) if p)
+    export_model(calibration.model, layout, out, protect=protect)
+    if report is not None:
+        from skincal.report.calibration_report import write_calibration_report
+
+        write_calibration_report(calibration, capture, layout, prior_model, Path(report))
+    return calibration

@@ -1,0 +1,251 @@
+"""The report folder of a calibration: numbers (``summary.json``, ``modules.csv``) and figures
+(each view with its detections and the identified module ids, the taxels in 3D as PNG and as a
+self-contained HTML, and the distance to the prior when there is one)."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+
+from skincal.fileio import atomic_write_bytes, atomic_write_text
+from skincal.model.skin_model import SkinModel
+
+
+def _png(path: Path, fig) -> None:
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=110, bbox_inches="tight")
+    atomic_write_bytes(path, buffer.getvalue())
+
+
+def view_overlay(color: np.ndarray, detections, uv_modules, module_ids) -> np.ndarray:
+    """BGR image: detections (green taxels, orange thermal pads) and module ids at the
+    projected module centres ``uv_modules`` (M, 2)."""
+    import cv2
+
+    image = np.ascontiguousarray(color[:, :, ::-1].copy())
+    for (u, v), kind in zip(detections.uv, detections.kind, strict=True):
+        colour = (60, 255, 60) if kind == "taxel" else (0, 140, 255)
+        centre = (int(round(u * 4)), int(round(v * 4)))
+        cv2.circle(image, centre, 12 if kind == "taxel" else 8, colour, 1, cv2.LINE_AA, shift=2)
+    for (u, v), module in zip(uv_modules, module_ids, strict=True):
+        org = (int(u) - 8, int(v) + 5)
+        cv2.putText(image, str(module), org, cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 3)
+        cv2.putText(image, str(module), org, cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255), 1)
+    return image
+
+
+def prior_distances(model: SkinModel, prior: SkinModel | None) -> np.ndarray:
+    """(N,) distance of every taxel of ``model`` to the same id in ``prior`` (NaN: none)."""
+    out = np.full(len(model.taxel_ids), np.nan)
+    if prior is None:
+        return out
+    row_of = {int(t): i for i, t in enumerate(prior.taxel_ids)}
+    for i, t in enumerate(model.taxel_ids):
+        j = row_of.get(int(t))
+        if j is not None:
+            out[i] = np.linalg.norm(model.positions[i] - prior.positions[j])
+    return out
+
+
+def _html_3d(model: SkinModel, prior: SkinModel | None, distance: np.ndarray, out: Path) -> None:
+    import plotly.graph_objects as go
+
+    taxels = ~model.thermal
+    p = model.positions[taxels] * 1e3
+    d = distance[taxels] * 1e3
+    text = [
+        f"taxel {t} (module {m})<br>{s}<br>views {v}"
+        + (f"<br>{x:.2f} mm from prior" if np.isfinite(x) else "")
+        for t, m, s, v, x in zip(
+            model.taxel_ids[taxels],
+            model.module_ids[taxels],
+            model.sources[taxels],
+            model.n_views[taxels] if model.n_views is not None else np.zeros(taxels.sum(), int),
+            d,
+            strict=True,
+        )
+    ]
+    colour = np.nan_to_num(d, nan=0.0) if prior is not None else "#2a7f3f"
+    traces = [
+        go.Scatter3d(
+            x=p[:, 0],
+            y=p[:, 1],
+            z=p[:, 2],
+            mode="markers",
+            marker=dict(
+                size=3,
+                color=colour,
+                colorscale="Viridis",
+                showscale=prior is not None,
+                colorbar=dict(title="mm to prior") if prior is not None else None,
+            ),
+            text=text,
+            hoverinfo="text",
+            name="calibrated taxels",
+        )
+    ]
+    tips = p + model.normals[taxels] * 4.0
+    segments = np.full((len(p) * 3, 3), np.nan)
+    segments[0::3], segments[1::3] = p, tips
+    traces.append(
+        go.Scatter3d(
+            x=segments[:, 0],
+            y=segments[:, 1],
+            z=segments[:, 2],
+            mode="lines",
+            line=dict(color="#777", width=1),
+            name="normals (4 mm)",
+        )
+    )
+    if prior is not None:
+        q = prior.positions[~prior.thermal] * 1e3
+        traces.append(
+            go.Scatter3d(
+                x=q[:, 0],
+                y=q[:, 1],
+                z=q[:, 2],
+                mode="markers",
+                marker=dict(size=2, color="#d62728", opacity=0.5),
+                name="prior",
+            )
+        )
+    fig = go.Figure(traces)
+    fig.update_layout(
+        title=f"{model.part} calibrated in {model.frame} (mm)",
+        scene=dict(aspectmode="data", xaxis_title="x mm", yaxis_title="y mm", zaxis_title="z mm"),
+    )
+    atomic_write_text(out, fig.to_html(include_plotlyjs=True, full_html=True))
+
+
+def write_calibration_report(calibration, capture, layout, prior: SkinModel | None, out: Path):
+    """Write the report folder ``out``; returns the paths written."""
+    import cv2
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from skincal.report.model_plot import draw_model_3d
+
+    out = Path(out)
+    (out / "views").mkdir(parents=True, exist_ok=True)
+    model = calibration.model
+    written = []
+    identification = calibration.identification
+    T_ref_link = np.linalg.inv(calibration.anchor.T_link_ref)
+    placements = sorted(model.placements.items())
+    centres_link = np.array([p.T_frame_module[:3, 3] for _, p in placements]).reshape(-1, 3)
+    centres_ref = centres_link @ T_ref_link[:3, :3].T + T_ref_link[:3, 3]
+    for index, (frame, detections, registration) in enumerate(
+        zip(capture.frames, calibration.detections, calibration.registrations, strict=True)
+    ):
+        uv, ids = np.zeros((0, 2)), []
+        if registration and len(centres_ref):
+            T_cam_ref = np.linalg.inv(registration.T_ref_cam)
+            points_cam = centres_ref @ T_cam_ref[:3, :3].T + T_cam_ref[:3, 3]
+            ahead = points_cam[:, 2] > 0.05
+            uv = capture.intrinsics.project(points_cam[ahead])
+            ids = [m for (m, _), a in zip(placements, ahead, strict=True) if a]
+        image = view_overlay(frame.color, detections, uv, ids)
+        ok, png = cv2.imencode(".png", image)
+        path = out / "views" / f"{index:06d}.png"
+        atomic_write_bytes(path, png.tobytes())
+        written.append(path)
+    distance = prior_distances(model, prior)
+    fig = plt.figure(figsize=(7, 6))
+    ax = fig.add_subplot(projection="3d")
+    draw_model_3d(ax, model)
+    ax.set_title(f"{model.part}: {model.n_taxels} taxels in {model.frame}")
+    _png(out / "taxels_3d.png", fig)
+    plt.close(fig)
+    written.append(out / "taxels_3d.png")
+    _html_3d(model, prior, distance, out / "taxels_3d.html")
+    written.append(out / "taxels_3d.html")
+    taxels = ~model.thermal
+    if prior is not None and np.isfinite(distance[taxels]).any():
+        fig, ax = plt.subplots(figsize=(6, 3.5))
+        ax.hist(distance[taxels][np.isfinite(distance[taxels])] * 1e3, bins=40, color="#4c72b0")
+        ax.set_xlabel("distance to the prior, mm")
+        ax.set_ylabel("taxels")
+        ax.set_title("calibrated vs prior, same ids")
+        _png(out / "prior_distance.png", fig)
+        plt.close(fig)
+        written.append(out / "prior_distance.png")
+    rows = []
+    for identity in identification.identities:
+        module = identification.modules[identity.index]
+        mine = (model.module_ids == identity.module_id) & taxels
+        rows.append(
+            {
+                "module": identity.module_id,
+                "method": identity.method,
+                "confidence": round(identity.confidence, 2),
+                "taxels_measured": int(np.sum(mine & (model.sources == "measured"))),
+                "taxels_filled": int(np.sum(mine & (model.sources == "layout-fill"))),
+                "thermal_seen": module.n_thermal,
+                "fit_rms_mm": round(module.rms_m * 1e3, 3),
+                "mean_mm_to_prior": (
+                    round(float(np.nanmean(distance[mine]) * 1e3), 3)
+                    if mine.any() and np.isfinite(distance[mine]).any()
+                    else ""
+                ),
+                "note": identity.note,
+            }
+        )
+    buffer = io.StringIO()
+    if rows:
+        writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(rows)
+    atomic_write_text(out / "modules.csv", buffer.getvalue())
+    written.append(out / "modules.csv")
+    summary = calibration_summary(calibration, distance)
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=1))
+    written.append(out / "summary.json")
+    return written
+
+
+def calibration_summary(calibration, distance: np.ndarray | None = None) -> dict:
+    """The numbers of a calibration as one JSON-ready dict (millimetres where it says mm)."""
+    model = calibration.model
+    taxels = ~model.thermal
+    summary = {
+        "link": calibration.link,
+        "part": model.part,
+        "taxels": int(taxels.sum()),
+        "taxels_measured": int(np.sum(taxels & (model.sources == "measured"))),
+        "modules_identified": calibration.identification.n_identified,
+        "modules_seen": len(calibration.identification.modules),
+        "anchor": {
+            "method": calibration.anchor.method,
+            "rms_mm": calibration.anchor.residual_m * 1e3,
+            "points": calibration.anchor.n_points,
+        },
+        "views": [
+            {
+                "view": r.view,
+                "registered": bool(r),
+                "method": r.method,
+                "depth_rms_mm": r.rms_m * 1e3,
+                "taxel_pairs": r.taxel_pairs,
+                "taxel_rms_mm": r.taxel_rms_m * 1e3,
+                "reason": r.reason,
+            }
+            for r in calibration.registrations
+        ],
+        "timings_s": calibration.timings,
+        "findings": calibration.findings,
+    }
+    if distance is not None and np.isfinite(distance[taxels]).any():
+        d = distance[taxels][np.isfinite(distance[taxels])] * 1e3
+        summary["to_prior_mm"] = {
+            "mean": float(d.mean()),
+            "median": float(np.median(d)),
+            "p95": float(np.percentile(d, 95)),
+            "max": float(d.max()),
+        }
+    return summary

@@ -1,0 +1,96 @@
+"""Figures of a comparison: error histograms (PNG) and the taxels in 3D coloured by error (a
+self-contained HTML), plus the numbers (``comparison.json``, ``modules.csv``)."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+
+from skincal.fileio import atomic_write_bytes, atomic_write_text
+
+
+def write_compare_report(comparison, result, reference, out: Path, summary: dict) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import plotly.graph_objects as go
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.5))
+    for ax, values, title in (
+        (axes[0], comparison.error_m, "absolute (link frame)"),
+        (axes[1], comparison.shape_error_m, "shape (after best rigid fit)"),
+    ):
+        ax.hist(values * 1e3, bins=40, color="#4c72b0")
+        ax.set_xlabel("error, mm")
+        ax.set_title(title)
+    axes[0].set_ylabel("taxels")
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    atomic_write_bytes(out / "error_histogram.png", buffer.getvalue())
+    written.append(out / "error_histogram.png")
+    row = {int(t): i for i, t in enumerate(result.ids)}
+    p = np.array([result.positions[row[int(t)]] for t in comparison.taxel_ids]).reshape(-1, 3)
+    p = p * 1e3
+    e = comparison.error_m * 1e3
+    ref_rows = {int(t): i for i, t in enumerate(reference.ids)}
+    q = np.array([reference.positions[ref_rows[int(t)]] for t in comparison.taxel_ids]) * 1e3
+    q = q.reshape(-1, 3)
+    segments = np.full((len(p) * 3, 3), np.nan)
+    segments[0::3], segments[1::3] = p, q
+    fig3d = go.Figure(
+        [
+            go.Scatter3d(
+                x=p[:, 0],
+                y=p[:, 1],
+                z=p[:, 2],
+                mode="markers",
+                marker=dict(size=3, color=e, colorscale="Viridis", colorbar=dict(title="mm")),
+                text=[
+                    f"taxel {t}: {x:.2f} mm" for t, x in zip(comparison.taxel_ids, e, strict=True)
+                ],
+                hoverinfo="text",
+                name="result",
+            ),
+            go.Scatter3d(
+                x=q[:, 0],
+                y=q[:, 1],
+                z=q[:, 2],
+                mode="markers",
+                marker=dict(size=2, color="#d62728", opacity=0.5),
+                name="reference",
+            ),
+            go.Scatter3d(
+                x=segments[:, 0],
+                y=segments[:, 1],
+                z=segments[:, 2],
+                mode="lines",
+                line=dict(color="#999", width=1),
+                name="error",
+            ),
+        ]
+    )
+    fig3d.update_layout(
+        title="result vs reference (mm)",
+        scene=dict(aspectmode="data", xaxis_title="x mm", yaxis_title="y mm", zaxis_title="z mm"),
+    )
+    atomic_write_text(out / "compare_3d.html", fig3d.to_html(include_plotlyjs=True))
+    written.append(out / "compare_3d.html")
+    rows = comparison.per_module()
+    buffer = io.StringIO()
+    if rows:
+        writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(rows)
+    atomic_write_text(out / "modules.csv", buffer.getvalue())
+    atomic_write_text(out / "comparison.json", json.dumps(summary, indent=1))
+    written += [out / "modules.csv", out / "comparison.json"]
+    return written
