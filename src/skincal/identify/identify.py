@@ -35,6 +35,7 @@ class ModuleIdentity:
     method: str
     confidence: float
     note: str = ""
+    overruled: bool = False  # the layout's turn contradicted the module's own thermal pads
 
 
 @dataclass(frozen=True)
@@ -53,6 +54,11 @@ class Identification:
     @property
     def n_identified(self) -> int:
         return sum(i.module_id >= 0 for i in self.identities)
+
+    @property
+    def n_consistent(self) -> int:
+        """Identified modules whose own pads agree with the layout's turn."""
+        return sum(i.module_id >= 0 and not i.overruled for i in self.identities)
 
     def T_ref_module(self, index: int) -> np.ndarray:
         identity = self.identities[index]
@@ -144,7 +150,9 @@ def identify(
             if overruled:
                 note = (note + "; " if note else "") + "pad labels from the layout's turn"
                 confidence *= 0.8
-            identities.append(ModuleIdentity(k, layout_id, variant, method, confidence, note))
+            identities.append(
+                ModuleIdentity(k, layout_id, variant, method, confidence, note, overruled)
+            )
         elif prior_ids[k] >= 0 and int(prior_ids[k]) not in used:
             used.add(int(prior_ids[k]))
             identities.append(

@@ -22,6 +22,7 @@ from skincal.recon.fuse import FusedTaxels
 from skincal.recon.register import ViewRegistration
 
 ANCHORS = ("auto", "prior", "mesh", "poses")
+MIN_IDENTIFIED_SHARE = 0.6  # of the modules seen; fewer: the layout is not this part's
 
 
 @dataclass
@@ -155,10 +156,11 @@ def calibrate(
     identification = identify(fused.points, fused.normals, fused.kind, layout, prior)
     findings += list(identification.findings)
     timings["identify"] = time.perf_counter() - start
-    if identification.n_identified == 0:
+    seen = len(identification.modules)
+    if identification.n_consistent < max(1, MIN_IDENTIFIED_SHARE * seen):
         raise RegistrationError(
-            f"no module of layout '{layout.name}' could be identified in the views "
-            f"({len(identification.modules)} module(s) seen): is it the .ini of this part?",
+            f"the layout '{layout.name}' explains only {identification.n_consistent} of the "
+            f"{seen} modules seen: is it the .ini of this part?",
             path=layout.path,
         )
     start = time.perf_counter()
@@ -278,13 +280,25 @@ def calibrate_job(
         raise SkincalError("the positions file must end in .txt", path=out, field="--out")
     capture = read_capture(capture_path)
     layout = read_layout(ini)
-    robot = RobotDescription.load(robot=robot_name, urdf=urdf)
-    robot.check_link(link)
+    poses_known = all(f.T_link_cam is not None for f in capture.frames)
+    # a robot description is needed for URDF priors and the mesh anchor, and checks --link;
+    # known poses or a prior file anchor a link no URDF describes (e.g. the demo part)
+    needs_robot = (
+        robot_name is not None
+        or urdf is not None
+        or prior == "urdf"
+        or anchor == "mesh"
+        or (anchor == "auto" and not prior and not poses_known)
+    )
+    robot = RobotDescription.load(robot=robot_name, urdf=urdf) if needs_robot else None
+    mesh = None
+    if robot is not None:
+        robot.check_link(link)
+        try:
+            mesh = robot.link_mesh(link)
+        except SkincalError:
+            mesh = None  # a link without a mesh: anchor by prior or poses only
     prior_model = load_prior(prior, layout, robot, link) if prior else None
-    try:
-        mesh = robot.link_mesh(link)
-    except SkincalError:
-        mesh = None  # a link without a mesh: anchor by prior or poses only
     detector = TaxelDetector.load(weights)
     calibration = calibrate(
         capture,
