@@ -4,7 +4,8 @@ not group (a module cut by the view's edge, or grouped around the wrong centre).
 An identified module and the layout say where each layout neighbour's pads must lie in the
 module's tangent plane (unrolled: directions in the plane, 3D distances); fused pads found
 there (same kind, within ``MATCH_M``) become that neighbour's pads, if a thermal pad is among
-them (the taxels form a lattice, so a prediction off by a pitch would find taxels too). This is
+them or the prediction fits within ``TIGHT_M`` (the taxels form a lattice, so a prediction off
+by a pitch would find taxels too). This is
 the piecewise-rigid sheet: each module rigid, placed from its neighbour through the layout,
 refitted on its pads.
 """
@@ -19,6 +20,8 @@ from skincal.model.layout import SkinLayout
 from skincal.model.module_geometry import GUI_UNIT_M, PadKind
 
 MATCH_M = 2.0e-3
+TIGHT_M = 1.0e-3  # a prediction this close needs no thermal pad to be trusted (a lattice
+# shift would leave it off by several millimetres)
 MIN_PADS = 3
 REACH_M = 0.05
 
@@ -79,6 +82,7 @@ def grow_from_layout(
                 continue
             flat = _unrolled(T_o, points[candidates])
             pad_of = np.full(geometry.n_pads, -1)
+            misfit = np.full(geometry.n_pads, np.nan)
             for j in range(geometry.n_pads):
                 want = "thermal" if geometry.kinds[j] is PadKind.THERMAL else "taxel"
                 d = np.linalg.norm(flat - predicted[j], axis=1)
@@ -87,13 +91,15 @@ def grow_from_layout(
                 k = int(np.argmin(d))
                 if d[k] < MATCH_M:
                     pad_of[j] = candidates[k]
+                    misfit[j] = d[k]
             taxel_pads = np.array([k is PadKind.TAXEL for k in geometry.kinds])
             if (pad_of[taxel_pads] >= 0).sum() < MIN_PADS:
                 continue
             # a prediction off by a pitch would still find taxels (they form a lattice), never
             # the thermal pads, which sit off it: without one the labels are not to be trusted
             has_thermal = (~taxel_pads).any()
-            if has_thermal and (pad_of[~taxel_pads] < 0).all():
+            tight = float(np.nanmean(misfit)) < TIGHT_M
+            if has_thermal and (pad_of[~taxel_pads] < 0).all() and not tight:
                 continue
             seen = pad_of >= 0
             local = np.c_[geometry.offsets_m, np.zeros(geometry.n_pads)]

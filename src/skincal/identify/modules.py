@@ -23,6 +23,7 @@ from skincal.model.module_geometry import TRIANGLE_10PAD, ModuleGeometry, PadKin
 
 MATCH_M = 1.6e-3  # a template pad is explained by a detection this close (pitch 6.5 mm)
 MIN_TAXELS = 5  # of 10: a module needs half its taxels seen
+WELL_SEEN_TAXELS = 7  # first pass: modules seen well enough to be grouped around their centre
 THERMAL_WEIGHT = 2.0
 
 
@@ -112,53 +113,101 @@ def find_modules(
     if len(points) < MIN_TAXELS:
         return []
     tree = cKDTree(points)
-    offsets = geometry.offsets_m
-    centre_pad = geometry.centre_pad
-    reach = np.linalg.norm(offsets - offsets[centre_pad], axis=1).max() + MATCH_M
-    pitch = np.sort(np.linalg.norm(offsets - offsets[centre_pad], axis=1))[1]
     kinds_thermal = np.array([k is PadKind.THERMAL for k in geometry.kinds])
     taxel_pads = ~kinds_thermal
-    template = offsets
-    rel = template - template[centre_pad]
-    radius = np.linalg.norm(rel, axis=1)
-    close = np.flatnonzero(taxel_pads & (radius > 0) & (radius < 1.3 * pitch))
-    rel_angles = np.arctan2(rel[close, 1], rel[close, 0])
-    hypotheses = []
-    for i in np.flatnonzero(kind == "taxel"):
-        near = np.array(tree.query_ball_point(points[i], reach))
-        if len(near) < MIN_TAXELS:
-            continue
-        # tangent plane from the neighbourhood (the fused normal of one pad is noisier)
-        normal = normals[near].mean(axis=0)
-        normal /= np.linalg.norm(normal)
-        basis = _tangent_basis(normal)
-        local = (points[near] - points[i]) @ basis
-        ring = (np.linalg.norm(local[:, :2], axis=1) > 0.7 * pitch) & (
-            np.linalg.norm(local[:, :2], axis=1) < 1.3 * pitch
-        )
-        ring &= kind[near] == "taxel"
-        if ring.sum() < 2:
-            continue
-        observed = np.arctan2(local[ring, 1], local[ring, 0])
-        angles = (observed[:, None] - rel_angles[None, :]).ravel()
-        score, match = _score_hypotheses(
-            local, kind[near], template, kinds_thermal, angles, centre_pad
-        )
-        top = int(np.argmax(score))
-        n_taxels = int((match[top][taxel_pads] >= 0).sum())
-        if n_taxels < MIN_TAXELS:
-            continue
-        hypotheses.append(
-            (
-                float(score[top]),
-                int(i),
-                np.where(match[top] >= 0, near[np.maximum(match[top], 0)], -1),
-            )
-        )
-    hypotheses.sort(key=lambda h: -h[0])
+    template = geometry.offsets_m
+    everything = np.ones(len(points), bool)
+    # first the well-seen modules, around their centre pads; then whatever is left, anchored
+    # on any pad (a module whose centre pad was not seen, or cut by the view's edge)
+    hypotheses = _hypotheses(
+        points,
+        normals,
+        kind,
+        tree,
+        np.flatnonzero(kind == "taxel"),
+        [geometry.centre_pad],
+        everything,
+        template,
+        kinds_thermal,
+        WELL_SEEN_TAXELS,
+    )
     symmetries = symmetric_rotations(geometry)
     claimed = np.zeros(len(points), bool)
     modules: list[ObservedModule] = []
+    _accept(hypotheses, claimed, modules, points, kind, template, kinds_thermal, symmetries)
+    left = np.flatnonzero(~claimed & (kind == "taxel"))
+    if len(left) >= MIN_TAXELS:
+        hypotheses = _hypotheses(
+            points,
+            normals,
+            kind,
+            tree,
+            left,
+            list(np.flatnonzero(taxel_pads)),
+            ~claimed,
+            template,
+            kinds_thermal,
+            MIN_TAXELS,
+        )
+        _accept(hypotheses, claimed, modules, points, kind, template, kinds_thermal, symmetries)
+    return modules
+
+
+def _hypotheses(
+    points,
+    normals,
+    kind,
+    tree,
+    candidates,
+    anchor_pads,
+    available,
+    template,
+    kinds_thermal,
+    min_taxels,
+):
+    """Best template placement (score, pad index, pad_of (12,)) around each candidate pad,
+    taken as each of ``anchor_pads`` in turn, using only ``available`` pads."""
+    taxel_pads = ~kinds_thermal
+    pitch = np.sort(np.linalg.norm(template - template[taxel_pads][0], axis=1))[1]
+    found = []
+    for i in candidates:
+        best = None
+        for anchor in anchor_pads:
+            rel = template - template[anchor]
+            radius = np.linalg.norm(rel, axis=1)
+            close = np.flatnonzero(taxel_pads & (radius > 0) & (radius < 1.3 * pitch))
+            near = np.array(tree.query_ball_point(points[i], radius.max() + MATCH_M))
+            near = near[available[near]] if len(near) else near
+            if len(near) < MIN_TAXELS or not len(close):
+                continue
+            # tangent plane from the neighbourhood (the fused normal of one pad is noisier)
+            normal = normals[near].mean(axis=0)
+            normal /= np.linalg.norm(normal)
+            local = (points[near] - points[i]) @ _tangent_basis(normal)
+            planar = np.linalg.norm(local[:, :2], axis=1)
+            ring = (planar > 0.7 * pitch) & (planar < 1.3 * pitch) & (kind[near] == "taxel")
+            if ring.sum() < 2:
+                continue
+            observed = np.arctan2(local[ring, 1], local[ring, 0])
+            angles = (observed[:, None] - np.arctan2(rel[close, 1], rel[close, 0])[None]).ravel()
+            score, match = _score_hypotheses(
+                local, kind[near], template, kinds_thermal, angles, anchor
+            )
+            top = int(np.argmax(score))
+            if (match[top][taxel_pads] >= 0).sum() < min_taxels:
+                continue
+            if best is None or score[top] > best[0]:
+                pad_of = np.where(match[top] >= 0, near[np.maximum(match[top], 0)], -1)
+                best = (float(score[top]), int(i), pad_of)
+        if best is not None:
+            found.append(best)
+    found.sort(key=lambda h: -h[0])
+    return found
+
+
+def _accept(hypotheses, claimed, modules, points, kind, template, kinds_thermal, symmetries):
+    """Greedy, best first: a hypothesis becomes a module if its pads are still free."""
+    taxel_pads = ~kinds_thermal
     for _, i, pad_of in hypotheses:
         if claimed[i]:
             continue
@@ -194,7 +243,6 @@ def find_modules(
                 tuple(alternatives),
             )
         )
-    return modules
 
 
 def _labelling_score(pad_of: np.ndarray, kind: np.ndarray, kinds_thermal: np.ndarray) -> float:

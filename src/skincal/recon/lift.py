@@ -8,6 +8,7 @@ averages the noise and the robust fit drops the pixels of another surface.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -141,8 +142,9 @@ def lift_detections(
     cc = np.clip(cols[:, None, None] + small[None, None, :], 0, w - 1)
     near = depth[rr, cc].reshape(n, -1).astype(float)
     near[near <= 0] = np.nan
-    with np.errstate(all="ignore"):
-        z0 = np.nanmedian(near, axis=1) if n else np.zeros(0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a window of holes: NaN, dropped below
+        z0 = np.nanmedian(near, axis=1)
     ok = np.isfinite(z0)
     if not ok.any():
         return LiftedTaxels.empty()

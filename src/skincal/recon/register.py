@@ -56,6 +56,8 @@ def _cloud(points: np.ndarray, voxel: float, normal_radius: float):
 
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points.astype(np.float64)))
     cloud = cloud.voxel_down_sample(voxel)
+    if len(cloud.points) < 10:
+        return cloud  # too little depth: registration says so
     cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=normal_radius, max_nn=30))
     cloud.orient_normals_towards_camera_location(np.zeros(3))
     return cloud

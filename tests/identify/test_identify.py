@@ -1,0 +1,111 @@
+"""Identification on constructions with known answers: the demo part's exact pads, moved by a
+seeded rigid transform, with noise and missing pads; priors right, wrong and absent."""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from skincal.geometry.transforms import make_transform
+from skincal.identify.identify import identify
+from skincal.identify.layout_match import match_layout
+from skincal.identify.modules import find_modules, symmetric_rotations
+from skincal.identify.prior import register_to_prior
+from skincal.model.builders import model_from_module_frames
+from skincal.model.demo import DEMO_FRAME, demo_layout, demo_module_frames
+from skincal.model.module_geometry import TRIANGLE_10PAD
+
+
+@pytest.fixture(scope="module")
+def demo():
+    layout = demo_layout()
+    model = model_from_module_frames(layout, demo_module_frames(layout), DEMO_FRAME)
+    return layout, model
+
+
+def observe(model, seed, noise=0.2e-3, drop=0.1, drop_thermal=0.0):
+    """Pads of ``model`` seen in some camera frame: (points, normals, kind, true ids, T)."""
+    rng = np.random.default_rng(seed)
+    T = make_transform(Rotation.random(random_state=seed).as_matrix(), rng.normal(size=3) * 0.2)
+    keep = rng.random(len(model.taxel_ids)) >= np.where(model.thermal, drop_thermal, drop)
+    points = model.positions[keep] @ T[:3, :3].T + T[:3, 3]
+    points += rng.normal(scale=noise, size=points.shape)
+    normals = model.normals[keep] @ T[:3, :3].T
+    kind = np.where(model.thermal[keep], "thermal", "taxel")
+    order = rng.permutation(len(points))
+    return points[order], normals[order], kind[order], model.taxel_ids[keep][order], T
+
+
+def test_symmetric_rotations_of_the_10_pad_module():
+    rotations = symmetric_rotations(TRIANGLE_10PAD)
+    assert sorted(round(np.degrees(a)) for a, _ in rotations) == [120, 240]
+    for _, permutation in rotations:
+        # taxels go to taxels; one thermal pad onto the other, the other nowhere
+        assert sorted(permutation[TRIANGLE_10PAD.taxel_pads]) == list(TRIANGLE_10PAD.taxel_pads)
+        thermal = permutation[TRIANGLE_10PAD.thermal_pads]
+        assert sorted(thermal.tolist())[0] == -1 and set(thermal) <= {-1, 6, 10}
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_modules_found_and_named_from_the_layout_alone(demo, seed):
+    layout, model = demo
+    points, normals, kind, ids, _ = observe(model, seed)
+    modules = find_modules(points, normals, kind)
+    assert len(modules) == len(layout.modules)
+    match = match_layout(modules, layout)
+    assert match.unique
+    for k, module in enumerate(modules):
+        pad_of = module.labellings[match.variant[k]][1]
+        seen = np.flatnonzero(pad_of >= 0)
+        assert (ids[pad_of[seen]] == match.module_ids[k] * 12 + seen).all()
+
+
+def test_identify_without_prior_assigns_every_seen_pad_its_true_id(demo):
+    layout, model = demo
+    points, normals, kind, ids, _ = observe(model, 7, drop=0.15, drop_thermal=0.3)
+    result = identify(points, normals, kind, layout)
+    assigned = result.pad_ids >= 0
+    assert assigned.mean() > 0.95
+    assert (result.pad_ids[assigned] == ids[assigned]).all()
+    assert result.prior is None
+
+
+def test_prior_registration_needs_no_initial_guess(demo):
+    layout, model = demo
+    points, normals, kind, _, T = observe(model, 11)
+    modules = find_modules(points, normals, kind)
+    registration = register_to_prior(modules, points, kind, model)
+    assert registration, registration.reason
+    error = registration.T_prior_ref @ T
+    assert np.linalg.norm(error[:3, 3]) < 1e-3 and np.allclose(error[:3, :3], np.eye(3), atol=5e-3)
+
+
+def test_a_prior_with_two_modules_swapped_is_reported_and_overruled(demo):
+    layout, model = demo
+    points, normals, kind, ids, _ = observe(model, 13)
+    a, b = 3, 8
+    swapped = model.module_ids.copy()
+    swapped[model.module_ids == a], swapped[model.module_ids == b] = b, a
+    placements = {(b if m == a else a if m == b else m): p for m, p in model.placements.items()}
+    from dataclasses import replace
+
+    wrong = replace(
+        model,
+        module_ids=swapped,
+        taxel_ids=swapped * 12 + model.pads,
+        placements={m: replace(p, module_id=m) for m, p in placements.items()},
+    )
+    result = identify(points, normals, kind, layout, wrong)
+    assigned = result.pad_ids >= 0
+    assert (result.pad_ids[assigned] == ids[assigned]).all()
+    text = " ".join(result.findings)
+    assert f"module {a}: the prior has module {b} here" in text
+    assert f"module {b}: the prior has module {a} here" in text
+
+
+def test_pads_of_no_module_give_an_empty_answer(demo):
+    layout, _ = demo
+    rng = np.random.default_rng(3)
+    points = rng.uniform(-0.05, 0.05, size=(40, 3))
+    normals = np.tile([0.0, 0.0, 1.0], (40, 1))
+    result = identify(points, normals, np.full(40, "taxel"), layout)
+    assert result.n_identified == 0 and (result.pad_ids == -1).all()
