@@ -96,6 +96,15 @@ def _prior_suggestions(modules, prior: SkinModel, T_prior_ref):
     return ids, labelling
 
 
+def layout_geometry(layout: SkinLayout):
+    """The module geometry most of the layout's modules have (10-pad when it has none)."""
+    names = [s.geometry.name for s in layout.modules]
+    if not names:
+        return TRIANGLE_10PAD
+    common = max(names, key=names.count)
+    return next(s.geometry for s in layout.modules if s.geometry.name == common)
+
+
 def identify(
     points: np.ndarray,
     normals: np.ndarray,
@@ -104,13 +113,7 @@ def identify(
     prior: SkinModel | None = None,
 ) -> Identification:
     """Identify fused pads ``points`` (N, 3) metres, ``normals`` (N, 3), ``kind`` (N,)."""
-    names = [s.geometry.name for s in layout.modules]
-    geometry = (
-        next(s.geometry for s in layout.modules if s.geometry.name == max(names, key=names.count))
-        if names
-        else TRIANGLE_10PAD
-    )
-    modules = find_modules(points, normals, kind, geometry)
+    modules = find_modules(points, normals, kind, layout_geometry(layout))
     findings: list[str] = []
     registration = None
     prior_ids = np.full(len(modules), -1)

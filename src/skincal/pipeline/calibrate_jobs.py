@@ -15,7 +15,7 @@ import numpy as np
 from skincal.anchor.result import AnchorResult
 from skincal.capture.types import Capture
 from skincal.errors import CaptureError, RegistrationError, SkincalError
-from skincal.identify.identify import Identification
+from skincal.identify.identify import Identification, layout_geometry
 from skincal.model.layout import SkinLayout
 from skincal.model.skin_model import SkinModel
 from skincal.recon.fuse import FusedTaxels
@@ -70,11 +70,30 @@ def _detect_and_lift(capture: Capture, detector):
     return detections, lifted
 
 
-def _register(capture: Capture, lifted, reference: int, use_poses: bool):
+def _module_proposals(lifted, geometry):
+    """``propose(i, j)`` for register_views: poses from modules matched between two views."""
+    from skincal.identify.correspond import pose_proposals
+    from skincal.identify.modules import find_modules
+
+    modules = {}
+
+    def of(i):
+        if i not in modules:
+            modules[i] = find_modules(lifted[i].points, lifted[i].normals, lifted[i].kind, geometry)
+        return modules[i]
+
+    def propose(i, j):
+        a, b = lifted[i], lifted[j]
+        return pose_proposals(of(i), a.points, a.kind, of(j), b.points, b.kind)
+
+    return propose
+
+
+def _register(capture: Capture, lifted, reference: int, use_poses: bool, geometry):
     from skincal.recon.register import register_views, view_clouds
 
     clouds = [
-        view_clouds(frame.depth, capture.intrinsics, taxels)
+        view_clouds(frame.depth, capture.intrinsics, taxels, frame.color)
         for frame, taxels in zip(capture.frames, lifted, strict=True)
     ]
     poses = [frame.T_link_cam for frame in capture.frames]
@@ -85,7 +104,9 @@ def _register(capture: Capture, lifted, reference: int, use_poses: bool):
             for i, T in enumerate(poses)
         ]
     else:
-        registrations = register_views(clouds, reference)
+        registrations = register_views(
+            clouds, reference, propose=_module_proposals(lifted, geometry)
+        )
     return clouds, registrations
 
 
@@ -145,7 +166,9 @@ def calibrate(
     if anchor == "auto":
         anchor = "prior" if prior is not None else "poses" if poses_known else "mesh"
     start = time.perf_counter()
-    clouds, registrations = _register(capture, lifted, reference, use_poses=anchor == "poses")
+    clouds, registrations = _register(
+        capture, lifted, reference, anchor == "poses", layout_geometry(layout)
+    )
     findings = [f"view {r.view} left out: {r.reason}" for r in registrations if not r]
     observations = LiftedTaxels.concatenate(
         [t.transformed(r.T_ref_cam) for t, r in zip(lifted, registrations, strict=True) if r]

@@ -4,7 +4,8 @@ Three steps, each fixing what the previous cannot: a global match of FPFH featur
 whole depth scene (no initial guess; the room and the neighbouring links are as rigid as the
 part), point-to-plane ICP with a robust kernel on the depth near the skin (sub-millimetre on
 shape), then the taxels themselves (ICP on the detections, inside half a pad pitch), which pin
-the sliding along a limb's axis that depth alone leaves loose on a near-cylinder.
+the sliding along a limb's axis that depth alone leaves loose on a near-cylinder, and whose
+thermal pads tell the right pose from a turned one that pairs the taxel lattice as well.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ TAXEL_PAIR_M = 2.5e-3  # under half the pad pitch: a pair is the same pad
 MIN_TAXEL_PAIRS = 12
 MIN_PAIRED_SHARE = 0.25  # of the view with fewer taxels: a real overlap pairs many
 MAX_TAXEL_RMS_M = 1.0e-3
+GOOD_PAIRED_SHARE = 0.6  # this many paired: accept without trying more proposals
 
 
 @dataclass(frozen=True)
@@ -51,10 +53,12 @@ class ViewRegistration:
         return self.converged
 
 
-def _cloud(points: np.ndarray, voxel: float, normal_radius: float):
+def _cloud(points: np.ndarray, voxel: float, normal_radius: float, colors=None):
     import open3d as o3d
 
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points.astype(np.float64)))
+    if colors is not None:
+        cloud.colors = o3d.utility.Vector3dVector(colors.astype(np.float64))
     cloud = cloud.voxel_down_sample(voxel)
     if len(cloud.points) < 10:
         return cloud  # too little depth: registration says so
@@ -73,20 +77,31 @@ class ViewClouds:
     taxels: LiftedTaxels
 
 
-def view_clouds(depth: np.ndarray, intrinsics: CameraIntrinsics, taxels: LiftedTaxels):
-    """Clouds of one frame for registration; depth beyond the skin by 0.3 m is dropped."""
+def view_clouds(
+    depth: np.ndarray,
+    intrinsics: CameraIntrinsics,
+    taxels: LiftedTaxels,
+    color: np.ndarray | None = None,
+):
+    """Clouds of one frame for registration; depth beyond the skin by 0.3 m is dropped.
+    ``color`` (H, W, 3) uint8 RGB colours the skin cloud (coloured ICP: the pads' pattern
+    pins the sliding a near-cylinder leaves to geometry)."""
     from scipy.spatial import cKDTree
 
     points = depth_points(depth, intrinsics).reshape(-1, 3)
-    points = points[points[:, 2] > 0]
+    valid = points[:, 2] > 0
+    colors = None if color is None else color.reshape(-1, 3)[valid] / 255.0
+    points = points[valid]
     if len(taxels):
         far = float(np.percentile(taxels.points[:, 2], 95)) + 0.3
-        points = points[points[:, 2] < far]
+        keep = points[:, 2] < far
+        points, colors = points[keep], None if colors is None else colors[keep]
     scene = _cloud(points, GLOBAL_VOXEL_M, 3 * GLOBAL_VOXEL_M)
     if len(taxels):
         near, _ = cKDTree(taxels.points).query(points, distance_upper_bound=SKIN_MARGIN_M)
-        points = points[np.isfinite(near)]
-    skin = _cloud(points, FINE_VOXEL_M, 4 * FINE_VOXEL_M)
+        keep = np.isfinite(near)
+        points, colors = points[keep], None if colors is None else colors[keep]
+    skin = _cloud(points, FINE_VOXEL_M, 4 * FINE_VOXEL_M, colors)
     return ViewClouds(scene, skin, taxels)
 
 
@@ -118,34 +133,44 @@ def _global(source: ViewClouds, target: ViewClouds, seed: int = 0):
 
 
 def _icp(source: ViewClouds, target: ViewClouds, T_init: np.ndarray):
+    """Coloured ICP when both skins have colour (geometry alone slides along a limb), else
+    point-to-plane with a robust kernel; (T, fitness, rms), fitness 0 when it found nothing."""
     import open3d as o3d
 
     reg = o3d.pipelines.registration
+    coloured = source.skin.has_colors() and target.skin.has_colors()
     T = T_init
     result = None
     for distance in (8e-3, 4e-3, 2e-3):
-        estimation = reg.TransformationEstimationPointToPlane(reg.TukeyLoss(k=distance))
-        result = reg.registration_icp(
-            source.skin,
-            target.skin,
-            distance,
-            T,
-            estimation,
-            reg.ICPConvergenceCriteria(max_iteration=40),
-        )
+        criteria = reg.ICPConvergenceCriteria(max_iteration=30)
+        try:
+            if coloured:
+                estimation = reg.TransformationEstimationForColoredICP(
+                    lambda_geometric=0.9, kernel=reg.TukeyLoss(k=distance)
+                )
+                result = reg.registration_colored_icp(
+                    source.skin, target.skin, distance, T, estimation, criteria
+                )
+            else:
+                estimation = reg.TransformationEstimationPointToPlane(reg.TukeyLoss(k=distance))
+                result = reg.registration_icp(
+                    source.skin, target.skin, distance, T, estimation, criteria
+                )
+        except RuntimeError:  # no correspondences: the proposal is far off
+            return T_init, 0.0, np.inf
         T = np.asarray(result.transformation)
     return T, float(result.fitness), float(result.inlier_rmse)
 
 
 def _taxel_icp(source: LiftedTaxels, target: LiftedTaxels, T: np.ndarray, iterations: int = 8):
     """Refine ``T`` (target <- source) on detections: pairs of the same kind within
-    ``TAXEL_PAIR_M``; returns (T, pairs, rms)."""
+    ``TAXEL_PAIR_M``; returns (T, pairs, thermal pairs, rms)."""
     from scipy.spatial import cKDTree
 
     trees = {k: cKDTree(target.points[target.kind == k]) for k in ("taxel", "thermal")}
-    pairs, rms = 0, 0.0
+    pairs, thermal_pairs, rms = 0, 0, 0.0
     for _ in range(iterations):
-        src, dst = [], []
+        src, dst, n_thermal = [], [], 0
         moved = source.points @ T[:3, :3].T + T[:3, 3]
         for k, tree in trees.items():
             mine = source.kind == k
@@ -155,59 +180,89 @@ def _taxel_icp(source: LiftedTaxels, target: LiftedTaxels, T: np.ndarray, iterat
             good = np.isfinite(d)
             src.append(source.points[mine][good])
             dst.append(target.points[target.kind == k][j[good]])
+            n_thermal += int(good.sum()) if k == "thermal" else 0
         src, dst = np.concatenate(src), np.concatenate(dst)
         if len(src) < MIN_TAXEL_PAIRS:
-            return T, len(src), rms
+            return T, len(src), n_thermal, rms
         fit = fit_rigid(src, dst)
         T_new = fit.transform
-        pairs, rms = len(src), fit.rms
+        pairs, thermal_pairs, rms = len(src), n_thermal, fit.rms
         if np.abs(T_new - T).max() < 1e-7:
             break
         T = T_new
-    return T, pairs, rms
+    return T, pairs, thermal_pairs, rms
 
 
-def _pair_once(source: ViewClouds, target: ViewClouds, seed: int):
-    T, global_fitness = _global(source, target, seed)
-    if global_fitness < 0.05:
-        return T, global_fitness, np.inf, 0, np.inf
+def _refine(source: ViewClouds, target: ViewClouds, T: np.ndarray):
+    """ICP on the depth, then on the taxels, then the depth again: (T, fitness, rms, pairs,
+    thermal pairs, taxel rms)."""
     T, fitness, rms = _icp(source, target, T)
-    T, pairs, taxel_rms = _taxel_icp(source.taxels, target.taxels, T)
+    T, pairs, thermal_pairs, taxel_rms = _taxel_icp(source.taxels, target.taxels, T)
     if pairs >= MIN_TAXEL_PAIRS:
         # the taxels may only correct what ICP could not see; refit the depth after them
         T, fitness, rms = _icp(source, target, T)
-    return T, fitness, rms, pairs, taxel_rms
+    return T, fitness, rms, pairs, thermal_pairs, taxel_rms
 
 
-def register_pair(source: ViewClouds, target: ViewClouds, seed: int = 0, tries: int = 3):
+def register_pair(
+    source: ViewClouds,
+    target: ViewClouds,
+    seed: int = 0,
+    tries: int = 3,
+    proposals: list | None = None,
+):
     """``T_target_source`` (4, 4) and its quality: (T, fitness, rms, pairs, taxel_rms, reason).
 
-    The global match is random: up to ``tries`` seeds, until the taxels of both views agree
-    (enough of them paired, rms under ``MAX_TAXEL_RMS_M``); a near-cylinder seen from two
-    sides can match turned, which the taxels reject. ``reason`` is empty on success."""
-    needed = max(
-        MIN_TAXEL_PAIRS, int(MIN_PAIRED_SHARE * min(len(source.taxels), len(target.taxels)))
-    )
+    Proposals: ``proposals`` given by the caller (e.g. from modules matched between the views),
+    the identity (views taken close together) and ``tries`` global matches with different
+    seeds, each refined. A limb is nearly a cylinder and a layout nearly periodic,
+    so a wrong proposal can still pair many taxels; the thermal pads, off the taxel lattice,
+    pair only at the right pose, so they count double. The best proposal must pair a share
+    ``MIN_PAIRED_SHARE`` of the taxels within ``MAX_TAXEL_RMS_M``; ``reason`` says why not."""
+    for name, clouds in (("source", source), ("target", target)):
+        if len(clouds.scene.points) < 100 or len(clouds.skin.points) < 100:
+            return np.eye(4), 0.0, np.inf, 0, np.inf, f"too little depth near the {name}'s skin"
+    smaller = min(len(source.taxels), len(target.taxels))
+    needed = max(MIN_TAXEL_PAIRS, int(MIN_PAIRED_SHARE * smaller))
+    given = list(proposals or []) + [np.eye(4)]
     best = None
-    for attempt in range(tries):
-        T, fitness, rms, pairs, taxel_rms = _pair_once(source, target, seed + attempt)
-        if best is None or (pairs, -taxel_rms) > (best[3], -best[4]):
-            best = (T, fitness, rms, pairs, taxel_rms)
-        if pairs >= needed and taxel_rms <= MAX_TAXEL_RMS_M and fitness >= 0.3:
-            return T, fitness, rms, pairs, taxel_rms, ""
-    T, fitness, rms, pairs, taxel_rms = best
+    for attempt in range(len(given) + tries):
+        if attempt < len(given):
+            proposal = given[attempt]
+        else:
+            proposal, global_fitness = _global(source, target, seed + attempt - len(given))
+            if global_fitness < 0.05:
+                continue
+        T, fitness, rms, pairs, thermal_pairs, taxel_rms = _refine(source, target, proposal)
+        score = pairs + thermal_pairs
+        if taxel_rms <= MAX_TAXEL_RMS_M and (best is None or score > best[0]):
+            best = (score, T, fitness, rms, pairs, taxel_rms)
+        if best is not None and best[4] >= GOOD_PAIRED_SHARE * smaller:
+            break  # most taxels paired: no other pose can do better
+        if (
+            pairs >= needed
+            and taxel_rms <= 0.75 * MAX_TAXEL_RMS_M
+            and thermal_pairs >= 0.08 * pairs
+        ):
+            break  # tight, and the thermal pads agree: a turned or shifted pose would not
+        if attempt == len(given) - 1 and best is not None and best[4] >= needed:
+            break  # the given proposals found it: the global match is the fallback
+    if best is None:
+        return np.eye(4), 0.0, np.inf, 0, np.inf, "no proposal paired the two views' taxels"
+    _, T, fitness, rms, pairs, taxel_rms = best
     if pairs < needed:
         reason = f"only {pairs} taxels paired with the other view (need {needed})"
-    elif taxel_rms > MAX_TAXEL_RMS_M:
-        reason = f"paired taxels {taxel_rms * 1e3:.1f} mm apart (rms) after registration"
-    else:
+    elif fitness < 0.3:
         reason = f"depth overlap {fitness:.0%} after ICP"
+    else:
+        reason = ""
     return T, fitness, rms, pairs, taxel_rms, reason
 
 
-def register_views(clouds: list[ViewClouds], reference: int, seed: int = 0):
+def register_views(clouds: list[ViewClouds], reference: int, seed: int = 0, propose=None):
     """Register every view to ``reference``: directly, else through a view already registered.
 
+    ``propose(i, j)``, when given, returns candidate ``T_j_i`` (4, 4) to try first.
     Returns one ``ViewRegistration`` per view, in order."""
     n = len(clouds)
     results: dict[int, ViewRegistration] = {
@@ -228,7 +283,7 @@ def register_views(clouds: list[ViewClouds], reference: int, seed: int = 0):
                     continue
                 tried.add((i, j))
                 T_j_i, fitness, rms, pairs, taxel_rms, reason = register_pair(
-                    clouds[i], clouds[j], seed
+                    clouds[i], clouds[j], seed, proposals=propose(i, j) if propose else None
                 )
                 if reason:
                     failures[i] = f"to view {j}: {reason}"

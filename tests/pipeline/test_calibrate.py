@@ -1,0 +1,230 @@
+"""Calibrate end to end on twin captures, checked against the twin's truth, and the messages
+for the usual mistakes."""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from skincal.cli.app import app
+from skincal.model.demo import demo_layout_path
+from skincal.model.positions import read_positions
+from skincal.pipeline.synth_jobs import Variant, synth_capture
+
+runner = CliRunner()
+
+
+def run(*args):
+    return runner.invoke(app, [str(a) for a in args], catch_exceptions=False)
+
+
+def truth_of(folder):
+    truth = json.loads((folder / "truth.json").read_text())
+    ids = np.array([t["id"] for t in truth["taxels"]])
+    points = np.array([t["p_link"] for t in truth["taxels"]])
+    return truth, ids, points
+
+
+@pytest.fixture(scope="module")
+def demo_capture(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("demo") / "capture"
+    synth_capture(
+        folder, "demo", views=3, resolution=(848, 480), seed=21, style="lab", write_poses=True
+    )
+    return folder
+
+
+def test_demo_part_calibrated_with_known_poses_matches_the_truth(demo_capture, tmp_path):
+    out = tmp_path / "demo.txt"
+    report = tmp_path / "report"
+    result = run(
+        "calibrate",
+        demo_capture,
+        "--ini",
+        demo_layout_path(),
+        "--link",
+        "demo_link",
+        "--out",
+        out,
+        "--report",
+        report,
+    )
+    assert result.exit_code == 0, result.output
+    assert "known poses" in result.output
+    positions = read_positions(out)
+    assert positions.name == "demo_link"
+    used = np.flatnonzero(positions.used_rows)
+    # real unit normals on every calibrated row
+    assert np.allclose(np.linalg.norm(positions.normals[used], axis=1), 1.0, atol=1e-5)
+    truth, ids, points = truth_of(demo_capture)
+    row = {int(i): k for k, i in enumerate(ids)}
+    common = [i for i in used if i in row]
+    error = np.linalg.norm(positions.positions[common] - points[[row[i] for i in common]], axis=1)
+    assert np.mean(error) < 1.0e-3 and np.max(error) < 3.0e-3
+    assert (out.with_name("demo.taxels.csv")).exists()
+    for name in (
+        "summary.json",
+        "modules.csv",
+        "taxels_3d.html",
+        "taxels_3d.png",
+        "views/000000.png",
+    ):
+        assert (report / name).exists(), name
+    # compare against the truth, from the command line, with a threshold
+    compared = run(
+        "compare",
+        out,
+        demo_capture / "truth.json",
+        "--ids-from",
+        demo_capture / "truth.json",
+        "--json",
+        "--max-mean-mm",
+        "1.0",
+    )
+    assert compared.exit_code == 0, compared.output
+    summary = json.loads(compared.stdout)
+    assert summary["coverage"] >= 0.95 and summary["wrong_ids"] == 0
+    strict = run("compare", out, demo_capture / "truth.json", "--max-mean-mm", "0.01")
+    assert strict.exit_code == 1
+
+
+def test_without_poses_the_views_are_registered_from_the_images(demo_capture, tmp_path):
+    capture = tmp_path / "capture"
+    shutil.copytree(demo_capture, capture)
+    (capture / "poses.json").unlink()
+    out = tmp_path / "demo.txt"
+    # anchored through a prior: the demo model file (from its exact module frames)
+    prior = tmp_path / "prior.txt"
+    truth, ids, points = truth_of(capture)
+    from skincal.model.builders import model_from_module_frames
+    from skincal.model.demo import DEMO_FRAME, demo_layout, demo_module_frames
+    from skincal.pipeline.model_jobs import export_model
+
+    layout = demo_layout()
+    export_model(
+        model_from_module_frames(layout, demo_module_frames(layout), DEMO_FRAME), layout, prior
+    )
+    result = run(
+        "calibrate",
+        capture,
+        "--ini",
+        demo_layout_path(),
+        "--link",
+        "demo_link",
+        "--prior",
+        prior,
+        "--out",
+        out,
+    )
+    assert result.exit_code == 0, result.output
+    assert "anchor: prior" in result.output
+    positions = read_positions(out)
+    row = {int(i): k for k, i in enumerate(ids)}
+    used = [i for i in np.flatnonzero(positions.used_rows) if i in row]
+    error = np.linalg.norm(positions.positions[used] - points[[row[i] for i in used]], axis=1)
+    # the prior's flat modules stand up to 1.3 mm off the 45 mm cylinder at their corners, and
+    # no link mesh corrects the height here: the anchor inherits part of that
+    assert np.mean(error) < 1.5e-3
+    compared = run("compare", out, capture / "truth.json", "--json")
+    summary = json.loads(compared.stdout)
+    assert summary["shape"]["mean_mm"] < 0.5 and summary["wrong_ids"] == 0
+
+
+def test_right_lower_leg_with_the_urdf_prior_and_its_swapped_modules(icub_data, tmp_path):
+    capture = tmp_path / "capture"
+    synth_capture(
+        capture,
+        "right_leg_lower",
+        views=2,
+        resolution=(848, 480),
+        seed=31,
+        variant=Variant(remount_mm=1.0, remount_deg=1.0),
+    )
+    out = tmp_path / "rll.txt"
+    result = run(
+        "calibrate",
+        capture,
+        "--ini",
+        icub_data / "skinGui" / "right_leg_lower.ini",
+        "--link",
+        "r_lower_leg",
+        "--prior",
+        "urdf",
+        "--out",
+        out,
+    )
+    assert result.exit_code == 0, result.output
+    # the URDF frames of modules 43 and 46 are swapped against this robot's wiring
+    assert "module 43: the prior has module 46 here" in result.output
+    compared = run(
+        "compare", out, capture / "truth.json", "--ids-from", capture / "truth.json", "--json"
+    )
+    summary = json.loads(compared.stdout)
+    assert summary["wrong_ids"] == 0 and summary["coverage"] >= 0.95
+    assert summary["absolute"]["mean_mm"] < 1.0
+
+
+def test_usual_mistakes_get_one_line_and_exit_2(demo_capture, icub_data, tmp_path):
+    out = tmp_path / "x.txt"
+    ini = demo_layout_path()
+    # capture without depth
+    no_depth = tmp_path / "no_depth"
+    shutil.copytree(demo_capture, no_depth)
+    shutil.rmtree(no_depth / "depth")
+    result = run("calibrate", no_depth, "--ini", ini, "--link", "demo_link", "--out", out)
+    assert result.exit_code == 2 and "depth" in result.output
+    # a link the robot does not have
+    result = run(
+        "calibrate",
+        demo_capture,
+        "--ini",
+        ini,
+        "--link",
+        "r_lower_legg",
+        "--robot",
+        "iCubGazeboV2_7",
+        "--out",
+        out,
+    )
+    assert result.exit_code == 2 and "--link" in result.output and "r_lower_leg" in result.output
+    # the .ini of another part
+    result = run(
+        "calibrate",
+        demo_capture,
+        "--ini",
+        icub_data / "skinGui" / "torso.ini",
+        "--link",
+        "demo_link",
+        "--out",
+        out,
+    )
+    assert result.exit_code == 2 and "is it the .ini of this part" in result.output
+    # not a .txt
+    result = run(
+        "calibrate", demo_capture, "--ini", ini, "--link", "demo_link", "--out", tmp_path / "x.csv"
+    )
+    assert result.exit_code == 2 and ".txt" in result.output
+    # a prior in another link's frame
+    result = run(
+        "calibrate",
+        demo_capture,
+        "--ini",
+        ini,
+        "--link",
+        "demo_link",
+        "--prior",
+        icub_data / "positions" / "right_leg_lower.txt",
+        "--out",
+        out,
+    )
+    assert result.exit_code == 2 and "frame" in result.output
+    assert not out.exists()
+    # a compare reference in another frame
+    result = run(
+        "compare",
+        icub_data / "positions" / "right_leg_lower.txt",
+        icub_data / "positions" / "left_leg_lower.txt",
+    )
+    assert result.exit_code == 2 and "frame" in result.output
