@@ -18,6 +18,7 @@ SKIN_THICKNESS_M = 0.6e-3  # skin PCB above the shell; an option, measured on yo
 VOXEL_M = 4e-3
 SKIN_REACH_M = 8e-3  # observed points this close to a taxel are on the skin
 MIN_FITNESS = 0.5
+AMBIGUOUS_AGREEMENT = 0.03  # a different pose this close to the best: say so
 GOOD_AGREEMENT = 0.85  # share of the surface on the mesh with agreeing normals: stop trying
 
 
@@ -80,6 +81,7 @@ def anchor_by_mesh(
     target_normals = np.asarray(target_dense.normals)
     target_tree = cKDTree(np.asarray(target_dense.points))
     best = None
+    tried = []
     for attempt in range(tries):
         o3d.utility.random.seed(seed + attempt)
         result = reg.registration_ransac_based_on_feature_matching(
@@ -103,6 +105,7 @@ def anchor_by_mesh(
         key = _agreement(sample, sample_normals, target_tree, target_normals, T)
         if debug_keys is not None:
             debug_keys.append(key)
+        tried.append((key, T))
         if best is None or key > best[0] + 1e-9:
             best = (key, T)
         elif abs(key - best[0]) < 0.01 and _same_pose(T, best[1]):
@@ -124,8 +127,16 @@ def anchor_by_mesh(
             "after registration: wrong --link, or too little of the link seen",
         )
     _, T, fine = best
+    rivals = [k for k, other in tried if not _same_pose(other, T, 5e-3, 3.0)]
+    note = ""
+    if rivals and max(rivals) >= best[0] - AMBIGUOUS_AGREEMENT:
+        note = (
+            f"the link mesh fits another pose almost as well ({max(rivals):.0%} vs "
+            f"{best[0]:.0%} of the surface on it): check the report, add views showing more "
+            "of the link, or anchor with a prior or known poses"
+        )
     return AnchorResult(
-        T, "link-mesh", True, float(fine.inlier_rmse), int(len(fine.correspondence_set))
+        T, "link-mesh", True, float(fine.inlier_rmse), int(len(fine.correspondence_set)), "", note
     )
 
 

@@ -13,7 +13,8 @@ class AnchorResult:
 
     ``method`` 'prior' | 'link-mesh' | 'known poses'; ``converged`` false with ``reason`` when
     the anchor failed (the transform is then not to be used); ``residual_m`` rms of what the
-    anchor fitted (pads to the prior, surface to the mesh), metres; ``n_points`` used."""
+    anchor fitted (pads to the prior, surface to the mesh), metres; ``n_points`` used;
+    ``note`` a doubt about a converged anchor (e.g. a second pose that fits almost as well)."""
 
     T_link_ref: np.ndarray
     method: str
@@ -21,6 +22,7 @@ class AnchorResult:
     residual_m: float
     n_points: int
     reason: str = ""
+    note: str = ""  # a doubt worth a finding even when the anchor converged
 
     def __bool__(self) -> bool:
         return self.converged

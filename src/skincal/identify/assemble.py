@@ -18,12 +18,20 @@ from skincal.model.module_geometry import PADS_PER_MODULE
 from skincal.model.skin_model import ModulePlacement, SkinModel
 
 MEASURED, FILLED = "measured", "layout-fill"
+MAX_FILL_HEIGHT_M = 2.5e-3  # a module's corner stands at most this off its plane (40 mm radius)
+FILL_SEARCH_M = 4e-3
+FILL_LATERAL_M = 1.5e-3
+FILL_AGREE_M = 1.0e-3
 
 
-def _height_field(xy: np.ndarray, z: np.ndarray):
-    """Coefficients of z(x, y): quadratic with >= 7 points, a plane with >= 3, else flat."""
+def _height_field(xy: np.ndarray, z: np.ndarray, template_xy: np.ndarray):
+    """Coefficients of z(x, y) through the measured pads: quadratic when >= 7 pads spread over
+    the module as widely as its own pads do (else its extrapolation to the far corners is
+    noise), a plane with >= 3, else flat."""
     x, y = xy[:, 0], xy[:, 1]
-    if len(z) >= 7:
+    spread = np.linalg.eigvalsh(np.cov(xy.T))[0] if len(z) >= 3 else 0.0
+    full = np.linalg.eigvalsh(np.cov(template_xy.T))[0]
+    if len(z) >= 7 and spread >= 0.6 * full:
         A = np.c_[np.ones_like(x), x, y, x * x, x * y, y * y]
     elif len(z) >= 3:
         A = np.c_[np.ones_like(x), x, y]
@@ -52,11 +60,17 @@ def calibrated_model(
     n_views: np.ndarray,
     std_m: np.ndarray,
     fill: bool = True,
+    surface_ref: np.ndarray | None = None,
 ) -> SkinModel:
     """Identified modules of ``identification`` in the link frame.
 
     ``points_ref`` (N, 3) fused pads, metres; ``n_views`` (N,), ``std_m`` (N,) per fused pad;
-    ``fill`` places the pads of identified modules that were not measured."""
+    ``fill`` places the pads of identified modules that were not measured: on the observed
+    depth ``surface_ref`` (P, 3) under the pad when there is some, else on the module's height
+    field, never more than ``MAX_FILL_HEIGHT_M`` off the module's plane."""
+    from scipy.spatial import cKDTree
+
+    surface_tree = cKDTree(surface_ref) if surface_ref is not None and len(surface_ref) else None
     by_id = layout.by_id()
     R, t = T_link_ref[:3, :3], T_link_ref[:3, 3]
     columns = {
@@ -73,8 +87,22 @@ def calibrated_model(
         seen = pad_of >= 0
         local = (points_ref[pad_of[seen]] - T_ref_module[:3, 3]) @ T_ref_module[:3, :3]
         offsets = geometry.offsets_m
-        field = _height_field(local[:, :2], local[:, 2])
+        field = _height_field(local[:, :2], local[:, 2], offsets[geometry.taxel_pads])
         heights, local_normals = _surface(field, offsets)
+        heights = np.clip(heights, -MAX_FILL_HEIGHT_M, MAX_FILL_HEIGHT_M)
+        if surface_tree is not None:
+            for j in np.flatnonzero(~seen):
+                # the depth under the pad: surface points near its position on the plane
+                guess = T_ref_module[:3, :3] @ np.r_[offsets[j], heights[j]] + T_ref_module[:3, 3]
+                near = surface_tree.query_ball_point(guess, FILL_SEARCH_M)
+                if len(near) >= 5:
+                    under = (surface_ref[near] - T_ref_module[:3, 3]) @ T_ref_module[:3, :3]
+                    lateral = np.linalg.norm(under[:, :2] - offsets[j], axis=1) < FILL_LATERAL_M
+                    if lateral.sum() >= 5:
+                        z = float(np.median(under[lateral, 2]))
+                        # another surface (an edge, a neighbouring link) is not this pad's
+                        if abs(z - heights[j]) < FILL_AGREE_M:
+                            heights[j] = z
         pad_ids, pads, thermal = module_pad_rows(module, geometry)
         positions_local = np.c_[offsets, heights]
         positions_local[seen] = local

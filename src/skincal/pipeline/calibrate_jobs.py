@@ -227,10 +227,13 @@ def calibrate(
             SKIN_THICKNESS_M if skin_thickness_m is None else skin_thickness_m,
         )
     timings["anchor"] = time.perf_counter() - start
+    if result.note:
+        findings.append(f"anchor: {result.note}")
     if not result:
         raise RegistrationError(
             f"anchoring in link '{link}' failed: {result.reason}", field="--link"
         )
+    surface, _ = _surface(clouds, registrations)
     model = calibrated_model(
         identification,
         fused.points,
@@ -240,6 +243,7 @@ def calibrate(
         fused.n_views,
         fused.std_m,
         fill,
+        surface,
     )
     return Calibration(
         model,

@@ -1,0 +1,220 @@
+"""Calibration benchmark on twin scenes never used for tuning, side by side with baselines.
+
+    .venv/bin/python benchmarks/calibrate.py [--seeds 2] [--out benchmarks/results/calibrate.json]
+
+Cases (3 views, 1280x720, seeds from 70 000 on, the held-out ``mixed`` style and ``default``):
+- right lower leg with ``--prior urdf``, as mounted and remounted (every module shifted and
+  turned in plane, so the truth differs from every reference file by about 2 mm);
+- upper legs and left lower leg from the 2D layout only, anchored on the link's CAD mesh.
+Rows per scene: skincal (all views), skincal on the reference view only, the prior alone (the
+URDF model, what CAD gives), and nearest-neighbour ids after rigid ICP of the fused taxels onto
+the prior. Metrics against the twin's truth over the taxels seen at incidence <= 60 degrees:
+coverage, absolute error in the link frame, shape error after the best rigid fit, wrong ids
+(shape error above half the pad pitch), and the calibration's wall time on this machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from skincal.detect.detector import TaxelDetector
+from skincal.evaluate.compare import compare
+from skincal.identify.prior import nearest_prior_rows, register_to_prior
+from skincal.model.builders import model_from_urdf
+from skincal.model.urdf import RobotDescription, find_icub_data
+from skincal.pipeline.calibrate_jobs import calibrate
+from skincal.synth.parts import load_part
+from skincal.synth.twin import Variant, render_capture
+
+REMOUNT = Variant(remount_mm=1.6, remount_deg=2.0)
+CASES = (
+    ("right_leg_lower", "urdf", Variant()),
+    ("right_leg_lower", "urdf", REMOUNT),
+    ("left_leg_upper", None, Variant()),
+    ("right_leg_upper", None, Variant()),
+    ("left_leg_lower", None, Variant()),
+)
+STYLES = ("mixed", "default")
+
+
+def truth_arrays(truth):
+    seen = {v["id"] for f in truth["frames"] for v in f["visible"] if v["incidence_deg"] <= 60.0}
+    ids = np.array([t["id"] for t in truth["taxels"]])
+    points = np.array([t["p_link"] for t in truth["taxels"]])
+    keep = np.isin(ids, sorted(seen))
+    return ids[keep], points[keep], ids, points
+
+
+def metrics(ids, points, truth_ids, truth_points, seconds=None, normals=None, truth=None):
+    c = compare(ids, points, truth_ids, truth_points)
+    s = c.summary()
+    normal_deg = None
+    if normals is not None and truth is not None:
+        by_id = {t["id"]: np.array(t["n_link"]) for t in truth["taxels"]}
+        common = [k for k, i in enumerate(ids) if int(i) in by_id]
+        n_true = np.array([by_id[int(ids[k])] for k in common])
+        cosine = np.clip(np.sum(normals[common] * n_true, axis=1), -1.0, 1.0)
+        normal_deg = float(np.median(np.degrees(np.arccos(cosine))))
+    return {
+        "coverage": s["coverage"],
+        "abs_mean_mm": s["absolute"]["mean_mm"],
+        "abs_p95_mm": s["absolute"]["p95_mm"],
+        "shape_mean_mm": s["shape"]["mean_mm"],
+        "wrong_ids": s["wrong_ids"],
+        "wrong_id_fraction": s["wrong_id_fraction"],
+        "normal_median_deg": normal_deg,
+        "seconds": seconds,
+    }
+
+
+def nearest_neighbour_baseline(calibration, prior):
+    """Ids of the fused taxels = nearest prior taxel after rigid ICP onto the prior."""
+    import open3d as o3d
+
+    fused = calibration.fused
+    taxels = fused.kind == "taxel"
+    start = register_to_prior(
+        calibration.identification.modules, fused.points, fused.kind, prior
+    ).T_prior_ref
+    reg = o3d.pipelines.registration
+    source = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(fused.points[taxels]))
+    target = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(prior.positions[~prior.thermal]))
+    result = reg.registration_icp(
+        source, target, 3e-3, start, reg.TransformationEstimationPointToPoint()
+    )
+    T = np.asarray(result.transformation)
+    rows, _ = nearest_prior_rows(fused.points[taxels], fused.kind[taxels], prior, T, 1.0)
+    points = fused.points[taxels] @ T[:3, :3].T + T[:3, 3]
+    ids = prior.taxel_ids[rows]
+    # one id, one point: the nearest observation keeps it
+    order = np.argsort(np.linalg.norm(points - prior.positions[rows], axis=1))
+    _, first = np.unique(ids[order], return_index=True)
+    keep = order[first]
+    return ids[keep], points[keep]
+
+
+def reference_differences(truth_ids, truth_points, references) -> dict:
+    """Mean distance of the truth from each reference file's same ids, mm."""
+    out = {}
+    for name, (ids, points) in references.items():
+        c = compare(ids, points, truth_ids, truth_points)
+        out[name] = c.summary()["absolute"]["mean_mm"]
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--seeds", type=int, default=2)
+    parser.add_argument("--out", default="benchmarks/results/calibrate.json")
+    args = parser.parse_args()
+    torch.set_num_threads(os.cpu_count() or 1)
+    robot = RobotDescription.load()
+    data = find_icub_data()
+    detector = TaxelDetector.load()
+    detector.detect(np.zeros((64, 64, 3), np.uint8))  # torch's one-off start-up
+    rows = []
+    for case_index, (name, prior_kind, variant) in enumerate(CASES):
+        part = load_part(name, robot)
+        mesh = robot.link_mesh(part.link)
+        prior = model_from_urdf(part.layout, robot, part.link) if prior_kind == "urdf" else None
+        for k in range(args.seeds):
+            seed = 70_000 + 101 * case_index + k
+            style = STYLES[k % len(STYLES)]
+            capture, truth, _ = render_capture(part, 3, (1280, 720), seed, style, variant)
+            for frame in capture.frames:
+                frame.T_link_cam = None  # unknown camera poses: the views are registered
+            seen_ids, seen_points, all_ids, all_points = truth_arrays(truth)
+            label = f"{name}{' remounted' if variant.remount_mm else ''}"
+            base = {
+                "case": label,
+                "seed": seed,
+                "style": style,
+                "prior": prior_kind or "none (2D layout)",
+            }
+            start = time.perf_counter()
+            calibration = calibrate(capture, part.layout, part.link, prior, mesh, "auto", detector)
+            seconds = time.perf_counter() - start
+            model = calibration.model.taxels()
+            row = dict(base, method="skincal, 3 views", anchor=calibration.anchor.method)
+            row.update(
+                metrics(
+                    model.taxel_ids,
+                    model.positions,
+                    seen_ids,
+                    seen_points,
+                    seconds,
+                    model.normals,
+                    truth,
+                )
+            )
+            row["findings"] = calibration.findings
+            row["stage_seconds"] = calibration.timings
+            rows.append(row)
+            one = type(capture)(capture.intrinsics, [capture.frames[calibration.reference_view]])
+            start = time.perf_counter()
+            try:
+                single = calibrate(one, part.layout, part.link, prior, mesh, "auto", detector)
+                m = single.model.taxels()
+                row = dict(base, method="skincal, 1 view", anchor=single.anchor.method)
+                row.update(
+                    metrics(
+                        m.taxel_ids, m.positions, seen_ids, seen_points, time.perf_counter() - start
+                    )
+                )
+            except Exception as exc:  # a failure is a result here
+                row = dict(base, method="skincal, 1 view", anchor=f"failed: {exc}")
+            rows.append(row)
+            if prior is not None:
+                p = prior.taxels()
+                row = dict(base, method="prior alone (URDF)", anchor="-")
+                row.update(metrics(p.taxel_ids, p.positions, seen_ids, seen_points))
+                references = {"URDF model": (p.taxel_ids, p.positions)}
+                if data is not None:
+                    from skincal.model.positions import read_positions
+
+                    pf = read_positions(data / "positions" / f"{name}.txt")
+                    used = np.flatnonzero(pf.used_rows)
+                    references["positions file"] = (used, pf.positions[used])
+                row["truth_vs_references_mm"] = reference_differences(
+                    all_ids, all_points, references
+                )
+                rows.append(row)
+                ids, points = nearest_neighbour_baseline(calibration, prior)
+                row = dict(base, method="nearest id after rigid ICP", anchor="ICP to prior")
+                row.update(metrics(ids, points, seen_ids, seen_points))
+                rows.append(row)
+            print(f"{label} seed {seed} ({style}): done", flush=True)
+    header = (
+        "| case | seed | method | anchor | coverage | abs mean mm | abs p95 mm | shape mean mm "
+        "| wrong ids | s |"
+    )
+    lines = [header, "|" + "---|" * 10]
+
+    def fmt(v, spec):
+        return "-" if v is None else format(v, spec)
+
+    for r in rows:
+        lines.append(
+            f"| {r['case']} ({r['style']}) | {r['seed']} | {r['method']} | {r['anchor']} | "
+            f"{fmt(r.get('coverage'), '.1%')} | {fmt(r.get('abs_mean_mm'), '.2f')} | "
+            f"{fmt(r.get('abs_p95_mm'), '.2f')} | {fmt(r.get('shape_mean_mm'), '.2f')} | "
+            f"{r.get('wrong_ids', '-')} ({fmt(r.get('wrong_id_fraction'), '.1%')}) | "
+            f"{fmt(r.get('normal_median_deg'), '.1f')} | {fmt(r.get('seconds'), '.1f')} |"
+        )
+    table = "\n".join(lines)
+    print(table)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({"rows": rows, "table": table}, indent=1))
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
