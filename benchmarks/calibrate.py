@@ -2,7 +2,8 @@
 
     .venv/bin/python benchmarks/calibrate.py [--seeds 2] [--out benchmarks/results/calibrate.json]
 
-Cases (3 views, 1280x720, seeds from 70 000 on, the held-out ``mixed`` style and ``default``):
+Cases (3 views, 1280x720, seeds from 90 000 on, never looked at while tuning; the held-out
+``mixed`` style and ``default``):
 - right lower leg with ``--prior urdf``, as mounted and remounted (every module shifted and
   turned in plane, so the truth differs from every reference file by about 2 mm);
 - upper legs and left lower leg from the 2D layout only, anchored on the link's CAD mesh.
@@ -42,6 +43,9 @@ CASES = (
     ("left_leg_lower", None, Variant()),
 )
 STYLES = ("mixed", "default")
+# Scenes from 70 000 on were looked at while developing (tuning); the reported numbers come
+# from these, rendered for the final run only.
+SEED_BASE = 90_000
 
 
 def truth_arrays(truth):
@@ -125,7 +129,7 @@ def main() -> None:
         mesh = robot.link_mesh(part.link)
         prior = model_from_urdf(part.layout, robot, part.link) if prior_kind == "urdf" else None
         for k in range(args.seeds):
-            seed = 70_000 + 101 * case_index + k
+            seed = SEED_BASE + 101 * case_index + k
             style = STYLES[k % len(STYLES)]
             capture, truth, _ = render_capture(part, 3, (1280, 720), seed, style, variant)
             for frame in capture.frames:
@@ -193,9 +197,9 @@ def main() -> None:
             print(f"{label} seed {seed} ({style}): done", flush=True)
     header = (
         "| case | seed | method | anchor | coverage | abs mean mm | abs p95 mm | shape mean mm "
-        "| wrong ids | s |"
+        "| wrong ids | normal err deg | s |"
     )
-    lines = [header, "|" + "---|" * 10]
+    lines = [header, "|" + "---|" * 11]
 
     def fmt(v, spec):
         return "-" if v is None else format(v, spec)

@@ -24,6 +24,7 @@ from skincal.model.module_geometry import GUI_UNIT_M
 NEIGHBOUR_M = 0.026  # observed modules this close are neighbours (first ring about 16 mm)
 SNAP_GUI = 7.0  # a predicted layout position names the layout module within this (under
 # half the spacing of neighbouring modules, about 16 GUI units)
+WIDE_SNAP_SHARE = 0.5  # second pass: of the layout's module spacing (the nearest free one)
 TURN_DEG = 25.0  # a neighbour's own orientation may disagree this much with the layout's
 
 
@@ -79,8 +80,14 @@ def _grow(seed, seed_variant, seed_id, modules, neighbours, sensors, centres, tr
     variant = np.zeros(n, int)
     residual = np.full(n, np.nan)
     ids[seed], variant[seed], residual[seed] = seed_id, seed_variant, 0.0
-    used = {seed_id}
-    queue = [seed]
+    _extend(ids, variant, residual, [seed], modules, neighbours, sensors, centres, tree, SNAP_GUI)
+    return ids, variant, residual
+
+
+def _extend(ids, variant, residual, queue, modules, neighbours, sensors, centres, tree, snap):
+    """Grow the naming in place from the modules in ``queue`` (breadth first)."""
+    used = {int(m) for m in ids if m >= 0}
+    queue = list(queue)
     while queue:
         o = queue.pop(0)
         T_o = _frames(modules[o])[variant[o]]
@@ -95,7 +102,7 @@ def _grow(seed, seed_variant, seed_id, modules, neighbours, sensors, centres, tr
             flat = local[:2] * np.linalg.norm(local) / max(np.linalg.norm(local[:2]), 1e-9)
             predicted = c_o + A_o @ (flat / GUI_UNIT_M)
             distance, m = tree.query(predicted)
-            if distance > SNAP_GUI or m in used:
+            if distance > snap or m in used:
                 continue
             # the layout's turn between the two modules vs the observed one, for each labelling
             A_m = _layout_axes(sensors[m])
@@ -113,7 +120,6 @@ def _grow(seed, seed_variant, seed_id, modules, neighbours, sensors, centres, tr
             ids[j], variant[j], residual[j] = m, best_v, distance
             used.add(m)
             queue.append(j)
-    return ids, variant, residual
 
 
 def match_layout(
@@ -163,6 +169,24 @@ def match_layout(
                     results[key] = (rank, ids, variant, residual)
     ranked = sorted(results.values(), key=lambda r: r[0], reverse=True)
     (score, _, _), ids, variant, residual = ranked[0]
+    # the drawing is not an exact unrolling everywhere: modules the growth left out get a
+    # second chance with a wider snap (half the layout's module spacing), the named
+    # ones staying as they are
+    ids, variant, residual = ids.copy(), variant.copy(), residual.copy()
+    named = list(np.flatnonzero(ids >= 0))
+    spacing = _spacing(centres)
+    _extend(
+        ids,
+        variant,
+        residual,
+        named,
+        modules,
+        neighbours,
+        sensors,
+        centres,
+        tree,
+        max(SNAP_GUI, WIDE_SNAP_SHARE * spacing),
+    )
     best_key = tuple(np.where(ids >= 0, layout_ids[np.maximum(ids, 0)], -1))
     # the runner-up: the best growth that names the modules differently
     runner_up = 0
@@ -177,3 +201,12 @@ def match_layout(
         (r[0][0], np.where(r[1] >= 0, layout_ids[np.maximum(r[1], 0)], -1)) for r in ranked[:5]
     )
     return LayoutMatch(module_ids, variant, residual, score, runner_up, hypotheses)
+
+
+def _spacing(centres: np.ndarray) -> float:
+    """Median nearest-neighbour distance of layout module centres, GUI units."""
+    if len(centres) < 2:
+        return 0.0
+    d = np.linalg.norm(centres[:, None] - centres[None], axis=-1)
+    np.fill_diagonal(d, np.inf)
+    return float(np.median(d.min(axis=1)))
