@@ -26,6 +26,7 @@ import numpy as np
 import torch
 
 from skincal.detect.detector import TaxelDetector
+from skincal.errors import SkincalError
 from skincal.evaluate.compare import compare
 from skincal.identify.prior import nearest_prior_rows, register_to_prior
 from skincal.model.builders import model_from_urdf
@@ -143,7 +144,14 @@ def main() -> None:
                 "prior": prior_kind or "none (2D layout)",
             }
             start = time.perf_counter()
-            calibration = calibrate(capture, part.layout, part.link, prior, mesh, "auto", detector)
+            try:
+                calibration = calibrate(
+                    capture, part.layout, part.link, prior, mesh, "auto", detector
+                )
+            except SkincalError as exc:  # a failure is a result: counted, never hidden
+                rows.append(dict(base, method="skincal, 3 views", anchor=f"failed: {exc}"))
+                print(f"{label} seed {seed} ({style}): FAILED {exc}", flush=True)
+                continue
             seconds = time.perf_counter() - start
             model = calibration.model.taxels()
             row = dict(base, method="skincal, 3 views", anchor=calibration.anchor.method)
@@ -172,7 +180,7 @@ def main() -> None:
                         m.taxel_ids, m.positions, seen_ids, seen_points, time.perf_counter() - start
                     )
                 )
-            except Exception as exc:  # a failure is a result here
+            except SkincalError as exc:
                 row = dict(base, method="skincal, 1 view", anchor=f"failed: {exc}")
             rows.append(row)
             if prior is not None:

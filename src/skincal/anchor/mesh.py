@@ -17,7 +17,7 @@ from skincal.anchor.result import AnchorResult
 SKIN_THICKNESS_M = 0.6e-3  # skin PCB above the shell; an option, measured on your skin
 VOXEL_M = 4e-3
 SKIN_REACH_M = 8e-3  # observed points this close to a taxel are on the skin
-MIN_FITNESS = 0.5
+MIN_FITNESS = 0.6  # share of the skin's surface on the mesh with agreeing normals
 AMBIGUOUS_AGREEMENT = 0.03  # a different pose this close to the best: say so
 GOOD_AGREEMENT = 0.85  # share of the surface on the mesh with agreeing normals: stop trying
 
@@ -76,8 +76,15 @@ def anchor_by_mesh(
     fs = reg.compute_fpfh_feature(source, feature)
     ft = reg.compute_fpfh_feature(target, feature)
     fine_source = _o3d_cloud(shell_points, surface_normals_ref).voxel_down_sample(1.5e-3)
+    # proposals are judged on the skin only: it lies on this link by definition, while the
+    # surroundings (neighbouring links, the room) help the features but are not on the mesh
     sample = np.asarray(source.points)
     sample_normals = np.asarray(source.normals)
+    skin_sample = np.isfinite(
+        cKDTree(taxels_ref).query(sample, distance_upper_bound=SKIN_REACH_M)[0]
+    )
+    if skin_sample.sum() >= 20:
+        sample, sample_normals = sample[skin_sample], sample_normals[skin_sample]
     target_normals = np.asarray(target_dense.normals)
     target_tree = cKDTree(np.asarray(target_dense.points))
     best = None
@@ -123,7 +130,7 @@ def anchor_by_mesh(
             False,
             np.inf,
             len(surface_ref),
-            f"only {fitness:.0%} of the observed surface lies on the link's mesh "
+            f"only {fitness:.0%} of the observed skin lies on the link's mesh "
             "after registration: wrong --link, or too little of the link seen",
         )
     _, T, fine = best
@@ -132,7 +139,7 @@ def anchor_by_mesh(
     if rivals and max(rivals) >= best[0] - AMBIGUOUS_AGREEMENT:
         note = (
             f"the link mesh fits another pose almost as well ({max(rivals):.0%} vs "
-            f"{best[0]:.0%} of the surface on it): check the report, add views showing more "
+            f"{best[0]:.0%} of the skin on it): check the report, add views showing more "
             "of the link, or anchor with a prior or known poses"
         )
     return AnchorResult(
@@ -159,7 +166,7 @@ def _icp(source, target, T, distances):
 
 
 def _agreement(sample, sample_normals, target_tree, target_normals, T) -> float:
-    """Share of the surface within 3 mm of the mesh with agreeing normals (a pose turned
+    """Share of the sample within 3 mm of the mesh with agreeing normals (a pose turned
     inside out can sit on a thin shell with opposite normals)."""
     moved = sample @ T[:3, :3].T + T[:3, 3]
     d, j = target_tree.query(moved, distance_upper_bound=3e-3)
