@@ -410,9 +410,64 @@ def label_command(
     console.print(f"saved {saved} cutouts to {out}")
 
 
+@app.command("capture")
+def capture_command(
+    out: Path = typer.Option(..., "--out", help="capture folder to write"),
+    realsense: bool = typer.Option(False, "--realsense", help="record from a live camera"),
+    bag: Optional[Path] = typer.Option(
+        None, "--bag", help="a RealSense recording (.bag or .db3) to convert"
+    ),
+    serial: Optional[str] = typer.Option(None, "--serial", help="camera serial number"),
+    resolution: str = typer.Option("1280x720", "--resolution"),
+    shots: int = typer.Option(3, "--shots", help="headless: snapshots to take"),
+    interval: float = typer.Option(2.0, "--interval", help="headless: seconds between shots"),
+    no_preview: bool = typer.Option(
+        False, "--no-preview", help="no window: timed snapshots (--shots, --interval)"
+    ),
+    filters: Optional[str] = typer.Option(
+        None,
+        "--filters",
+        help="depth post-processing: spatial,temporal,holes or none "
+        "(default: spatial,temporal live, none for recordings)",
+    ),
+    every: int = typer.Option(1, "--every", help="recording: keep every k-th frame"),
+    sharpest: bool = typer.Option(
+        False, "--sharpest", help="recording: keep the sharpest frame of each second"
+    ),
+    max_frames: Optional[int] = typer.Option(None, "--max-frames"),
+) -> None:
+    """Record a capture folder from a RealSense camera or recording."""
+    from skincal.pipeline.capture_jobs import DepthFilters, capture_job
+    from skincal.pipeline.synth_jobs import parse_resolution
+
+    try:
+        default = "spatial,temporal" if realsense else "none"
+        chosen = DepthFilters.parse(filters or default)
+        capture = capture_job(
+            out,
+            realsense,
+            bag,
+            serial,
+            parse_resolution(resolution),
+            shots,
+            interval,
+            not no_preview,
+            chosen,
+            every,
+            sharpest,
+            max_frames,
+        )
+    except SkincalError as exc:
+        _fail(exc)
+    k = capture.intrinsics
+    console.print(f"wrote {out}: {len(capture.frames)} frame(s) {k.width}x{k.height}")
+
+
 @app.command("calibrate")
 def calibrate_command(
-    capture: Path = typer.Argument(..., help="capture folder (design.md)"),
+    capture: Path = typer.Argument(
+        ..., help="capture folder (design.md) or RealSense recording (.bag, .db3)"
+    ),
     ini: Path = IniOpt,
     link: str = typer.Option(..., "--link", help="link whose frame the taxels are given in"),
     out: Path = typer.Option(..., "--out", help="positions file to write (.txt)"),

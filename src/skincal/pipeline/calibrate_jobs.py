@@ -296,7 +296,7 @@ def calibrate_job(
 ) -> Calibration:
     """Calibrate ``capture_path`` and write ``out`` (positions file), its sidecar and, with
     ``report``, the report folder. Inputs are never overwritten; outputs are atomic."""
-    from skincal.capture.folder import read_capture
+    from skincal.capture.realsense import read_any
     from skincal.detect.detector import TaxelDetector
     from skincal.model.layout import read_layout
     from skincal.model.urdf import RobotDescription
@@ -305,7 +305,7 @@ def calibrate_job(
     out = Path(out)
     if out.suffix.lower() != ".txt":
         raise SkincalError("the positions file must end in .txt", path=out, field="--out")
-    capture = read_capture(capture_path)
+    capture = read_any(capture_path)
     layout = read_layout(ini)
     poses_known = all(f.T_link_cam is not None for f in capture.frames)
     # a robot description is needed for URDF priors and the mesh anchor, and checks --link;

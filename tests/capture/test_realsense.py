@@ -1,0 +1,66 @@
+"""RealSense paths without hardware: twin frames written as a recording through the SDK's
+software device and recorder, read back through the code users run."""
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from skincal.capture.folder import read_capture
+from skincal.capture.realsense import DepthFilters, read_recording, write_recording
+from skincal.cli.app import app
+from skincal.errors import CaptureError
+from skincal.synth.parts import load_part
+from skincal.synth.twin import render_capture
+
+pytest.importorskip("pyrealsense2")
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def twin():
+    capture, _, _ = render_capture(load_part("demo"), 3, (640, 480), seed=3, style="lab")
+    return capture
+
+
+@pytest.fixture(scope="module")
+def recording(twin, tmp_path_factory):
+    return write_recording(twin, tmp_path_factory.mktemp("rec") / "twin.db3")
+
+
+def test_recording_round_trip_is_exact(twin, recording):
+    back = read_recording(recording)
+    assert len(back.frames) == 3
+    assert back.intrinsics.width == 640 and np.isclose(back.intrinsics.fx, twin.intrinsics.fx)
+    for a, b in zip(twin.frames, back.frames, strict=True):
+        assert np.array_equal(a.color, b.color)
+        assert np.abs(np.round(a.depth * 1000) / 1000 - b.depth).max() < 1e-6
+
+
+def test_frame_selection_every_kth_and_sharpest(recording):
+    assert len(read_recording(recording, every=2).frames) == 2
+    # one frame per second: the sharpest of each second is each frame
+    assert len(read_recording(recording, sharpest_per_second=True).frames) == 3
+
+
+def test_capture_command_converts_a_recording(twin, recording, tmp_path):
+    out = tmp_path / "capture"
+    result = runner.invoke(app, ["capture", "--bag", str(recording), "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    capture = read_capture(out)
+    assert len(capture.frames) == 3
+    assert np.array_equal(capture.frames[1].color, twin.frames[1].color)
+
+
+def test_camera_unplugged_and_bad_files_say_what_to_do(tmp_path):
+    result = runner.invoke(
+        app, ["capture", "--realsense", "--no-preview", "--out", str(tmp_path / "c")]
+    )
+    assert result.exit_code == 2 and "no RealSense camera found" in result.output
+    bad = tmp_path / "broken.bag"
+    bad.write_bytes(b"not a recording")
+    with pytest.raises(CaptureError, match="not a RealSense recording"):
+        read_recording(bad)
+    with pytest.raises(CaptureError, match="unknown depth filter"):
+        DepthFilters.parse("median")
+    result = runner.invoke(app, ["capture", "--out", str(tmp_path / "c")])
+    assert result.exit_code == 2 and "--realsense or --bag" in result.output
