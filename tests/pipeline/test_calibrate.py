@@ -228,3 +228,49 @@ def test_usual_mistakes_get_one_line_and_exit_2(demo_capture, icub_data, tmp_pat
         icub_data / "positions" / "left_leg_lower.txt",
     )
     assert result.exit_code == 2 and "frame" in result.output
+
+
+def test_markers_anchor_puts_the_skin_in_the_link_frame(tmp_path):
+    capture = tmp_path / "capture"
+    truth = synth_capture(capture, "demo", views=3, seed=6, style="default", markers=4)
+    assert len(truth["markers"]) >= 3 and (capture / "markers.csv").exists()
+    out = tmp_path / "demo.txt"
+    result = run(
+        "calibrate",
+        capture,
+        "--ini",
+        demo_layout_path(),
+        "--link",
+        "demo_link",
+        "--markers",
+        capture / "markers.csv",
+        "--out",
+        out,
+    )
+    assert result.exit_code == 0, result.output
+    assert "anchor: markers" in result.output
+    compared = run(
+        "compare", out, capture / "truth.json", "--ids-from", capture / "truth.json", "--json"
+    )
+    summary = json.loads(compared.stdout)
+    assert summary["absolute"]["mean_mm"] < 1.0 and summary["wrong_ids"] == 0
+
+
+def test_markers_file_mistakes(tmp_path):
+    from skincal.anchor.markers import anchor_by_markers, read_markers
+    from skincal.errors import SkincalError
+
+    bad = tmp_path / "m.csv"
+    bad.write_text("id,x,y,z\n0,0,0,0\n")
+    with pytest.raises(SkincalError, match="header marker_id,x,y,z"):
+        read_markers(bad)
+    bad.write_text("marker_id,x,y,z\n0,0,0,0\n1,10,0,0\n2,0,1,0\n")
+    with pytest.raises(SkincalError, match="metres") as err:
+        read_markers(bad)
+    assert err.value.line == 3
+    bad.write_text("marker_id,x,y,z\n0,0,0,0\n1,0.1,0,0\n")
+    with pytest.raises(SkincalError, match="at least 3"):
+        read_markers(bad)
+    known = {0: np.zeros(3), 1: np.array([0.1, 0, 0]), 2: np.array([0, 0.1, 0])}
+    result = anchor_by_markers({0: [np.zeros(3)], 7: [np.ones(3)]}, known)
+    assert not result and "show more markers" in result.reason and "[7]" in result.reason

@@ -250,6 +250,9 @@ def synth_capture_command(
     dead: int = typer.Option(0, "--dead", help="modules mounted but silent"),
     masks: bool = typer.Option(False, "--masks", help="write masks/NNNNNN_taxels.png (id + 1)"),
     poses: bool = typer.Option(False, "--poses", help="write poses.json (known camera poses)"),
+    markers: int = typer.Option(
+        0, "--markers", help="ArUco markers on the link beside the skin (writes markers.csv)"
+    ),
     out: Path = typer.Option(..., "--out", help="capture folder to write"),
 ) -> None:
     """Render a twin capture (capture folder + truth.json)."""
@@ -272,6 +275,7 @@ def synth_capture_command(
             Variant(remount_mm, remount_deg, missing, dead),
             masks,
             poses,
+            markers,
         )
     except SkincalError as exc:
         _fail(exc)
@@ -279,7 +283,7 @@ def synth_capture_command(
     console.print(
         f"wrote {out}: part {truth['part']} on {truth['link']}, "
         f"{len(truth['taxels'])} taxels, {len(seen)} views ({', '.join(map(str, seen))} "
-        "visible taxels)"
+        "visible taxels)" + (f", {len(truth['markers'])} markers" if markers else "")
     )
 
 
@@ -477,7 +481,12 @@ def calibrate_command(
         None, "--prior", help="'urdf' (URDF module frames) or a positions file"
     ),
     anchor: str = typer.Option(
-        "auto", "--anchor", help="auto, prior, mesh, poses (auto: prior > poses.json > mesh)"
+        "auto",
+        "--anchor",
+        help="auto, markers, prior, mesh, poses (auto: markers > prior > poses.json > mesh)",
+    ),
+    markers: Optional[Path] = typer.Option(
+        None, "--markers", help="CSV marker_id,x,y,z (m, link frame) of ArUco markers on the link"
     ),
     report: Optional[Path] = typer.Option(None, "--report", help="folder for figures + numbers"),
     no_fill: bool = typer.Option(
@@ -505,6 +514,7 @@ def calibrate_command(
             not no_fill,
             None if skin_thickness_mm is None else skin_thickness_mm * 1e-3,
             weights,
+            markers,
         )
     except SkincalError as exc:
         _fail(exc)

@@ -96,6 +96,34 @@ def _prior_suggestions(modules, prior: SkinModel, T_prior_ref):
     return ids, labelling
 
 
+MIN_PATCH = 3  # modules a separate growth must name, and its lead over the runner-up
+
+
+def _separate_patch(modules, layout: SkinLayout, match, preferred) -> dict:
+    """Observed module index -> (id, labelling) for modules the main growth did not reach,
+    named by a growth of their own over the layout modules still free (a layout may draw
+    the skin of one link as patches apart), when it is unique by ``MIN_PATCH`` modules."""
+    from dataclasses import replace
+
+    left = [k for k in range(len(modules)) if match.module_ids[k] < 0]
+    if len(left) < MIN_PATCH:
+        return {}
+    used = {int(m) for m in match.module_ids if m >= 0}
+    free = replace(layout, sensors=tuple(s for s in layout.sensors if s.module_id not in used))
+    sub = match_layout(
+        [modules[k] for k in left],
+        free,
+        preferred=None if preferred is None else preferred[left],
+    )
+    if sub.score < MIN_PATCH or sub.score - sub.runner_up < MIN_PATCH:
+        return {}
+    return {
+        k: (int(sub.module_ids[j]), int(sub.variant[j]))
+        for j, k in enumerate(left)
+        if sub.module_ids[j] >= 0
+    }
+
+
 def layout_geometry(layout: SkinLayout):
     """The module geometry most of the layout's modules have (10-pad when it has none)."""
     names = [s.geometry.name for s in layout.modules]
@@ -133,6 +161,7 @@ def identify(
             f"{match.runner_up:g} modules): give a prior (--prior) to decide"
         )
     margin = (match.score - match.runner_up) / max(match.score, 1.0)
+    patch = _separate_patch(modules, layout, match, prior_ids if registration else None)
     identities: list[ModuleIdentity] = []
     used: set[int] = set()
     used.update(int(m) for m in match.module_ids if m >= 0)
@@ -155,6 +184,19 @@ def identify(
                 confidence *= 0.8
             identities.append(
                 ModuleIdentity(k, layout_id, variant, method, confidence, note, overruled)
+            )
+        elif k in patch:
+            module_id, labelling = patch[k]
+            used.add(module_id)
+            identities.append(
+                ModuleIdentity(
+                    k,
+                    module_id,
+                    labelling,
+                    "layout (separate patch)",
+                    0.6,
+                    "named by a second growth: the layout draws it apart from the rest",
+                )
             )
         elif prior_ids[k] >= 0 and int(prior_ids[k]) not in used:
             used.add(int(prior_ids[k]))

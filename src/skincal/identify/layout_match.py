@@ -143,12 +143,7 @@ def match_layout(
     layout_ids = np.array([s.module_id for s in sensors])
     tree = cKDTree(centres)
     points = np.array([m.centre for m in modules])
-    pairs = cKDTree(points).query_ball_point(points, NEIGHBOUR_M)
-    # nearest first, so that growth takes the best-determined step first
-    neighbours = [
-        sorted((j for j in p if j != i), key=lambda j, i=i: np.linalg.norm(points[j] - points[i]))
-        for i, p in enumerate(pairs)
-    ]
+    neighbours = _neighbours(points, NEIGHBOUR_M)
     order = sorted(range(n), key=lambda i: (modules[i].ambiguous, -modules[i].score))
     results = {}
     for seed in order[:seeds]:
@@ -175,18 +170,8 @@ def match_layout(
     ids, variant, residual = ids.copy(), variant.copy(), residual.copy()
     named = list(np.flatnonzero(ids >= 0))
     spacing = _spacing(centres)
-    _extend(
-        ids,
-        variant,
-        residual,
-        named,
-        modules,
-        neighbours,
-        sensors,
-        centres,
-        tree,
-        max(SNAP_GUI, WIDE_SNAP_SHARE * spacing),
-    )
+    wide = max(SNAP_GUI, WIDE_SNAP_SHARE * spacing)
+    _extend(ids, variant, residual, named, modules, neighbours, sensors, centres, tree, wide)
     best_key = tuple(np.where(ids >= 0, layout_ids[np.maximum(ids, 0)], -1))
     # the runner-up: the best growth that names the modules differently
     runner_up = 0
@@ -201,6 +186,18 @@ def match_layout(
         (r[0][0], np.where(r[1] >= 0, layout_ids[np.maximum(r[1], 0)], -1)) for r in ranked[:5]
     )
     return LayoutMatch(module_ids, variant, residual, score, runner_up, hypotheses)
+
+
+def _neighbours(points: np.ndarray, radius: float) -> list[list[int]]:
+    """For each point, the others within ``radius``, nearest first (growth takes the
+    best-determined step first)."""
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(points).query_ball_point(points, radius)
+    return [
+        sorted((j for j in p if j != i), key=lambda j, i=i: np.linalg.norm(points[j] - points[i]))
+        for i, p in enumerate(pairs)
+    ]
 
 
 def _spacing(centres: np.ndarray) -> float:

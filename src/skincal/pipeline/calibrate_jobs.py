@@ -21,7 +21,7 @@ from skincal.model.skin_model import SkinModel
 from skincal.recon.fuse import FusedTaxels
 from skincal.recon.register import ViewRegistration
 
-ANCHORS = ("auto", "prior", "mesh", "poses")
+ANCHORS = ("auto", "prior", "mesh", "poses", "markers")
 MIN_IDENTIFIED_SHARE = 0.6  # of the modules seen; fewer: the layout is not this part's
 
 
@@ -131,9 +131,11 @@ def calibrate(
     detector=None,
     fill: bool = True,
     skin_thickness_m: float | None = None,
+    markers: dict | None = None,
 ) -> Calibration:
     """Calibrate one skin part from ``capture``; raises a ``SkincalError`` naming what is
-    missing when the capture or the anchor cannot give a result."""
+    missing when the capture or the anchor cannot give a result. ``markers``: marker id ->
+    (3,) centre in the link frame (the markers anchor)."""
     from skincal.anchor.mesh import SKIN_THICKNESS_M, anchor_by_mesh
     from skincal.anchor.poses import anchor_by_poses
     from skincal.anchor.prior import anchor_by_prior
@@ -163,8 +165,18 @@ def calibrate(
     poses_known = all(f.T_link_cam is not None for f in capture.frames)
     if anchor == "poses" and not poses_known:
         raise CaptureError("--anchor poses needs poses.json in the capture", field="poses.json")
+    if anchor == "markers" and not markers:
+        raise SkincalError("--anchor markers needs --markers FILE.csv", field="--markers")
     if anchor == "auto":
-        anchor = "prior" if prior is not None else "poses" if poses_known else "mesh"
+        anchor = (
+            "markers"
+            if markers
+            else "prior"
+            if prior is not None
+            else "poses"
+            if poses_known
+            else "mesh"
+        )
     start = time.perf_counter()
     clouds, registrations = _register(
         capture, lifted, reference, anchor == "poses", layout_geometry(layout)
@@ -206,6 +218,8 @@ def calibrate(
                 mesh,
                 SKIN_THICKNESS_M if skin_thickness_m is None else skin_thickness_m,
             )
+    elif anchor == "markers":
+        result = _markers_anchor(capture, registrations, markers)
     elif anchor == "poses":
         result = anchor_by_poses(
             [f.T_link_cam for f in capture.frames],
@@ -259,6 +273,32 @@ def calibrate(
     )
 
 
+def _markers_anchor(capture: Capture, registrations, markers: dict):
+    """Markers seen in every registered view, lifted on their own squares, in the fused frame."""
+    from skincal.anchor.markers import anchor_by_markers, detect_markers
+    from skincal.recon.lift import lift_detections
+
+    seen: dict[int, list] = {}
+    for frame, registration in zip(capture.frames, registrations, strict=True):
+        if not registration:
+            continue
+        ids, centres, _ = detect_markers(frame.color)
+        if not len(ids):
+            continue
+        lifted = lift_detections(
+            centres,
+            frame.depth,
+            capture.intrinsics,
+            np.full(len(ids), "taxel"),
+            ids.astype(float),
+            radius_m=6e-3,
+        )
+        T = registration.T_ref_cam
+        for marker, point in zip(lifted.score.astype(int), lifted.points, strict=True):
+            seen.setdefault(int(marker), []).append(T[:3, :3] @ point + T[:3, 3])
+    return anchor_by_markers(seen, markers)
+
+
 def load_prior(prior: str, layout: SkinLayout, robot, link: str) -> SkinModel:
     """``--prior urdf`` (module frames of ``link`` + layout) or a positions file in ``link``."""
     from skincal.model.builders import model_from_positions, model_from_urdf
@@ -293,6 +333,7 @@ def calibrate_job(
     fill: bool = True,
     skin_thickness_m: float | None = None,
     weights: Path | None = None,
+    markers: Path | None = None,
 ) -> Calibration:
     """Calibrate ``capture_path`` and write ``out`` (positions file), its sidecar and, with
     ``report``, the report folder. Inputs are never overwritten; outputs are atomic."""
@@ -315,7 +356,7 @@ def calibrate_job(
         or urdf is not None
         or prior == "urdf"
         or anchor == "mesh"
-        or (anchor == "auto" and not prior and not poses_known)
+        or (anchor == "auto" and not prior and not poses_known and markers is None)
     )
     robot = RobotDescription.load(robot=robot_name, urdf=urdf) if needs_robot else None
     mesh = None
@@ -326,6 +367,11 @@ def calibrate_job(
         except SkincalError:
             mesh = None  # a link without a mesh: anchor by prior or poses only
     prior_model = load_prior(prior, layout, robot, link) if prior else None
+    known_markers = None
+    if markers is not None:
+        from skincal.anchor.markers import read_markers
+
+        known_markers = read_markers(markers)
     detector = TaxelDetector.load(weights)
     calibration = calibrate(
         capture,
@@ -337,6 +383,7 @@ def calibrate_job(
         detector,
         fill,
         skin_thickness_m,
+        known_markers,
     )
     protect = tuple(p for p in (ini, Path(prior) if prior and prior != "urdf" else None, urdf) if p)
     export_model(calibration.model, layout, out, protect=protect)

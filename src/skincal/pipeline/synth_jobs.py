@@ -40,6 +40,7 @@ def synth_capture(
     variant: Variant = Variant(),
     masks: bool = False,
     write_poses: bool = False,
+    markers: int = 0,
 ) -> dict:
     """Render a capture folder (design.md) plus ``truth.json`` into ``out``; returns truth."""
     from skincal.model.urdf import RobotDescription
@@ -51,9 +52,18 @@ def synth_capture(
     twin_part = load_part(
         part, description, ini=ini, positions=positions, link=link, model_source=model_source
     )
-    capture, truth, rendered = render_capture(twin_part, views, resolution, seed, style, variant)
+    capture, truth, rendered = render_capture(
+        twin_part, views, resolution, seed, style, variant, markers=markers
+    )
     jpeg = truth["look"]["jpeg_quality"]
     extra = {"truth.json": json.dumps(truth, indent=1).encode()}
+    if truth["markers"]:
+        # what a motion-capture probe would give: the markers' centres in the link frame
+        rows = ["marker_id,x,y,z"] + [
+            f"{m['id']},{m['p_link'][0]:.6f},{m['p_link'][1]:.6f},{m['p_link'][2]:.6f}"
+            for m in truth["markers"]
+        ]
+        extra["markers.csv"] = ("\n".join(rows) + "\n").encode()
     if masks:
         for index, view in enumerate(rendered):
             extra[f"masks/{index:06d}_taxels.png"] = _mask_png(view.taxel_mask)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from skincal.capture.types import CameraIntrinsics
-from skincal.synth.scene import SKIN, TwinScene
+from skincal.synth.scene import MARKER, SKIN, TwinScene
 from skincal.synth.sensor import color_sensor, depth_sensor
 
 # pads as the camera sees them relative to the PCB around them (8-bit), then linearised:
@@ -95,6 +95,16 @@ def _skin_albedo(scene: TwinScene, face: np.ndarray, bary: np.ndarray):
     return albedo, specular, pad_id
 
 
+_BITMAPS: dict = {}
+
+
+def _bitmap(marker) -> np.ndarray:
+    key = (marker.marker_id, 240)
+    if key not in _BITMAPS:
+        _BITMAPS[key] = marker.bitmap(240)
+    return _BITMAPS[key]
+
+
 def render_view(
     scene: TwinScene,
     T_link_cam: np.ndarray,
@@ -135,6 +145,11 @@ def render_view(
             specular[sel] = look.specular + spec * (look.pad_specular - look.specular)
             shininess[sel] = look.shininess
             taxel_mask[sel] = pad_id
+        elif obj.kind == MARKER:
+            grey = obj.marker.albedo_at(points[sel], _bitmap(obj.marker))
+            albedo[sel] = grey[:, None] * np.ones(3)
+            specular[sel] = obj.specular
+            shininess[sel] = 20.0
         else:
             texture = scene.noise.fractal(points[sel], obj.texture_frequency)
             albedo[sel] = (

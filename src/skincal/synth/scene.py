@@ -10,7 +10,14 @@ import numpy as np
 from skincal.synth.skin_sheet import SkinSheet
 from skincal.synth.textures import SolidNoise
 
-SHELL, SKIN, CONTEXT, CLUTTER, ROOM = "shell", "skin", "context", "clutter", "room"
+SHELL, SKIN, CONTEXT, CLUTTER, ROOM, MARKER = (
+    "shell",
+    "skin",
+    "context",
+    "clutter",
+    "room",
+    "marker",
+)
 ROOM_RADIUS_M = 1.6
 
 
@@ -23,6 +30,7 @@ class SceneObject:
     specular: float = 0.05
     texture_frequency: float = 60.0
     texture_contrast: float = 0.15
+    marker: object = None  # a synth.markers.Marker for MARKER objects
 
 
 @dataclass
@@ -40,6 +48,7 @@ class TwinScene:
     thermal_table: np.ndarray = field(default=None, repr=False)
     radius_table: np.ndarray = field(default=None, repr=False)
     rgb_table: np.ndarray = field(default=None, repr=False)
+    markers: list = field(default_factory=list)
 
     def build(self) -> TwinScene:
         import open3d as o3d
@@ -75,8 +84,11 @@ def _box(centre, size, rotation):
     return mesh
 
 
-def build_scene(part, sheet: SkinSheet, look, rng: np.random.Generator) -> TwinScene:
-    """Compose the scene of ``part`` with ``sheet`` and clutter drawn for ``look``."""
+def build_scene(
+    part, sheet: SkinSheet, look, rng: np.random.Generator, markers: int = 0
+) -> TwinScene:
+    """Compose the scene of ``part`` with ``sheet``, clutter drawn for ``look`` and up to
+    ``markers`` fiducial markers on the shell beside the skin (``TwinScene.markers``)."""
     import trimesh
     from scipy.spatial.transform import Rotation
 
@@ -153,6 +165,15 @@ def build_scene(part, sheet: SkinSheet, look, rng: np.random.Generator) -> TwinS
                 float(rng.uniform(0.1, 0.5)),
             )
         )
+    placed = []
+    if markers:
+        from skincal.synth.markers import place_markers
+
+        occluders = [(o.vertices, o.faces) for o in objects if o.kind in (SKIN, CONTEXT)]
+        placed = place_markers(part.shell, taxels, outward, markers, rng, occluders=occluders)
+        for marker in placed:
+            vertices, faces = marker.mesh()
+            objects.append(SceneObject(MARKER, vertices, faces, np.ones(3), 0.05, marker=marker))
     room = trimesh.creation.icosphere(subdivisions=3, radius=ROOM_RADIUS_M)
     room.apply_translation(centre)
     objects.append(
@@ -169,4 +190,6 @@ def build_scene(part, sheet: SkinSheet, look, rng: np.random.Generator) -> TwinS
     # look at the part of the skin that faces that way
     seen = sheet.truth_normals @ outward > 0.6
     centre = taxels[seen].mean(axis=0) if seen.any() else centre
-    return TwinScene(objects, sheet, centre, outward, long_axis, SolidNoise(rng)).build()
+    scene = TwinScene(objects, sheet, centre, outward, long_axis, SolidNoise(rng))
+    scene.markers = placed
+    return scene.build()

@@ -74,8 +74,11 @@ def render_capture(
     style: str = "default",
     variant: Variant = Variant(),
     poses=None,
+    markers: int = 0,
 ):
     """Render ``part``; returns (Capture with T_link_cam per frame, truth dict, views).
+
+    ``markers``: fiducial markers fixed on the shell beside the skin (truth ``markers``).
 
     ``truth`` follows the contract of ``truth.json``; ``views`` keep each frame's masks.
     """
@@ -87,7 +90,7 @@ def render_capture(
     model, dead, missing = apply_variant(part.model, part.layout, variant, rng)
     look = draw_look(style, rng)
     sheet = build_skin_sheet(model, part.layout, part.shell, rng)
-    scene = build_scene(part, sheet, look, rng)
+    scene = build_scene(part, sheet, look, rng, markers)
     intrinsics = CameraIntrinsics.from_fov(resolution[0], resolution[1], HFOV_DEG)
     if poses is None:
         poses = arc_views(
@@ -129,5 +132,9 @@ def render_capture(
             for i, p in zip(model.taxel_ids[~taxels], sheet.truth_positions[~taxels], strict=True)
         ],
         "frames": truth_frames,
+        "markers": [
+            {"id": m.marker_id, "p_link": m.centre.tolist(), "size_m": m.size_m}
+            for m in scene.markers
+        ],
     }
     return Capture(intrinsics, frames, f"twin:{part.name}"), truth, views
