@@ -66,7 +66,7 @@ def detect_markers(color: np.ndarray):
     dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, DICTIONARY))
     detector = cv2.aruco.ArucoDetector(dictionary, cv2.aruco.DetectorParameters())
     corners, ids, _ = detector.detectMarkers(cv2.cvtColor(color, cv2.COLOR_RGB2GRAY))
-    if ids is None:
+    if ids is None or len(ids) == 0:
         return np.zeros(0, int), np.zeros((0, 2)), np.zeros((0, 4, 2))
     corners = np.array([c.reshape(4, 2) for c in corners], float)
     return ids.ravel().astype(int), corners.mean(axis=1), corners
