@@ -274,3 +274,46 @@ def test_markers_file_mistakes(tmp_path):
     known = {0: np.zeros(3), 1: np.array([0.1, 0, 0]), 2: np.array([0, 0.1, 0])}
     result = anchor_by_markers({0: [np.zeros(3)], 7: [np.ones(3)]}, known)
     assert not result and "show more markers" in result.reason and "[7]" in result.reason
+
+
+def test_picked_origin_module_is_the_output_frame(demo_capture, tmp_path):
+    out = tmp_path / "demo.txt"
+    capture = tmp_path / "capture"
+    shutil.copytree(demo_capture, capture)
+    (capture / "poses.json").unlink()
+    result = run(
+        "calibrate",
+        capture,
+        "--ini",
+        demo_layout_path(),
+        "--link",
+        "demo_link",
+        "--origin-module",
+        4,
+        "--out",
+        out,
+    )
+    assert result.exit_code == 0, result.output
+    assert "picked origin (module 4)" in result.output and "not in the link's" in result.output
+    positions = read_positions(out)
+    # module 4's frame: its centre pad at the origin, its pads in the z = 0 plane
+    centre = positions.positions[4 * 12 + 3]
+    assert np.linalg.norm(centre) < 0.5e-3
+    pads = positions.positions[4 * 12 : 4 * 12 + 12][positions.used_rows[4 * 12 : 4 * 12 + 12]]
+    assert np.abs(pads[:, 2]).max() < 1.5e-3
+    # and the shape matches the truth
+    compared = run("compare", out, capture / "truth.json", "--json")
+    assert json.loads(compared.stdout)["shape"]["mean_mm"] < 0.6
+    missing = run(
+        "calibrate",
+        capture,
+        "--ini",
+        demo_layout_path(),
+        "--link",
+        "demo_link",
+        "--origin-module",
+        99,
+        "--out",
+        out,
+    )
+    assert missing.exit_code == 2 and "module 99 was not identified" in missing.output

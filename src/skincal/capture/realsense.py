@@ -332,6 +332,14 @@ def record_live(
 def _show(rgb: np.ndarray, raw: np.ndarray, taken: int) -> int:
     import cv2
 
+    try:
+        cv2.namedWindow("skincal capture", cv2.WINDOW_NORMAL)
+    except cv2.error as exc:
+        raise CaptureError(
+            "the preview needs a display and opencv-python with GUI support; use "
+            "--no-preview for timed snapshots",
+            field="--no-preview",
+        ) from exc
     depth = cv2.applyColorMap(cv2.convertScaleAbs(raw, alpha=255.0 / 1500.0), cv2.COLORMAP_JET)
     view = np.hstack([rgb[:, :, ::-1], depth])
     cv2.putText(

@@ -483,10 +483,17 @@ def calibrate_command(
     anchor: str = typer.Option(
         "auto",
         "--anchor",
-        help="auto, markers, prior, mesh, poses (auto: markers > prior > poses.json > mesh)",
+        help="auto, markers, prior, mesh, poses, origin "
+        "(auto: origin if picked > markers > prior > poses.json > mesh)",
     ),
     markers: Optional[Path] = typer.Option(
         None, "--markers", help="CSV marker_id,x,y,z (m, link frame) of ArUco markers on the link"
+    ),
+    pick_origin: bool = typer.Option(
+        False, "--pick-origin", help="last resort: click the module whose frame is the origin"
+    ),
+    origin_module: Optional[int] = typer.Option(
+        None, "--origin-module", help="the origin module's id (--pick-origin without a window)"
     ),
     report: Optional[Path] = typer.Option(None, "--report", help="folder for figures + numbers"),
     no_fill: bool = typer.Option(
@@ -515,6 +522,8 @@ def calibrate_command(
             None if skin_thickness_mm is None else skin_thickness_mm * 1e-3,
             weights,
             markers,
+            origin_module,
+            pick_origin,
         )
     except SkincalError as exc:
         _fail(exc)

@@ -21,7 +21,7 @@ from skincal.model.skin_model import SkinModel
 from skincal.recon.fuse import FusedTaxels
 from skincal.recon.register import ViewRegistration
 
-ANCHORS = ("auto", "prior", "mesh", "poses", "markers")
+ANCHORS = ("auto", "prior", "mesh", "poses", "markers", "origin")
 MIN_IDENTIFIED_SHARE = 0.6  # of the modules seen; fewer: the layout is not this part's
 
 
@@ -132,10 +132,13 @@ def calibrate(
     fill: bool = True,
     skin_thickness_m: float | None = None,
     markers: dict | None = None,
+    choose_origin=None,
 ) -> Calibration:
     """Calibrate one skin part from ``capture``; raises a ``SkincalError`` naming what is
     missing when the capture or the anchor cannot give a result. ``markers``: marker id ->
-    (3,) centre in the link frame (the markers anchor)."""
+    (3,) centre in the link frame (the markers anchor). ``choose_origin(capture, reference,
+    registrations, identification) -> module id`` picks the origin module (the origin anchor).
+    """
     from skincal.anchor.mesh import SKIN_THICKNESS_M, anchor_by_mesh
     from skincal.anchor.poses import anchor_by_poses
     from skincal.anchor.prior import anchor_by_prior
@@ -165,6 +168,10 @@ def calibrate(
     poses_known = all(f.T_link_cam is not None for f in capture.frames)
     if anchor == "poses" and not poses_known:
         raise CaptureError("--anchor poses needs poses.json in the capture", field="poses.json")
+    if anchor == "origin" and choose_origin is None:
+        raise SkincalError(
+            "--anchor origin needs --pick-origin or --origin-module", field="--anchor"
+        )
     if anchor == "markers" and not markers:
         raise SkincalError("--anchor markers needs --markers FILE.csv", field="--markers")
     if anchor == "auto":
@@ -220,6 +227,12 @@ def calibrate(
             )
     elif anchor == "markers":
         result = _markers_anchor(capture, registrations, markers)
+    elif anchor == "origin":
+        from skincal.anchor.origin import anchor_by_module
+        from skincal.identify.identify import module_frames_in
+
+        module = choose_origin(capture, reference, registrations, identification)
+        result = anchor_by_module(int(module), module_frames_in(identification, np.eye(4)))
     elif anchor == "poses":
         result = anchor_by_poses(
             [f.T_link_cam for f in capture.frames],
@@ -334,6 +347,8 @@ def calibrate_job(
     skin_thickness_m: float | None = None,
     weights: Path | None = None,
     markers: Path | None = None,
+    origin_module: int | None = None,
+    pick_origin: bool = False,
 ) -> Calibration:
     """Calibrate ``capture_path`` and write ``out`` (positions file), its sidecar and, with
     ``report``, the report folder. Inputs are never overwritten; outputs are atomic."""
@@ -356,7 +371,14 @@ def calibrate_job(
         or urdf is not None
         or prior == "urdf"
         or anchor == "mesh"
-        or (anchor == "auto" and not prior and not poses_known and markers is None)
+        or (
+            anchor == "auto"
+            and not prior
+            and not poses_known
+            and markers is None
+            and origin_module is None
+            and not pick_origin
+        )
     )
     robot = RobotDescription.load(robot=robot_name, urdf=urdf) if needs_robot else None
     mesh = None
@@ -367,6 +389,15 @@ def calibrate_job(
         except SkincalError:
             mesh = None  # a link without a mesh: anchor by prior or poses only
     prior_model = load_prior(prior, layout, robot, link) if prior else None
+    choose_origin = None
+    if origin_module is not None:
+        choose_origin = lambda *_: origin_module  # noqa: E731
+        anchor = "origin" if anchor == "auto" else anchor
+    elif pick_origin:
+        from skincal.pipeline.pick import pick_origin_module
+
+        choose_origin = pick_origin_module
+        anchor = "origin" if anchor == "auto" else anchor
     known_markers = None
     if markers is not None:
         from skincal.anchor.markers import read_markers
@@ -384,6 +415,7 @@ def calibrate_job(
         fill,
         skin_thickness_m,
         known_markers,
+        choose_origin,
     )
     protect = tuple(p for p in (ini, Path(prior) if prior and prior != "urdf" else None, urdf) if p)
     export_model(calibration.model, layout, out, protect=protect)
