@@ -1,6 +1,6 @@
-"""The report folder of a calibration: numbers (``summary.json``, ``modules.csv``) and figures
-(each view with its detections and the identified module ids, the taxels in 3D as PNG and as a
-self-contained HTML, and the distance to the prior when there is one)."""
+"""The report folder of a calibration: ``report.html`` (self-contained: the taxels in 3D, each
+view with its detections and module ids, histograms, the module table, timings), the same
+figures as PNG for papers, and the numbers (``summary.json``, ``modules.csv``)."""
 
 from __future__ import annotations
 
@@ -13,12 +13,14 @@ import numpy as np
 
 from skincal.fileio import atomic_write_bytes, atomic_write_text
 from skincal.model.skin_model import SkinModel
+from skincal.report.html import Page
 
 
-def _png(path: Path, fig) -> None:
+def _png(path: Path, fig) -> bytes:
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=110, bbox_inches="tight")
     atomic_write_bytes(path, buffer.getvalue())
+    return buffer.getvalue()
 
 
 def view_overlay(color: np.ndarray, detections, uv_modules, module_ids) -> np.ndarray:
@@ -51,7 +53,9 @@ def prior_distances(model: SkinModel, prior: SkinModel | None) -> np.ndarray:
     return out
 
 
-def _html_3d(model: SkinModel, prior: SkinModel | None, distance: np.ndarray, out: Path) -> None:
+def figure_3d(model: SkinModel, prior: SkinModel | None, distance: np.ndarray):
+    """Plotly figure: calibrated taxels (coloured by distance to the prior when there is one)
+    with their normals, and the prior."""
     import plotly.graph_objects as go
 
     taxels = ~model.thermal
@@ -117,8 +121,9 @@ def _html_3d(model: SkinModel, prior: SkinModel | None, distance: np.ndarray, ou
     fig.update_layout(
         title=f"{model.part} calibrated in {model.frame} (mm)",
         scene=dict(aspectmode="data", xaxis_title="x mm", yaxis_title="y mm", zaxis_title="z mm"),
+        height=700,
     )
-    atomic_write_text(out, fig.to_html(include_plotlyjs=True, full_html=True))
+    return fig
 
 
 def write_calibration_report(calibration, capture, layout, prior: SkinModel | None, out: Path):
@@ -135,6 +140,7 @@ def write_calibration_report(calibration, capture, layout, prior: SkinModel | No
     (out / "views").mkdir(parents=True, exist_ok=True)
     model = calibration.model
     written = []
+    view_pngs: list[tuple[bytes, str]] = []
     identification = calibration.identification
     T_ref_link = np.linalg.inv(calibration.anchor.T_link_ref)
     placements = sorted(model.placements.items())
@@ -155,6 +161,10 @@ def write_calibration_report(calibration, capture, layout, prior: SkinModel | No
         path = out / "views" / f"{index:06d}.png"
         atomic_write_bytes(path, png.tobytes())
         written.append(path)
+        # the page shows them at half size as JPEG (the full PNGs sit next to it)
+        small = cv2.resize(image, None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA)
+        ok, jpeg = cv2.imencode(".jpg", small, [cv2.IMWRITE_JPEG_QUALITY, 85])
+        view_pngs.append((jpeg.tobytes(), f"view {index}"))
     distance = prior_distances(model, prior)
     fig = plt.figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
@@ -163,18 +173,24 @@ def write_calibration_report(calibration, capture, layout, prior: SkinModel | No
     _png(out / "taxels_3d.png", fig)
     plt.close(fig)
     written.append(out / "taxels_3d.png")
-    _html_3d(model, prior, distance, out / "taxels_3d.html")
+    figure = figure_3d(model, prior, distance)
+    atomic_write_text(out / "taxels_3d.html", figure.to_html(include_plotlyjs=True))
     written.append(out / "taxels_3d.html")
     taxels = ~model.thermal
+    histograms = []
+    spread = model.std_m if model.std_m is not None else np.full(len(model.taxel_ids), np.nan)
+    panels = [("spread of the views per taxel, mm", spread[taxels])]
     if prior is not None and np.isfinite(distance[taxels]).any():
-        fig, ax = plt.subplots(figsize=(6, 3.5))
-        ax.hist(distance[taxels][np.isfinite(distance[taxels])] * 1e3, bins=40, color="#4c72b0")
-        ax.set_xlabel("distance to the prior, mm")
+        panels.append(("distance to the prior (same ids), mm", distance[taxels]))
+    fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 3.5), squeeze=False)
+    for ax, (title, values) in zip(axes[0], panels, strict=True):
+        values = values[np.isfinite(values)] * 1e3
+        ax.hist(values, bins=40, color="#4c72b0")
+        ax.set_xlabel(title)
         ax.set_ylabel("taxels")
-        ax.set_title("calibrated vs prior, same ids")
-        _png(out / "prior_distance.png", fig)
-        plt.close(fig)
-        written.append(out / "prior_distance.png")
+    histograms.append(_png(out / "histograms.png", fig))
+    plt.close(fig)
+    written.append(out / "histograms.png")
     rows = []
     for identity in identification.identities:
         module = identification.modules[identity.index]
@@ -206,6 +222,24 @@ def write_calibration_report(calibration, capture, layout, prior: SkinModel | No
     summary = calibration_summary(calibration, distance)
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=1))
     written.append(out / "summary.json")
+    page = Page(f"skincal calibration: {model.part} in {calibration.link}")
+    page.paragraph(calibration.summary())
+    page.items(calibration.findings, "note")
+    page.heading("Taxels in 3D")
+    page.figure(figure)
+    page.heading("Views: detections and identified modules")
+    page.images(view_pngs)
+    page.heading("Registration of the views")
+    page.table(summary["views"])
+    page.heading("Histograms")
+    for png in histograms:
+        page.image(png, "histograms")
+    page.heading("Modules")
+    page.table(rows)
+    page.heading("Timings (s)")
+    page.table([{k: round(v, 2) for k, v in calibration.timings.items()}])
+    page.write(out / "report.html")
+    written.append(out / "report.html")
     return written
 
 

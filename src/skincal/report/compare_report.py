@@ -1,5 +1,6 @@
-"""Figures of a comparison: error histograms (PNG) and the taxels in 3D coloured by error (a
-self-contained HTML), plus the numbers (``comparison.json``, ``modules.csv``)."""
+"""The report of a comparison: ``report.html`` (self-contained: numbers, histograms, the taxels
+in 3D coloured by error, the module table), the figures as PNG and HTML, and the numbers
+(``comparison.json``, ``modules.csv``)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from skincal.fileio import atomic_write_bytes, atomic_write_text
+from skincal.report.html import Page
 
 
 def write_compare_report(comparison, result, reference, out: Path, summary: dict) -> list[Path]:
@@ -35,7 +37,8 @@ def write_compare_report(comparison, result, reference, out: Path, summary: dict
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=110, bbox_inches="tight")
     plt.close(fig)
-    atomic_write_bytes(out / "error_histogram.png", buffer.getvalue())
+    histogram = buffer.getvalue()
+    atomic_write_bytes(out / "error_histogram.png", histogram)
     written.append(out / "error_histogram.png")
     row = {int(t): i for i, t in enumerate(result.ids)}
     p = np.array([result.positions[row[int(t)]] for t in comparison.taxel_ids]).reshape(-1, 3)
@@ -93,4 +96,23 @@ def write_compare_report(comparison, result, reference, out: Path, summary: dict
     atomic_write_text(out / "modules.csv", buffer.getvalue())
     atomic_write_text(out / "comparison.json", json.dumps(summary, indent=1))
     written += [out / "modules.csv", out / "comparison.json"]
+    page = Page(f"skincal compare: {summary['result_file']} vs {summary['reference_file']}")
+    page.paragraph(
+        f"{summary['compared']} of {summary['reference']} reference taxels compared (coverage "
+        f"{summary['coverage']:.1%}); wrong ids {summary['wrong_ids']}; frame {summary['frame']}"
+    )
+    page.table(
+        [
+            {"error (mm)": key, **{k.replace("_mm", ""): v for k, v in summary[key].items()}}
+            for key in ("absolute", "shape")
+        ]
+    )
+    page.heading("Histograms")
+    page.image(histogram, "error histograms")
+    page.heading("Result vs reference in 3D")
+    page.figure(fig3d)
+    page.heading("Modules")
+    page.table(rows)
+    page.write(out / "report.html")
+    written.append(out / "report.html")
     return written
