@@ -201,6 +201,18 @@ def test_bad_positions_and_wrong_link(icub_data, tmp_path):
 def test_demo(tmp_path):
     result = run("demo", "--out", tmp_path / "demo")
     assert result.exit_code == 0, result.stdout
-    assert "0 error(s)" in result.stdout
-    for name in ("demo_part.txt", "demo_part.taxels.csv", "demo_part.png", "demo_part.html"):
-        assert (tmp_path / "demo" / name).exists()
+    assert "anchor: markers" in result.stdout and "wrong ids 0" in result.stdout
+    out = tmp_path / "demo"
+    for name in (
+        "model/demo_part.txt",
+        "calibration/demo_part.txt",
+        "calibration/demo_part.taxels.csv",
+        "calibration/report/report.html",
+        "calibration/report/taxels_3d.png",
+        "compare/report.html",
+        "compare/error_histogram.png",
+    ):
+        assert (out / name).exists(), name
+    # the numbers it prints are the comparison with the truth, and they meet the targets
+    summary = json.loads((out / "compare" / "comparison.json").read_text())
+    assert summary["coverage"] >= 0.98 and summary["absolute"]["mean_mm"] < 1.0

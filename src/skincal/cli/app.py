@@ -586,7 +586,7 @@ def compare_command(
 def demo_command(
     out: Path = typer.Option(Path("demo-output"), "--out", help="folder for the demo's outputs"),
 ) -> None:
-    """The embedded default: the project's demo part, end to end as far as skincal goes."""
+    """The embedded default: the project's demo part rendered, calibrated and checked."""
     from skincal.pipeline.demo import run_demo
 
     try:
@@ -594,7 +594,7 @@ def demo_command(
     except SkincalError as exc:
         _fail(exc)
     for line in summary:
-        console.print(line, highlight=False)
+        console.print(line, highlight=False, soft_wrap=True)
 
 
 def main() -> None:
