@@ -256,27 +256,30 @@ def synth_capture_command(
     out: Path = typer.Option(..., "--out", help="capture folder to write"),
 ) -> None:
     """Render a twin capture (capture folder + truth.json)."""
+    from skincal.pipeline.progress import bars
     from skincal.pipeline.synth_jobs import Variant, parse_resolution, synth_capture
 
     try:
-        truth = synth_capture(
-            out,
-            part,
-            ini,
-            positions,
-            model,
-            robot,
-            urdf,
-            link,
-            views,
-            parse_resolution(resolution),
-            seed,
-            style,
-            Variant(remount_mm, remount_deg, missing, dead),
-            masks,
-            poses,
-            markers,
-        )
+        with bars() as progress:
+            truth = synth_capture(
+                out,
+                part,
+                ini,
+                positions,
+                model,
+                robot,
+                urdf,
+                link,
+                views,
+                parse_resolution(resolution),
+                seed,
+                style,
+                Variant(remount_mm, remount_deg, missing, dead),
+                masks,
+                poses,
+                markers,
+                progress,
+            )
     except SkincalError as exc:
         _fail(exc)
     seen = [len(f["visible"]) for f in truth["frames"]]
@@ -327,9 +330,11 @@ def detect_command(
 ) -> None:
     """Detect taxels (and thermal pads) in every frame: CSV u,v,score,kind + overlay PNG."""
     from skincal.pipeline.detect_jobs import detect_job
+    from skincal.pipeline.progress import bars
 
     try:
-        report = detect_job(inputs, out, weights)
+        with bars() as progress:
+            report = detect_job(inputs, out, weights, progress)
     except SkincalError as exc:
         _fail(exc)
     taxels = sum(r["taxels"] for r in report)
@@ -362,6 +367,7 @@ def train_command(
     import tempfile
 
     from skincal.pipeline.detect_jobs import TrainConfig, make_twin_cutouts, train_job
+    from skincal.pipeline.progress import bars
 
     folders = list(cutouts or [])
     try:
@@ -377,15 +383,26 @@ def train_command(
             config = TrainConfig(
                 network=network, epochs=epochs, batch=batch, lr=lr, optimizer=optimizer, seed=seed
             )
-            summary = train_job(
-                folders,
-                out,
-                config,
-                bootstrap,
-                bootstrap_scenes,
-                bootstrap_epochs,
-                learn_gate=learn_gate,
-            )
+            with bars() as progress:
+                epochs_done = [0]
+
+                def on_epoch(epoch, result):
+                    # one bar over every epoch of every round
+                    epochs_done[0] += 1
+                    if progress is not None:
+                        total = epochs + bootstrap * bootstrap_epochs
+                        progress("train", epochs_done[0], total)
+
+                summary = train_job(
+                    folders,
+                    out,
+                    config,
+                    bootstrap,
+                    bootstrap_scenes,
+                    bootstrap_epochs,
+                    progress=on_epoch,
+                    learn_gate=learn_gate,
+                )
     except SkincalError as exc:
         _fail(exc)
     console.print(
@@ -506,25 +523,28 @@ def calibrate_command(
 ) -> None:
     """Calibrate a skin part: taxel positions, normals and ids in the link frame."""
     from skincal.pipeline.calibrate_jobs import calibrate_job
+    from skincal.pipeline.progress import bars
 
     try:
-        calibration = calibrate_job(
-            capture,
-            ini,
-            link,
-            out,
-            robot,
-            urdf,
-            prior,
-            anchor,
-            report,
-            not no_fill,
-            None if skin_thickness_mm is None else skin_thickness_mm * 1e-3,
-            weights,
-            markers,
-            origin_module,
-            pick_origin,
-        )
+        with bars() as progress:
+            calibration = calibrate_job(
+                capture,
+                ini,
+                link,
+                out,
+                robot,
+                urdf,
+                prior,
+                anchor,
+                report,
+                not no_fill,
+                None if skin_thickness_mm is None else skin_thickness_mm * 1e-3,
+                weights,
+                markers,
+                origin_module,
+                pick_origin,
+                progress,
+            )
     except SkincalError as exc:
         _fail(exc)
     for line in calibration.findings:

@@ -55,11 +55,13 @@ class Calibration:
         )
 
 
-def _detect_and_lift(capture: Capture, detector):
+def _detect_and_lift(capture: Capture, detector, progress=None):
+    from skincal.pipeline.progress import report
     from skincal.recon.lift import lift_detections
 
     detections, lifted = [], []
     for index, frame in enumerate(capture.frames):
+        report(progress, "detect taxels", index, len(capture.frames))
         found = detector.detect(frame.color, frame.depth, capture.intrinsics.fx)
         detections.append(found)
         lifted.append(
@@ -133,6 +135,7 @@ def calibrate(
     skin_thickness_m: float | None = None,
     markers: dict | None = None,
     choose_origin=None,
+    progress=None,
 ) -> Calibration:
     """Calibrate one skin part from ``capture``; raises a ``SkincalError`` naming what is
     missing when the capture or the anchor cannot give a result. ``markers``: marker id ->
@@ -145,6 +148,7 @@ def calibrate(
     from skincal.detect.detector import TaxelDetector
     from skincal.identify.assemble import calibrated_model
     from skincal.identify.identify import identify
+    from skincal.pipeline.progress import report
     from skincal.recon.fuse import fuse_taxels
     from skincal.recon.lift import LiftedTaxels
 
@@ -155,7 +159,8 @@ def calibrate(
     timings: dict[str, float] = {}
     start = time.perf_counter()
     detector = detector or TaxelDetector.load()
-    detections, lifted = _detect_and_lift(capture, detector)
+    detections, lifted = _detect_and_lift(capture, detector, progress)
+    report(progress, "detect taxels", len(capture.frames), len(capture.frames))
     timings["detect+lift"] = time.perf_counter() - start
     counts = [int(np.sum(t.kind == "taxel")) for t in lifted]
     if max(counts) < 5:
@@ -185,6 +190,7 @@ def calibrate(
             else "mesh"
         )
     start = time.perf_counter()
+    report(progress, "register views", 0, 1)
     clouds, registrations = _register(
         capture, lifted, reference, anchor == "poses", layout_geometry(layout)
     )
@@ -193,11 +199,14 @@ def calibrate(
         [t.transformed(r.T_ref_cam) for t, r in zip(lifted, registrations, strict=True) if r]
     )
     fused = fuse_taxels(observations, "ref")
+    report(progress, "register views", 1, 1)
+    report(progress, "identify and anchor", 0, 2)
     timings["register+fuse"] = time.perf_counter() - start
     start = time.perf_counter()
     identification = identify(fused.points, fused.normals, fused.kind, layout, prior)
     findings += list(identification.findings)
     timings["identify"] = time.perf_counter() - start
+    report(progress, "identify and anchor", 1, 2)
     seen = len(identification.modules)
     if identification.n_consistent < max(1, MIN_IDENTIFIED_SHARE * seen):
         raise RegistrationError(
@@ -254,6 +263,7 @@ def calibrate(
             SKIN_THICKNESS_M if skin_thickness_m is None else skin_thickness_m,
         )
     timings["anchor"] = time.perf_counter() - start
+    report(progress, "identify and anchor", 2, 2)
     if result.note:
         findings.append(f"anchor: {result.note}")
     if not result:
@@ -349,6 +359,7 @@ def calibrate_job(
     markers: Path | None = None,
     origin_module: int | None = None,
     pick_origin: bool = False,
+    progress=None,
 ) -> Calibration:
     """Calibrate ``capture_path`` and write ``out`` (positions file), its sidecar and, with
     ``report``, the report folder. Inputs are never overwritten; outputs are atomic."""
@@ -416,6 +427,7 @@ def calibrate_job(
         skin_thickness_m,
         known_markers,
         choose_origin,
+        progress,
     )
     protect = tuple(p for p in (ini, Path(prior) if prior and prior != "urdf" else None, urdf) if p)
     export_model(calibration.model, layout, out, protect=protect)

@@ -261,7 +261,9 @@ def overlay(color: np.ndarray, detections) -> np.ndarray:
     return image
 
 
-def detect_job(inputs: list[Path], out: Path, weights: Path | None = None) -> list[dict]:
+def detect_job(
+    inputs: list[Path], out: Path, weights: Path | None = None, progress=None
+) -> list[dict]:
     """``out/NNNNNN.csv`` (u,v,score,kind) and ``out/NNNNNN.png`` overlays per frame."""
     import cv2
 
@@ -272,6 +274,8 @@ def detect_job(inputs: list[Path], out: Path, weights: Path | None = None) -> li
     out.mkdir(parents=True, exist_ok=True)
     report = []
     for index, (name, color, depth, fx) in enumerate(_frames_of(inputs)):
+        if progress is not None:
+            progress("detect taxels", index, index + 1)
         found = detector.detect(color, depth, fx)
         buffer = io.StringIO()
         writer = csv.writer(buffer, lineterminator="\n")

@@ -41,6 +41,7 @@ def synth_capture(
     masks: bool = False,
     write_poses: bool = False,
     markers: int = 0,
+    progress=None,
 ) -> dict:
     """Render a capture folder (design.md) plus ``truth.json`` into ``out``; returns truth."""
     from skincal.model.urdf import RobotDescription
@@ -53,7 +54,7 @@ def synth_capture(
         part, description, ini=ini, positions=positions, link=link, model_source=model_source
     )
     capture, truth, rendered = render_capture(
-        twin_part, views, resolution, seed, style, variant, markers=markers
+        twin_part, views, resolution, seed, style, variant, markers=markers, progress=progress
     )
     jpeg = truth["look"]["jpeg_quality"]
     extra = {"truth.json": json.dumps(truth, indent=1).encode()}

@@ -75,10 +75,12 @@ def render_capture(
     variant: Variant = Variant(),
     poses=None,
     markers: int = 0,
+    progress=None,
 ):
     """Render ``part``; returns (Capture with T_link_cam per frame, truth dict, views).
 
-    ``markers``: fiducial markers fixed on the shell beside the skin (truth ``markers``).
+    ``markers``: fiducial markers fixed on the shell beside the skin (truth ``markers``);
+    ``progress(description, done, total)`` is told of each view rendered.
 
     ``truth`` follows the contract of ``truth.json``; ``views`` keep each frame's masks.
     """
@@ -102,6 +104,8 @@ def render_capture(
     normals = sheet.truth_normals[taxels]
     frames, truth_frames, views = [], [], []
     for index, T_link_cam in enumerate(poses):
+        if progress is not None:
+            progress("render views", index, len(poses))
         view = render_view(
             scene, np.asarray(T_link_cam, float), intrinsics, look, rng, positions, normals, ids
         )
