@@ -317,3 +317,37 @@ def test_picked_origin_module_is_the_output_frame(demo_capture, tmp_path):
         out,
     )
     assert missing.exit_code == 2 and "module 99 was not identified" in missing.output
+
+
+def test_rerun_recording_of_a_calibration(demo_capture, tmp_path):
+    pytest.importorskip("rerun")
+    out, rrd = tmp_path / "demo.txt", tmp_path / "run.rrd"
+    result = run(
+        "calibrate",
+        demo_capture,
+        "--ini",
+        demo_layout_path(),
+        "--link",
+        "demo_link",
+        "--out",
+        out,
+        "--rerun",
+        rrd,
+    )
+    assert result.exit_code == 0, result.output
+    data = rrd.read_bytes()
+    assert data[:4] == b"RRF2" and len(data) > 100_000  # images, depth, taxels
+    assert b"link/taxels" in data and b"link/camera_0/color" in data
+    bad = run(
+        "calibrate",
+        demo_capture,
+        "--ini",
+        demo_layout_path(),
+        "--link",
+        "demo_link",
+        "--out",
+        out,
+        "--rerun",
+        tmp_path / "run.txt",
+    )
+    assert bad.exit_code == 2 and ".rrd" in bad.output

@@ -512,6 +512,9 @@ def calibrate_command(
     origin_module: Optional[int] = typer.Option(
         None, "--origin-module", help="the origin module's id (--pick-origin without a window)"
     ),
+    rerun: Optional[Path] = typer.Option(
+        None, "--rerun", help="also log images, depth, detections and taxels to FILE.rrd"
+    ),
     report: Optional[Path] = typer.Option(None, "--report", help="folder for figures + numbers"),
     no_fill: bool = typer.Option(
         False, "--no-fill", help="only measured taxels (no layout fill of unseen pads)"
@@ -544,6 +547,7 @@ def calibrate_command(
                 origin_module,
                 pick_origin,
                 progress,
+                rerun,
             )
     except SkincalError as exc:
         _fail(exc)

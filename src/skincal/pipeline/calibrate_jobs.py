@@ -360,6 +360,7 @@ def calibrate_job(
     origin_module: int | None = None,
     pick_origin: bool = False,
     progress=None,
+    rerun: Path | None = None,
 ) -> Calibration:
     """Calibrate ``capture_path`` and write ``out`` (positions file), its sidecar and, with
     ``report``, the report folder. Inputs are never overwritten; outputs are atomic."""
@@ -372,6 +373,9 @@ def calibrate_job(
     out = Path(out)
     if out.suffix.lower() != ".txt":
         raise SkincalError("the positions file must end in .txt", path=out, field="--out")
+    if rerun is not None and Path(rerun).suffix != ".rrd":
+        # checked before the work: a failed option must not leave the other outputs behind
+        raise SkincalError("the rerun recording must end in .rrd", path=rerun, field="--rerun")
     capture = read_any(capture_path)
     layout = read_layout(ini)
     poses_known = all(f.T_link_cam is not None for f in capture.frames)
@@ -435,4 +439,8 @@ def calibrate_job(
         from skincal.report.calibration_report import write_calibration_report
 
         write_calibration_report(calibration, capture, layout, prior_model, Path(report))
+    if rerun is not None:
+        from skincal.report.rerun_log import write_rerun
+
+        write_rerun(calibration, capture, rerun)
     return calibration
