@@ -20,6 +20,21 @@ def run(*args):
     return runner.invoke(app, [str(a) for a in args], catch_exceptions=False)
 
 
+def calibrate_demo(capture, *args):
+    """``skincal calibrate CAPTURE --ini <demo layout> --link demo_link ARGS...``."""
+    return run("calibrate", capture, "--ini", demo_layout_path(), "--link", "demo_link", *args)
+
+
+def compared_with_truth(result, capture, seen_only=True):
+    """``skincal compare --json`` of a result against a twin capture's truth, as a dict."""
+    args = ["compare", result, capture / "truth.json", "--json"]
+    if seen_only:
+        args += ["--ids-from", capture / "truth.json"]
+    compared = run(*args)
+    assert compared.exit_code == 0, compared.output
+    return json.loads(compared.stdout)
+
+
 def truth_of(folder):
     truth = json.loads((folder / "truth.json").read_text())
     ids = np.array([t["id"] for t in truth["taxels"]])
@@ -39,13 +54,8 @@ def demo_capture(tmp_path_factory):
 def test_demo_part_calibrated_with_known_poses_matches_the_truth(demo_capture, tmp_path):
     out = tmp_path / "demo.txt"
     report = tmp_path / "report"
-    result = run(
-        "calibrate",
+    result = calibrate_demo(
         demo_capture,
-        "--ini",
-        demo_layout_path(),
-        "--link",
-        "demo_link",
         "--out",
         out,
         "--report",
@@ -106,13 +116,8 @@ def test_without_poses_the_views_are_registered_from_the_images(demo_capture, tm
     export_model(
         model_from_module_frames(layout, demo_module_frames(layout), DEMO_FRAME), layout, prior
     )
-    result = run(
-        "calibrate",
+    result = calibrate_demo(
         capture,
-        "--ini",
-        demo_layout_path(),
-        "--link",
-        "demo_link",
         "--prior",
         prior,
         "--out",
@@ -127,8 +132,7 @@ def test_without_poses_the_views_are_registered_from_the_images(demo_capture, tm
     # the prior's flat modules stand up to 1.3 mm off the 45 mm cylinder at their corners, and
     # no link mesh corrects the height here: the anchor inherits part of that
     assert np.mean(error) < 1.5e-3
-    compared = run("compare", out, capture / "truth.json", "--json")
-    summary = json.loads(compared.stdout)
+    summary = compared_with_truth(out, capture, seen_only=False)
     assert summary["shape"]["mean_mm"] < 0.5 and summary["wrong_ids"] == 0
 
 
@@ -158,10 +162,7 @@ def test_right_lower_leg_with_the_urdf_prior_and_its_swapped_modules(icub_data, 
     assert result.exit_code == 0, result.output
     # the URDF frames of modules 43 and 46 are swapped against this robot's wiring
     assert "module 43: the prior has module 46 here" in result.output
-    compared = run(
-        "compare", out, capture / "truth.json", "--ids-from", capture / "truth.json", "--json"
-    )
-    summary = json.loads(compared.stdout)
+    summary = compared_with_truth(out, capture)
     assert summary["wrong_ids"] == 0 and summary["coverage"] >= 0.95
     assert summary["absolute"]["mean_mm"] < 1.0
 
@@ -235,13 +236,8 @@ def test_markers_anchor_puts_the_skin_in_the_link_frame(tmp_path):
     truth = synth_capture(capture, "demo", views=3, seed=6, style="default", markers=4)
     assert len(truth["markers"]) >= 3 and (capture / "markers.csv").exists()
     out = tmp_path / "demo.txt"
-    result = run(
-        "calibrate",
+    result = calibrate_demo(
         capture,
-        "--ini",
-        demo_layout_path(),
-        "--link",
-        "demo_link",
         "--markers",
         capture / "markers.csv",
         "--out",
@@ -249,10 +245,7 @@ def test_markers_anchor_puts_the_skin_in_the_link_frame(tmp_path):
     )
     assert result.exit_code == 0, result.output
     assert "anchor: markers" in result.output
-    compared = run(
-        "compare", out, capture / "truth.json", "--ids-from", capture / "truth.json", "--json"
-    )
-    summary = json.loads(compared.stdout)
+    summary = compared_with_truth(out, capture)
     assert summary["absolute"]["mean_mm"] < 1.0 and summary["wrong_ids"] == 0
 
 
@@ -281,13 +274,8 @@ def test_picked_origin_module_is_the_output_frame(demo_capture, tmp_path):
     capture = tmp_path / "capture"
     shutil.copytree(demo_capture, capture)
     (capture / "poses.json").unlink()
-    result = run(
-        "calibrate",
+    result = calibrate_demo(
         capture,
-        "--ini",
-        demo_layout_path(),
-        "--link",
-        "demo_link",
         "--origin-module",
         4,
         "--out",
@@ -302,15 +290,9 @@ def test_picked_origin_module_is_the_output_frame(demo_capture, tmp_path):
     pads = positions.positions[4 * 12 : 4 * 12 + 12][positions.used_rows[4 * 12 : 4 * 12 + 12]]
     assert np.abs(pads[:, 2]).max() < 1.5e-3
     # and the shape matches the truth
-    compared = run("compare", out, capture / "truth.json", "--json")
-    assert json.loads(compared.stdout)["shape"]["mean_mm"] < 0.6
-    missing = run(
-        "calibrate",
+    assert compared_with_truth(out, capture, seen_only=False)["shape"]["mean_mm"] < 0.6
+    missing = calibrate_demo(
         capture,
-        "--ini",
-        demo_layout_path(),
-        "--link",
-        "demo_link",
         "--origin-module",
         99,
         "--out",
@@ -322,13 +304,8 @@ def test_picked_origin_module_is_the_output_frame(demo_capture, tmp_path):
 def test_rerun_recording_of_a_calibration(demo_capture, tmp_path):
     pytest.importorskip("rerun")
     out, rrd = tmp_path / "demo.txt", tmp_path / "run.rrd"
-    result = run(
-        "calibrate",
+    result = calibrate_demo(
         demo_capture,
-        "--ini",
-        demo_layout_path(),
-        "--link",
-        "demo_link",
         "--out",
         out,
         "--rerun",
@@ -338,13 +315,8 @@ def test_rerun_recording_of_a_calibration(demo_capture, tmp_path):
     data = rrd.read_bytes()
     assert data[:4] == b"RRF2" and len(data) > 100_000  # images, depth, taxels
     assert b"link/taxels" in data and b"link/camera_0/color" in data
-    bad = run(
-        "calibrate",
+    bad = calibrate_demo(
         demo_capture,
-        "--ini",
-        demo_layout_path(),
-        "--link",
-        "demo_link",
         "--out",
         out,
         "--rerun",

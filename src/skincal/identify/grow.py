@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from skincal.geometry.fit import fit_rigid
+from skincal.identify.layout_match import layout_axes, layout_spacing
 from skincal.identify.modules import ObservedModule
 from skincal.model.layout import SkinLayout
 from skincal.model.module_geometry import GUI_UNIT_M, PadKind
@@ -24,12 +25,6 @@ TIGHT_M = 1.0e-3  # a prediction this close needs no thermal pad to be trusted (
 # shift would leave it off by several millimetres)
 MIN_PADS = 3
 REACH_M = 0.05
-
-
-def _layout_axes(sensor) -> np.ndarray:
-    a = np.radians(sensor.orientation_deg)
-    rotation = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
-    return rotation @ np.diag([-1.0 if sensor.mirror else 1.0, 1.0])
 
 
 def _unrolled(T_module: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -59,7 +54,7 @@ def grow_from_layout(
     placed = dict(placed)
     added: dict[int, ObservedModule] = {}
     centres = {m: s.xy for m, s in by_id.items()}
-    spacing = _neighbour_spacing(np.array(list(centres.values())))
+    spacing = layout_spacing(np.array(list(centres.values())))
     changed = True
     while changed:
         changed = False
@@ -71,7 +66,7 @@ def grow_from_layout(
                 continue
             o = min(near, key=lambda k: np.linalg.norm(centres[k] - centres[m]))
             T_o = placed[o][0]
-            A_o = _layout_axes(by_id[o])
+            A_o = layout_axes(by_id[o])
             geometry = sensor.geometry
             # the neighbour's pads in o's template axes, metres
             pads_layout = sensor.pads_gui() - by_id[o].xy
@@ -119,11 +114,3 @@ def grow_from_layout(
             )
             changed = True
     return added
-
-
-def _neighbour_spacing(centres: np.ndarray) -> float:
-    if len(centres) < 2:
-        return 0.0
-    d = np.linalg.norm(centres[:, None] - centres[None], axis=-1)
-    np.fill_diagonal(d, np.inf)
-    return float(np.median(d.min(axis=1)))

@@ -63,7 +63,7 @@ def _overruled(module: ObservedModule, variant: int) -> bool:
     return variant > 0 and module.labellings[variant][2] < module.score - 0.5
 
 
-def _layout_axes(sensor) -> np.ndarray:
+def layout_axes(sensor) -> np.ndarray:
     """(2, 2) template axes -> layout axes (orientation after mirror)."""
     a = np.radians(sensor.orientation_deg)
     rotation = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
@@ -91,7 +91,7 @@ def _extend(ids, variant, residual, queue, modules, neighbours, sensors, centres
     while queue:
         o = queue.pop(0)
         T_o = _frames(modules[o])[variant[o]]
-        A_o = _layout_axes(sensors[ids[o]])
+        A_o = layout_axes(sensors[ids[o]])
         c_o = centres[ids[o]]
         for j in neighbours[o]:
             if ids[j] >= 0:
@@ -105,7 +105,7 @@ def _extend(ids, variant, residual, queue, modules, neighbours, sensors, centres
             if distance > snap or m in used:
                 continue
             # the layout's turn between the two modules vs the observed one, for each labelling
-            A_m = _layout_axes(sensors[m])
+            A_m = layout_axes(sensors[m])
             best, best_v = np.inf, -1
             for v, T_j in enumerate(_frames(modules[j])):
                 x_in_o = T_o[:3, :3].T @ T_j[:3, 0]
@@ -169,7 +169,7 @@ def match_layout(
     # ones staying as they are
     ids, variant, residual = ids.copy(), variant.copy(), residual.copy()
     named = list(np.flatnonzero(ids >= 0))
-    spacing = _spacing(centres)
+    spacing = layout_spacing(centres)
     wide = max(SNAP_GUI, WIDE_SNAP_SHARE * spacing)
     _extend(ids, variant, residual, named, modules, neighbours, sensors, centres, tree, wide)
     best_key = tuple(np.where(ids >= 0, layout_ids[np.maximum(ids, 0)], -1))
@@ -200,7 +200,7 @@ def _neighbours(points: np.ndarray, radius: float) -> list[list[int]]:
     ]
 
 
-def _spacing(centres: np.ndarray) -> float:
+def layout_spacing(centres: np.ndarray) -> float:
     """Median nearest-neighbour distance of layout module centres, GUI units."""
     if len(centres) < 2:
         return 0.0

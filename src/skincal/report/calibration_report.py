@@ -14,6 +14,7 @@ import numpy as np
 from skincal.fileio import atomic_write_bytes, atomic_write_text
 from skincal.model.skin_model import SkinModel
 from skincal.report.html import Page
+from skincal.report.plotly_parts import points_trace, segments_trace
 
 
 def _png(path: Path, fig) -> bytes:
@@ -92,31 +93,10 @@ def figure_3d(model: SkinModel, prior: SkinModel | None, distance: np.ndarray):
             name="calibrated taxels",
         )
     ]
-    tips = p + model.normals[taxels] * 4.0
-    segments = np.full((len(p) * 3, 3), np.nan)
-    segments[0::3], segments[1::3] = p, tips
-    traces.append(
-        go.Scatter3d(
-            x=segments[:, 0],
-            y=segments[:, 1],
-            z=segments[:, 2],
-            mode="lines",
-            line=dict(color="#777", width=1),
-            name="normals (4 mm)",
-        )
-    )
+    traces.append(segments_trace(p, p + model.normals[taxels] * 4.0, "normals (4 mm)"))
     if prior is not None:
         q = prior.positions[~prior.thermal] * 1e3
-        traces.append(
-            go.Scatter3d(
-                x=q[:, 0],
-                y=q[:, 1],
-                z=q[:, 2],
-                mode="markers",
-                marker=dict(size=2, color="#d62728", opacity=0.5),
-                name="prior",
-            )
-        )
+        traces.append(points_trace(q, "prior", size=2, color="#d62728", opacity=0.5))
     fig = go.Figure(traces)
     fig.update_layout(
         title=f"{model.part} calibrated in {model.frame} (mm)",

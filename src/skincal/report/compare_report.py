@@ -13,6 +13,7 @@ import numpy as np
 
 from skincal.fileio import atomic_write_bytes, atomic_write_text
 from skincal.report.html import Page
+from skincal.report.plotly_parts import points_trace, segments_trace
 
 
 def write_compare_report(comparison, result, reference, out: Path, summary: dict) -> list[Path]:
@@ -47,38 +48,21 @@ def write_compare_report(comparison, result, reference, out: Path, summary: dict
     ref_rows = {int(t): i for i, t in enumerate(reference.ids)}
     q = np.array([reference.positions[ref_rows[int(t)]] for t in comparison.taxel_ids]) * 1e3
     q = q.reshape(-1, 3)
-    segments = np.full((len(p) * 3, 3), np.nan)
-    segments[0::3], segments[1::3] = p, q
     fig3d = go.Figure(
         [
-            go.Scatter3d(
-                x=p[:, 0],
-                y=p[:, 1],
-                z=p[:, 2],
-                mode="markers",
-                marker=dict(size=3, color=e, colorscale="Viridis", colorbar=dict(title="mm")),
+            points_trace(
+                p,
+                "result",
+                size=3,
+                color=e,
+                colorscale="Viridis",
+                colorbar=dict(title="mm"),
                 text=[
                     f"taxel {t}: {x:.2f} mm" for t, x in zip(comparison.taxel_ids, e, strict=True)
                 ],
-                hoverinfo="text",
-                name="result",
             ),
-            go.Scatter3d(
-                x=q[:, 0],
-                y=q[:, 1],
-                z=q[:, 2],
-                mode="markers",
-                marker=dict(size=2, color="#d62728", opacity=0.5),
-                name="reference",
-            ),
-            go.Scatter3d(
-                x=segments[:, 0],
-                y=segments[:, 1],
-                z=segments[:, 2],
-                mode="lines",
-                line=dict(color="#999", width=1),
-                name="error",
-            ),
+            points_trace(q, "reference", size=2, color="#d62728", opacity=0.5),
+            segments_trace(p, q, "error", "#999"),
         ]
     )
     fig3d.update_layout(

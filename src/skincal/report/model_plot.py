@@ -10,6 +10,7 @@ from skincal.fileio import atomic_write_text
 from skincal.model.layout import SkinLayout
 from skincal.model.module_geometry import placed_offsets
 from skincal.model.skin_model import SkinModel
+from skincal.report.plotly_parts import segments_trace
 
 TAXEL_COLOUR = "#2a7f3f"
 THERMAL_COLOUR = "#d08a1c"
@@ -156,20 +157,7 @@ def plot_model_html(model: SkinModel, out: Path) -> Path:
             name="thermal pads",
         ),
     ]
-    tips = p[taxel] + model.normals[taxel] * 4.0
-    segments = np.full((taxel.sum() * 3, 3), np.nan)
-    segments[0::3] = p[taxel]
-    segments[1::3] = tips
-    traces.append(
-        go.Scatter3d(
-            x=segments[:, 0],
-            y=segments[:, 1],
-            z=segments[:, 2],
-            mode="lines",
-            line=dict(color="#777", width=1),
-            name="normals (4 mm)",
-        )
-    )
+    traces.append(segments_trace(p[taxel], p[taxel] + model.normals[taxel] * 4.0, "normals (4 mm)"))
     fig = go.Figure(traces)
     fig.update_layout(
         title=f"{model.part} in {model.frame} (mm)",
