@@ -51,6 +51,12 @@ def test_capture_command_converts_a_recording(twin, recording, tmp_path):
     assert np.array_equal(capture.frames[1].color, twin.frames[1].color)
 
 
+def test_detect_reads_a_recording_like_a_capture(recording, tmp_path):
+    result = runner.invoke(app, ["detect", str(recording), "--out", str(tmp_path / "d")])
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "d" / "000002.csv").exists()
+
+
 def test_camera_unplugged_and_bad_files_say_what_to_do(tmp_path):
     result = runner.invoke(
         app, ["capture", "--realsense", "--no-preview", "--out", str(tmp_path / "c")]

@@ -324,7 +324,9 @@ def synth_cutouts_command(
 
 @app.command("detect")
 def detect_command(
-    inputs: list[Path] = typer.Argument(..., help="capture folders and/or image files"),
+    inputs: list[Path] = typer.Argument(
+        ..., help="capture folders, RealSense recordings (.bag, .db3) and/or image files"
+    ),
     weights: Optional[Path] = typer.Option(None, "--weights", help="default: shipped weights"),
     out: Path = typer.Option(..., "--out", help="folder for NNNNNN.csv and NNNNNN.png"),
 ) -> None:

@@ -230,15 +230,17 @@ def train_job(
 
 
 def _frames_of(inputs: list[Path]):
-    """(name, colour, depth or None, fx or None) for capture folders and image files."""
+    """(name, colour, depth or None, fx or None) for capture folders, RealSense recordings
+    and image files."""
     import cv2
 
     from skincal.capture.folder import read_capture
+    from skincal.capture.realsense import RECORDING_SUFFIXES, read_recording
 
     for item in inputs:
         item = Path(item)
-        if item.is_dir():
-            capture = read_capture(item)
+        if item.is_dir() or item.suffix.lower() in RECORDING_SUFFIXES:
+            capture = read_capture(item) if item.is_dir() else read_recording(item)
             for frame in capture.frames:
                 yield frame.name, frame.color, frame.depth, capture.intrinsics.fx
         elif item.is_file():
