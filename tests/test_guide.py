@@ -90,3 +90,16 @@ def test_every_guide_command_runs(icub_data, tmp_path, monkeypatch):
     assert (work / "report" / "report.html").exists()
     assert (work / "right_leg_lower.taxels.csv").exists()
     assert (work / "my_weights.pt").exists()
+    # and the calibrations it makes are right (twin truth over the taxels seen)
+    for result, capture in (
+        ("right_leg_lower.txt", "capture"),  # prior + mesh
+        ("left_leg_upper.txt", "upper"),  # layout only, link mesh anchor
+        ("right_leg_upper.txt", "marked"),  # markers anchor
+    ):
+        truth = work / capture / "truth.json"
+        compared = runner.invoke(
+            app, ["compare", str(work / result), str(truth), "--ids-from", str(truth), "--json"]
+        )
+        summary = json.loads(compared.stdout)
+        assert summary["absolute"]["mean_mm"] < 1.0, (result, summary)
+        assert summary["wrong_id_fraction"] <= 0.01 and summary["coverage"] >= 0.95, result
