@@ -100,15 +100,15 @@ def _frames_of(pipe, align, filters, timeout_ms: int):
         ok, frameset = pipe.try_wait_for_frames(timeout_ms)
         if not ok:
             return
-        depth = frameset.get_depth_frame()
-        color = frameset.get_color_frame()
-        if not depth or not color:
+        if not frameset.get_depth_frame() or not frameset.get_color_frame():
             continue
+        # post-processing on the frameset, before alignment (the SDK's order), so that the
+        # aligned depth is the filtered one
         for f in filters:
-            depth = f.process(depth)
+            frameset = f.process(frameset).as_frameset()
         if align is not None:
             frameset = align.process(frameset)
-            depth, color = frameset.get_depth_frame(), frameset.get_color_frame()
+        depth, color = frameset.get_depth_frame(), frameset.get_color_frame()
         rgb = np.asanyarray(color.get_data()).copy()
         yield color.get_timestamp(), rgb, np.asanyarray(depth.get_data()).copy()
 
