@@ -4,8 +4,10 @@ mesh, with no initial guess.
 The skin lies ``skin_thickness_m`` above the shell, so the observed points on the skin are
 first moved down by it along their normals; then FPFH features and RANSAC propose poses
 (several seeds, since a limb is nearly a cylinder and one run can settle on a turned pose), each
-is refined by point-to-plane ICP with a robust kernel, and the pose whose ICP leaves the most
-of the surface on the mesh wins.
+is refined by coarse point-to-plane ICP with a robust kernel, the leading distinct poses by a
+fine one, and the pose leaving the most of the skin on the mesh (with agreeing normals) wins.
+RANSAC runs on several threads, so proposals differ from run to run: the choice must not
+depend on which one came first.
 """
 
 from __future__ import annotations
@@ -19,7 +21,8 @@ VOXEL_M = 4e-3
 SKIN_REACH_M = 8e-3  # observed points this close to a taxel are on the skin
 MIN_FITNESS = 0.6  # share of the skin's surface on the mesh with agreeing normals
 AMBIGUOUS_AGREEMENT = 0.03  # a different pose this close to the best: say so
-GOOD_AGREEMENT = 0.85  # share of the surface on the mesh with agreeing normals: stop trying
+GOOD_AGREEMENT = 0.97  # share of the skin on the mesh with agreeing normals: stop trying
+FINE_LEADERS = 3  # distinct coarse poses refined before choosing
 
 
 def _o3d_cloud(points: np.ndarray, normals: np.ndarray | None = None):
@@ -87,7 +90,6 @@ def anchor_by_mesh(
         sample, sample_normals = sample[skin_sample], sample_normals[skin_sample]
     target_normals = np.asarray(target_dense.normals)
     target_tree = cKDTree(np.asarray(target_dense.points))
-    best = None
     tried = []
     for attempt in range(tries):
         o3d.utility.random.seed(seed + attempt)
@@ -107,21 +109,28 @@ def anchor_by_mesh(
             ],
             reg.RANSACConvergenceCriteria(100000, 0.999),
         )
-        # coarse ICP on the voxel clouds to judge the proposal; the fine one for the winner only
+        # coarse ICP on the voxel clouds to judge the proposal; fine ICP for the leaders only
         T = _icp(source, target, np.asarray(result.transformation), (8e-3, 4e-3))[0]
         key = _agreement(sample, sample_normals, target_tree, target_normals, T)
         if debug_keys is not None:
             debug_keys.append(key)
         tried.append((key, T))
-        if best is None or key > best[0] + 1e-9:
-            best = (key, T)
-        elif abs(key - best[0]) < 0.01 and _same_pose(T, best[1]):
-            break  # a second proposal landed on the best pose: consensus
         if key >= GOOD_AGREEMENT:
-            break
-    if best is not None:
-        T, fine = _icp(fine_source, target_dense, best[1], (3e-3, 1.5e-3))
-        best = (_agreement(sample, sample_normals, target_tree, target_normals, T), T, fine)
+            break  # nearly all the skin on the mesh: no other pose can do better
+    # the leading distinct poses, refined, judged again: a turned pose can lead coarsely
+    leaders: list[tuple[float, np.ndarray]] = []
+    for key, T in sorted(tried, key=lambda t: -t[0]):
+        if all(not _same_pose(T, other, 5e-3, 3.0) for _, other in leaders):
+            leaders.append((key, T))
+    refined = []
+    for _, T in leaders[:FINE_LEADERS]:
+        T, fine = _icp(fine_source, target_dense, T, (3e-3, 1.5e-3))
+        refined.append(
+            (_agreement(sample, sample_normals, target_tree, target_normals, T), T, fine)
+        )
+    refined.sort(key=lambda r: -r[0])
+    best = refined[0] if refined else None
+    tried = [(k, T) for k, T, _ in refined[1:]] + [(k, T) for k, T in leaders[FINE_LEADERS:]]
     if best is None or best[0] < MIN_FITNESS:
         fitness = 0.0 if best is None else best[0]
         return AnchorResult(
