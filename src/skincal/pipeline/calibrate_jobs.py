@@ -106,9 +106,15 @@ def _register(capture: Capture, lifted, reference: int, use_poses: bool, geometr
             for i, T in enumerate(poses)
         ]
     else:
-        registrations = register_views(
-            clouds, reference, propose=_module_proposals(lifted, geometry)
-        )
+        from_modules = _module_proposals(lifted, geometry)
+        if all(T is not None for T in poses):
+            # known poses, when the anchor is another: the first proposal, refined on the images
+            def propose(i, j):
+                return [np.linalg.inv(poses[j]) @ poses[i], *from_modules(i, j)]
+
+        else:
+            propose = from_modules
+        registrations = register_views(clouds, reference, propose=propose)
     return clouds, registrations
 
 
