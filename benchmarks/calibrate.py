@@ -28,7 +28,7 @@ import torch
 from skincal.detect.detector import TaxelDetector
 from skincal.errors import SkincalError
 from skincal.evaluate.compare import compare
-from skincal.identify.prior import nearest_prior_rows, register_to_prior
+from skincal.identify.prior import nearest_prior_rows, prior_index, register_to_prior
 from skincal.model.builders import model_from_urdf
 from skincal.model.urdf import RobotDescription, find_icub_data
 from skincal.pipeline.calibrate_jobs import calibrate
@@ -95,7 +95,9 @@ def nearest_neighbour_baseline(calibration, prior):
         source, target, 3e-3, start, reg.TransformationEstimationPointToPoint()
     )
     T = np.asarray(result.transformation)
-    rows, _ = nearest_prior_rows(fused.points[taxels], fused.kind[taxels], prior, T, 1.0)
+    rows, _ = nearest_prior_rows(
+        fused.points[taxels], fused.kind[taxels], prior_index(prior), T, 1.0
+    )
     points = fused.points[taxels] @ T[:3, :3].T + T[:3, 3]
     ids = prior.taxel_ids[rows]
     # one id, one point: the nearest observation keeps it

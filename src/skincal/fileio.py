@@ -43,3 +43,36 @@ def atomic_write_bytes(path: str | Path, data: bytes, *, protect: tuple[Path, ..
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def read_points_csv(path: str | Path, id_column: str) -> dict[int, tuple[float, float, float]]:
+    """Id -> (x, y, z) metres from a CSV with header ``<id_column>,x,y,z`` (e.g. markers or
+    taxels probed with a motion-capture system); raises ``SkincalError`` naming file and line
+    for a bad header, a bad number, an id listed twice or a coordinate that is not metres."""
+    import csv
+
+    path = Path(path)
+    if not path.is_file():
+        raise SkincalError("file not found", path=path)
+    points: dict[int, tuple[float, float, float]] = {}
+    with path.open(newline="") as handle:
+        reader = csv.DictReader(handle)
+        need = {id_column, "x", "y", "z"}
+        if reader.fieldnames is None or not need <= set(reader.fieldnames):
+            raise SkincalError(f"expected a header {id_column},x,y,z (metres)", path=path, line=1)
+        for line, row in enumerate(reader, start=2):
+            try:
+                key = int(row[id_column])
+                xyz = tuple(float(row[k]) for k in ("x", "y", "z"))
+            except (TypeError, ValueError):
+                raise SkincalError(
+                    f"expected an integer {id_column} and numbers x, y, z", path=path, line=line
+                ) from None
+            if key in points:
+                raise SkincalError(f"{id_column} {key} is listed twice", path=path, line=line)
+            if max(abs(v) for v in xyz) > 5.0:
+                raise SkincalError(
+                    "a coordinate above 5 m: the file must be in metres", path=path, line=line
+                )
+            points[key] = xyz
+    return points

@@ -10,13 +10,13 @@ marker (dictionary ``DICT_4X4_50``).
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 
 import numpy as np
 
 from skincal.anchor.result import AnchorResult
 from skincal.errors import SkincalError
+from skincal.fileio import read_points_csv
 from skincal.geometry.fit import fit_rigid
 
 DICTIONARY = "DICT_4X4_50"
@@ -28,27 +28,7 @@ def read_markers(path: str | Path) -> dict[int, np.ndarray]:
     path = Path(path)
     if not path.is_file():
         raise SkincalError("markers file not found", path=path, field="--markers")
-    markers: dict[int, np.ndarray] = {}
-    with path.open(newline="") as handle:
-        reader = csv.DictReader(handle)
-        need = {"marker_id", "x", "y", "z"}
-        if reader.fieldnames is None or not need <= set(reader.fieldnames):
-            raise SkincalError("expected a header marker_id,x,y,z (metres)", path=path, line=1)
-        for line, row in enumerate(reader, start=2):
-            try:
-                marker = int(row["marker_id"])
-                centre = np.array([float(row[k]) for k in ("x", "y", "z")])
-            except (TypeError, ValueError):
-                raise SkincalError(
-                    "expected an integer marker_id and numbers x, y, z", path=path, line=line
-                ) from None
-            if marker in markers:
-                raise SkincalError(f"marker {marker} is listed twice", path=path, line=line)
-            if np.abs(centre).max() > 5.0:
-                raise SkincalError(
-                    "a coordinate above 5 m: the file must be in metres", path=path, line=line
-                )
-            markers[marker] = centre
+    markers = {k: np.array(v) for k, v in read_points_csv(path, "marker_id").items()}
     if len(markers) < MIN_MARKERS:
         raise SkincalError(
             f"{len(markers)} marker(s) listed; the anchor needs at least {MIN_MARKERS}",

@@ -10,22 +10,18 @@ from __future__ import annotations
 
 import numpy as np
 
+from skincal.geometry.pairs import SameKindIndex
 from skincal.geometry.transforms import invert_transform
 from skincal.identify.modules import ObservedModule
 
 PAIR_M = 2.0e-3
 
 
-def _score(T, points_a, kind_a, trees_b) -> float:
-    moved = points_a @ T[:3, :3].T + T[:3, 3]
-    score = 0.0
-    for k, tree in trees_b.items():
-        mine = kind_a == k
-        if not mine.any() or tree is None:
-            continue
-        d, _ = tree.query(moved[mine], distance_upper_bound=PAIR_M)
-        score += (2.0 if k == "thermal" else 1.0) * float(np.isfinite(d).sum())
-    return score
+def _score(T, points_a, kind_a, index_b: SameKindIndex) -> float:
+    """Pads of ``a`` paired with pads of ``b`` under ``T``; thermal pads count double."""
+    rows, _ = index_b.query(points_a @ T[:3, :3].T + T[:3, 3], kind_a, PAIR_M)
+    paired = rows >= 0
+    return float(paired.sum() + (paired & (kind_a == "thermal")).sum())
 
 
 def pose_proposals(
@@ -40,14 +36,9 @@ def pose_proposals(
 ) -> list[np.ndarray]:
     """Up to ``keep`` distinct ``T_b_a`` (4, 4), best first, from modules of view ``a`` matched
     to modules of view ``b``; none when either view has no module."""
-    from scipy.spatial import cKDTree
-
     if not modules_a or not modules_b:
         return []
-    trees_b = {
-        k: cKDTree(points_b[kind_b == k]) if (kind_b == k).any() else None
-        for k in ("taxel", "thermal")
-    }
+    index_b = SameKindIndex(points_b, kind_b)
     seeds_a = sorted(modules_a, key=lambda m: (m.ambiguous, -m.score))[:seeds]
     scored = []
     for module_a in seeds_a:
@@ -60,7 +51,7 @@ def pose_proposals(
             )
             for T_b_module, _, _ in labellings:
                 T = T_b_module @ T_module_a
-                scored.append((_score(T, points_a, kind_a, trees_b), T))
+                scored.append((_score(T, points_a, kind_a, index_b), T))
     scored.sort(key=lambda s: -s[0])
     chosen: list[np.ndarray] = []
     for _, T in scored:

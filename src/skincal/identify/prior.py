@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from skincal.geometry.fit import fit_rigid
+from skincal.geometry.pairs import SameKindIndex
 from skincal.geometry.transforms import invert_transform
 from skincal.identify.modules import ObservedModule
 from skincal.model.skin_model import SkinModel
@@ -44,29 +45,15 @@ class PriorRegistration:
         return self.converged
 
 
-def _trees(prior: SkinModel):
-    from scipy.spatial import cKDTree
-
-    return {
-        "taxel": (cKDTree(prior.positions[~prior.thermal]), np.flatnonzero(~prior.thermal)),
-        "thermal": (cKDTree(prior.positions[prior.thermal]), np.flatnonzero(prior.thermal)),
-    }
+def prior_index(prior: SkinModel) -> SameKindIndex:
+    """The prior's pads by kind, for ``nearest_prior_rows`` (build it once per prior)."""
+    return SameKindIndex(prior.positions, np.where(prior.thermal, "thermal", "taxel"))
 
 
-def nearest_prior_rows(points, kind, prior: SkinModel, T_prior_ref, tolerance=TOLERANCE_M):
+def nearest_prior_rows(points, kind, index: SameKindIndex, T_prior_ref, tolerance=TOLERANCE_M):
     """Row of the prior nearest to each pad (N,) int, -1 beyond ``tolerance``; distances (N,)."""
     moved = points @ T_prior_ref[:3, :3].T + T_prior_ref[:3, 3]
-    rows = np.full(len(points), -1)
-    distance = np.full(len(points), np.inf)
-    for k, (tree, index) in _trees(prior).items():
-        mine = np.flatnonzero(kind == k)
-        if not len(mine) or tree.n == 0:
-            continue
-        d, j = tree.query(moved[mine], distance_upper_bound=tolerance)
-        good = np.isfinite(d)
-        rows[mine[good]] = index[j[good]]
-        distance[mine[good]] = d[good]
-    return rows, distance
+    return index.query(moved, kind, tolerance)
 
 
 def register_to_prior(
@@ -82,6 +69,7 @@ def register_to_prior(
     if not modules or not frames:
         reason = "no module found in the views" if not modules else "the prior has no modules"
         return PriorRegistration(np.eye(4), False, 0, np.inf, 0, 0, reason)
+    index = prior_index(prior)
     seeds_used = sorted(modules, key=lambda m: (m.ambiguous, -m.score))[:seeds]
     best = (-1.0, np.eye(4))
     count = 0
@@ -91,7 +79,7 @@ def register_to_prior(
             T_module_ref = invert_transform(T_ref_module)
             for T_prior_module in frames:
                 T = T_prior_module @ T_module_ref
-                _, distance = nearest_prior_rows(points, kind, prior, T, tolerance)
+                _, distance = nearest_prior_rows(points, kind, index, T, tolerance)
                 score = float(np.sum(1.0 - (distance[np.isfinite(distance)] / tolerance) ** 2))
                 count += 1
                 if score > best[0]:
@@ -99,7 +87,7 @@ def register_to_prior(
     T = best[1]
     inliers, rms, iterations = 0, np.inf, 0
     for limit in (tolerance, tolerance, 0.75 * tolerance, 0.5 * tolerance):
-        rows, distance = nearest_prior_rows(points, kind, prior, T, limit)
+        rows, distance = nearest_prior_rows(points, kind, index, T, limit)
         good = rows >= 0
         if good.sum() < MIN_INLIERS:
             break

@@ -67,8 +67,9 @@ def _strip_comment(line: str) -> str:
     return line
 
 
-def read_positions(path: str | Path) -> PositionsFile:
-    """Parse a positions file; raises ``PositionsError`` naming file, line and field."""
+def read_positions(path: str | Path, link: str | None = None) -> PositionsFile:
+    """Parse a positions file; raises ``PositionsError`` naming file, line and field, also
+    when ``link`` is given and the file's ``name`` (its frame) is another."""
     path = Path(path)
     try:
         lines = path.read_text(encoding="utf-8", errors="replace").splitlines()
@@ -168,6 +169,10 @@ def read_positions(path: str | Path) -> PositionsFile:
                 field="taxel2Repr",
             ) from None
     data = np.array(rows, dtype=float)
+    if link is not None and name != link:
+        raise PositionsError(
+            f"the file is in frame '{name}', not in link '{link}'", path=path, field="name"
+        )
     return PositionsFile(
         name=name,
         spatial_sampling=sampling or "taxel",

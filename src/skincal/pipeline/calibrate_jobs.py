@@ -205,6 +205,8 @@ def calibrate(
         [t.transformed(r.T_ref_cam) for t, r in zip(lifted, registrations, strict=True) if r]
     )
     fused = fuse_taxels(observations, "ref")
+    # the observed skin surface in the fused frame: for the mesh anchors and the fills
+    surface, surface_normals = _surface(clouds, registrations)
     report(progress, "register views", 1, 1)
     report(progress, "identify and anchor", 0, 2)
     timings["register+fuse"] = time.perf_counter() - start
@@ -230,11 +232,10 @@ def calibrate(
 
             row_of = {int(t): i for i, t in enumerate(prior.taxel_ids)}
             pads = [i for i, t in enumerate(identification.pad_ids) if int(t) in row_of]
-            surface, normals = _surface(clouds, registrations)
             result = refine_on_mesh(
                 result,
                 surface,
-                normals,
+                surface_normals,
                 fused.points[pads],
                 prior.positions[[row_of[int(identification.pad_ids[i])] for i in pads]],
                 mesh,
@@ -260,10 +261,9 @@ def calibrate(
                 "anchoring on the link mesh needs the robot's URDF (--robot or --urdf)",
                 field="--link",
             )
-        surface, normals = _surface(clouds, registrations)
         result = anchor_by_mesh(
             surface,
-            normals,
+            surface_normals,
             fused.points[fused.kind == "taxel"],
             mesh,
             SKIN_THICKNESS_M if skin_thickness_m is None else skin_thickness_m,
@@ -276,7 +276,6 @@ def calibrate(
         raise RegistrationError(
             f"anchoring in link '{link}' failed: {result.reason}", field="--link"
         )
-    surface, _ = _surface(clouds, registrations)
     model = calibrated_model(
         identification,
         fused.points,
@@ -312,19 +311,12 @@ def _markers_anchor(capture: Capture, registrations, markers: dict):
         if not registration:
             continue
         ids, centres, _ = detect_markers(frame.color)
-        if not len(ids):
-            continue
-        lifted = lift_detections(
-            centres,
-            frame.depth,
-            capture.intrinsics,
-            np.full(len(ids), "taxel"),
-            ids.astype(float),
-            radius_m=6e-3,
-        )
         T = registration.T_ref_cam
-        for marker, point in zip(lifted.score.astype(int), lifted.points, strict=True):
-            seen.setdefault(int(marker), []).append(T[:3, :3] @ point + T[:3, 3])
+        for marker, centre in zip(ids, centres, strict=True):
+            # one at a time: a centre without depth under it is dropped, and its id with it
+            lifted = lift_detections(centre[None], frame.depth, capture.intrinsics, radius_m=6e-3)
+            if len(lifted):
+                seen.setdefault(int(marker), []).append(T[:3, :3] @ lifted.points[0] + T[:3, 3])
     return anchor_by_markers(seen, markers)
 
 
@@ -338,13 +330,7 @@ def load_prior(prior: str, layout: SkinLayout, robot, link: str) -> SkinModel:
     path = Path(prior)
     if not path.is_file():
         raise SkincalError("no such prior file (give 'urdf' or a positions file)", path=path)
-    positions = read_positions(path)
-    if positions.name != link:
-        raise SkincalError(
-            f"the prior is in frame '{positions.name}', not in link '{link}'",
-            path=path,
-            field="name",
-        )
+    positions = read_positions(path, link)
     mesh = robot.link_mesh(link) if robot is not None else None
     return model_from_positions(positions, layout, mesh)
 
@@ -412,7 +398,10 @@ def calibrate_job(
     prior_model = load_prior(prior, layout, robot, link) if prior else None
     choose_origin = None
     if origin_module is not None:
-        choose_origin = lambda *_: origin_module  # noqa: E731
+
+        def choose_origin(*_):
+            return origin_module
+
         anchor = "origin" if anchor == "auto" else anchor
     elif pick_origin:
         from skincal.pipeline.pick import pick_origin_module

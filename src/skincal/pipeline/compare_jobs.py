@@ -3,7 +3,6 @@ such as taxels probed with a motion-capture system, or a twin's ``truth.json``).
 
 from __future__ import annotations
 
-import csv
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -12,6 +11,7 @@ import numpy as np
 
 from skincal.errors import PositionsError, SkincalError
 from skincal.evaluate.compare import Comparison, compare
+from skincal.fileio import read_points_csv
 
 MAX_INCIDENCE_DEG = 60.0
 
@@ -39,25 +39,10 @@ def _read_truth(path: Path) -> tuple[TaxelSet, dict]:
 
 
 def _read_csv(path: Path) -> TaxelSet:
-    with path.open(newline="") as handle:
-        reader = csv.DictReader(handle)
-        need = {"taxel_id", "x", "y", "z"}
-        if reader.fieldnames is None or not need <= set(reader.fieldnames):
-            raise SkincalError(
-                f"expected a header with {', '.join(sorted(need))} (metres)", path=path, line=1
-            )
-        ids, positions = [], []
-        for line, row in enumerate(reader, start=2):
-            try:
-                ids.append(int(row["taxel_id"]))
-                positions.append([float(row[k]) for k in ("x", "y", "z")])
-            except (TypeError, ValueError):
-                raise SkincalError(
-                    "expected an integer taxel_id and numbers x, y, z", path=path, line=line
-                ) from None
-    if not ids:
+    points = read_points_csv(path, "taxel_id")
+    if not points:
         raise SkincalError("no taxels in the file", path=path, line=2)
-    return TaxelSet(np.array(ids), np.array(positions, float), "", path)
+    return TaxelSet(np.array(list(points)), np.array(list(points.values()), float), "", path)
 
 
 def read_taxels(path: str | Path) -> TaxelSet:

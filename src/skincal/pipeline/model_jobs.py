@@ -61,14 +61,8 @@ def build_model(request: ModelRequest) -> tuple[SkinModel, SkinLayout]:
         else None
     )
     if request.positions is not None:
-        pf = read_positions(request.positions)
+        pf = read_positions(request.positions, request.link)
         link = request.link or pf.name
-        if request.link and request.link != pf.name:
-            raise ModelError(
-                f"the file is in frame '{pf.name}', not in link '{request.link}'",
-                path=request.positions,
-                field="name",
-            )
         mesh = _link_mesh(robot, link) if request.use_mesh and robot else None
         return model_from_positions(pf, layout, mesh), layout
     if request.mirror_from is not None:

@@ -16,6 +16,7 @@ import numpy as np
 
 from skincal.capture.types import CameraIntrinsics
 from skincal.geometry.fit import fit_rigid
+from skincal.geometry.pairs import SameKindIndex
 from skincal.recon.lift import LiftedTaxels, depth_points
 
 GLOBAL_VOXEL_M = 5e-3
@@ -165,23 +166,14 @@ def _icp(source: ViewClouds, target: ViewClouds, T_init: np.ndarray):
 def _taxel_icp(source: LiftedTaxels, target: LiftedTaxels, T: np.ndarray, iterations: int = 8):
     """Refine ``T`` (target <- source) on detections: pairs of the same kind within
     ``TAXEL_PAIR_M``; returns (T, pairs, thermal pairs, rms)."""
-    from scipy.spatial import cKDTree
-
-    trees = {k: cKDTree(target.points[target.kind == k]) for k in ("taxel", "thermal")}
+    index = SameKindIndex(target.points, target.kind)
     pairs, thermal_pairs, rms = 0, 0, 0.0
     for _ in range(iterations):
-        src, dst, n_thermal = [], [], 0
         moved = source.points @ T[:3, :3].T + T[:3, 3]
-        for k, tree in trees.items():
-            mine = source.kind == k
-            if tree.n == 0 or not mine.any():
-                continue
-            d, j = tree.query(moved[mine], distance_upper_bound=TAXEL_PAIR_M)
-            good = np.isfinite(d)
-            src.append(source.points[mine][good])
-            dst.append(target.points[target.kind == k][j[good]])
-            n_thermal += int(good.sum()) if k == "thermal" else 0
-        src, dst = np.concatenate(src), np.concatenate(dst)
+        rows, _ = index.query(moved, source.kind, TAXEL_PAIR_M)
+        good = rows >= 0
+        src, dst = source.points[good], target.points[rows[good]]
+        n_thermal = int((good & (source.kind == "thermal")).sum())
         if len(src) < MIN_TAXEL_PAIRS:
             return T, len(src), n_thermal, rms
         fit = fit_rigid(src, dst)

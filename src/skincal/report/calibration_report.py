@@ -4,7 +4,6 @@ figures as PNG for papers, and the numbers (``summary.json``, ``modules.csv``)."
 
 from __future__ import annotations
 
-import csv
 import io
 import json
 from pathlib import Path
@@ -15,6 +14,7 @@ from skincal.fileio import atomic_write_bytes, atomic_write_text
 from skincal.model.skin_model import SkinModel
 from skincal.report.html import Page
 from skincal.report.plotly_parts import points_trace, segments_trace
+from skincal.report.tables import rows_csv
 
 
 def _png(path: Path, fig) -> bytes:
@@ -192,12 +192,7 @@ def write_calibration_report(calibration, capture, layout, prior: SkinModel | No
                 "note": identity.note,
             }
         )
-    buffer = io.StringIO()
-    if rows:
-        writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
-        writer.writeheader()
-        writer.writerows(rows)
-    atomic_write_text(out / "modules.csv", buffer.getvalue())
+    atomic_write_text(out / "modules.csv", rows_csv(rows))
     written.append(out / "modules.csv")
     summary = calibration_summary(calibration, distance)
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=1))

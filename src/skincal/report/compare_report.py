@@ -4,7 +4,6 @@ in 3D coloured by error, the module table), the figures as PNG and HTML, and the
 
 from __future__ import annotations
 
-import csv
 import io
 import json
 from pathlib import Path
@@ -14,6 +13,7 @@ import numpy as np
 from skincal.fileio import atomic_write_bytes, atomic_write_text
 from skincal.report.html import Page
 from skincal.report.plotly_parts import points_trace, segments_trace
+from skincal.report.tables import rows_csv
 
 
 def write_compare_report(comparison, result, reference, out: Path, summary: dict) -> list[Path]:
@@ -72,12 +72,7 @@ def write_compare_report(comparison, result, reference, out: Path, summary: dict
     atomic_write_text(out / "compare_3d.html", fig3d.to_html(include_plotlyjs=True))
     written.append(out / "compare_3d.html")
     rows = comparison.per_module()
-    buffer = io.StringIO()
-    if rows:
-        writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
-        writer.writeheader()
-        writer.writerows(rows)
-    atomic_write_text(out / "modules.csv", buffer.getvalue())
+    atomic_write_text(out / "modules.csv", rows_csv(rows))
     atomic_write_text(out / "comparison.json", json.dumps(summary, indent=1))
     written += [out / "modules.csv", out / "comparison.json"]
     page = Page(f"skincal compare: {summary['result_file']} vs {summary['reference_file']}")

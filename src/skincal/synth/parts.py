@@ -172,11 +172,7 @@ def load_part(
     layout = read_layout(ini)
     robot = robot or RobotDescription.load()
     if surface == "hull":
-        pf = read_positions(positions)
-        if pf.name != link:
-            raise SkincalError(
-                f"the file is in frame '{pf.name}', not in '{link}'", path=positions, field="name"
-            )
+        pf = read_positions(positions, link)
         model = rigid_model_from_positions(pf, layout)
         shell = _hull_shell(model)
         rgb = np.array([0.22, 0.22, 0.24])
@@ -184,13 +180,7 @@ def load_part(
     robot.check_link(link)
     shell = robot.link_mesh(link)
     if positions is not None:
-        pf = read_positions(positions)
-        if pf.name != link:
-            raise SkincalError(
-                f"the file is in frame '{pf.name}', not in link '{link}'",
-                path=positions,
-                field="name",
-            )
+        pf = read_positions(positions, link)
         used = pf.positions[pf.used_rows]
         # trimesh: positive inside the mesh
         depth = np.median(shell.nearest.signed_distance(used[:: max(1, len(used) // 200)]))
