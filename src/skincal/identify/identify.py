@@ -8,7 +8,7 @@ layout growth did not reach takes the prior's id when the prior has one free for
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -237,11 +237,7 @@ def identify(
         identities = []
         new_modules = []
         for i in kept:
-            identities.append(
-                ModuleIdentity(
-                    len(new_modules), i.module_id, i.labelling, i.method, i.confidence, i.note
-                )
-            )
+            identities.append(replace(i, index=len(new_modules)))  # all else as it was
             new_modules.append(modules[i.index])
         for module_id, module in sorted(added.items()):
             identities.append(
