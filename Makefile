@@ -39,10 +39,11 @@ test: system-deps $(STAMP)
 demo: system-deps $(STAMP)
 	$(BIN)/skincal demo --out demo-output
 
-# The shipped detector weights, reproduced from the twin (seeded; about 8 minutes on 2 cores).
+# The shipped detector weights, reproduced from the twin (seeded; about 15 minutes on 2 cores).
 weights: $(STAMP)
 	$(BIN)/skincal train --twin --twin-scenes 6 --network cnn4 --optimizer adam --epochs 20 \
-	  --bootstrap 3 --bootstrap-scenes 10 --bootstrap-epochs 6 --seed 0 \
+	  --bootstrap 3 --bootstrap-scenes 10 --bootstrap-epochs 6 --gate hsv \
+	  --verifier-scenes 80 --verifier-epochs 20 --seed 0 \
 	  --out src/skincal/detect/weights/default.pt
 
 lint: $(STAMP)

@@ -4,10 +4,10 @@
         [--out benchmarks/results/detector.json]
 
 Accuracy (recall of visible taxels at incidence <= 60 degrees, precision against all visible
-taxels, median centre error, matching within 3 px) of the shipped detector and of the LoG
-baseline; speed per 1280x720 frame of the dense pass, of the thesis-style sliding window (each
-candidate pixel's window through the same network, one window at a time) and of the batched
-sliding window, all in this one run on this machine.
+taxels, median centre error, matching within 3 px) of the shipped detector (dense pass and
+verifier), of its dense pass alone and of the LoG baseline; speed per 1280x720 frame of both,
+of the thesis-style sliding window (each candidate pixel's window through the same network, one
+window at a time) and of the batched sliding window, all in this one run on this machine.
 """
 
 from __future__ import annotations
@@ -55,13 +55,21 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(os.cpu_count() or 1)
     detector = TaxelDetector.load()
+    alone = TaxelDetector.load(use_verifier=False)
     warm = np.zeros((720, 1280, 3), np.uint8)
     warm[300:420, 500:700] = (40, 120, 60)
     detector.detect(warm)  # the first call pays torch's one-off start-up
-    totals = {m: np.zeros(4) for m in ("dense", "log")}
+    alone.detect(warm)
+    totals = {m: np.zeros(4) for m in ("dense", "alone", "log")}
     errors = {m: [] for m in totals}
     by_style = {}
-    timing = {"dense": [], "sliding_one_by_one": [], "sliding_batched": [], "windows": []}
+    timing = {
+        "dense": [],
+        "dense_alone": [],
+        "sliding_one_by_one": [],
+        "sliding_batched": [],
+        "windows": [],
+    }
     glare_misses = []
     for index, (_part, style, frame, seen, intrinsics, view) in enumerate(
         frames(args.frames_per_part)
@@ -69,8 +77,11 @@ def main() -> None:
         start = time.perf_counter()
         found = detector.detect(frame.color, frame.depth, intrinsics.fx).of_kind("taxel")
         timing["dense"].append(time.perf_counter() - start)
+        start = time.perf_counter()
+        found_alone = alone.detect(frame.color, frame.depth, intrinsics.fx).of_kind("taxel")
+        timing["dense_alone"].append(time.perf_counter() - start)
         baseline = log_blobs(frame.color, frame.depth)
-        for method, result in (("dense", found), ("log", baseline)):
+        for method, result in (("dense", found), ("alone", found_alone), ("log", baseline)):
             tp_r, n_good, tp_p, n_found, err = evaluate_frame(result.uv, seen)
             totals[method] += [tp_r, n_good, tp_p, n_found]
             errors[method] += err
@@ -118,6 +129,7 @@ def main() -> None:
     speed = {k: float(np.mean(v)) for k, v in timing.items() if v}
     speed["speedup_vs_one_by_one"] = speed["sliding_one_by_one"] / speed["dense"]
     speed["speedup_vs_batched"] = speed["sliding_batched"] / speed["dense"]
+    speed["dense_alone_speedup_vs_one_by_one"] = speed["sliding_one_by_one"] / speed["dense_alone"]
     summary = {
         "parts": HELD_OUT_PARTS,
         "styles": TEST_STYLES,
@@ -128,6 +140,12 @@ def main() -> None:
         "speed_s": speed,
         "missed_under_glare": float(np.mean(glare_misses)) if glare_misses else 0.0,
         "network": detector.name,
+        "verifier": detector.verifier is not None,
+        "thresholds": {
+            "candidates": detector.candidate_threshold,
+            "taxel": detector.threshold,
+            "dense_alone": alone.threshold,
+        },
     }
     print(
         f"detector benchmark: {summary['frames']} held-out 1280x720 frames "
@@ -137,21 +155,27 @@ def main() -> None:
     print("| method | recall | precision | median centre error (px) |")
     print("|---|---|---|---|")
     for method, r in results.items():
-        label = {"dense": f"{detector.name} dense (shipped)", "log": "LoG blobs (baseline)"}[method]
+        label = {
+            "dense": f"{detector.name} dense + verifier (shipped)",
+            "alone": f"{detector.name} dense pass alone",
+            "log": "LoG blobs (baseline)",
+        }[method]
         error = "-" if r["median_error_px"] is None else f"{r['median_error_px']:.2f}"
         print(f"| {label} | {r['recall']:.4f} | {r['precision']:.4f} | {error} |")
     print("\n| style | recall | precision |\n|---|---|---|")
     for style, r in styles.items():
         print(f"| {style} | {r['recall']:.4f} | {r['precision']:.4f} |")
     print("\n| per 1280x720 frame | seconds |\n|---|---|")
-    print(f"| dense pass (gates + network + peaks) | {speed['dense']:.3f} |")
+    print(f"| shipped detector (gates + dense pass + peaks + verifier) | {speed['dense']:.3f} |")
+    print(f"| dense pass alone (gates + network + peaks) | {speed['dense_alone']:.3f} |")
     print(
         f"| sliding window, one window at a time (thesis; {ONE_BY_ONE_SAMPLE} timed, "
         f"{int(speed['windows'])} windows extrapolated) | {speed['sliding_one_by_one']:.1f} |"
     )
     print(f"| sliding window, batched 4096 | {speed['sliding_batched']:.2f} |")
     print(
-        f"\ndense is {speed['speedup_vs_one_by_one']:.0f}x faster than one-by-one, "
+        f"\nthe shipped detector is {speed['speedup_vs_one_by_one']:.0f}x faster than one-by-one "
+        f"(the dense pass alone {speed['dense_alone_speedup_vs_one_by_one']:.0f}x), "
         f"{speed['speedup_vs_batched']:.1f}x faster than batched; "
         f"{100 * summary['missed_under_glare']:.0f}% of missed taxels sat under saturated glare"
     )

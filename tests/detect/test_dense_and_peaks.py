@@ -6,7 +6,7 @@ import torch
 
 from skincal.detect.baseline import log_blobs
 from skincal.detect.dense import dense_logits, densify, sliding_window
-from skincal.detect.filters import ColorGate, depth_range_auto
+from skincal.detect.filters import HSV_GREEN, RGB_THESIS, ColorGate, depth_range_auto
 from skincal.detect.networks import NETWORKS
 from skincal.detect.peaks import find_peaks, subpixel
 
@@ -71,6 +71,28 @@ def test_colour_gate_thesis_box_and_learning():
     learned = ColorGate.learn(positives, margin=0)
     assert learned.low[1] >= 95 and learned.high[1] <= 145
     assert ColorGate("hsv", (35, 50, 40), (90, 255, 255)).mask(colours)[0, 0]
+
+
+def test_hsv_gate_keeps_dim_and_washed_out_green_the_thesis_box_loses():
+    # dim skin (G below the box's 52), pale green around a highlight; grey, red, blue and
+    # black are refused by both
+    colours = np.array(
+        [
+            [
+                [8, 34, 16],
+                [120, 200, 140],
+                [40, 120, 60],
+                [90, 90, 90],
+                [160, 40, 30],
+                [30, 60, 160],
+            ],
+            [[0, 0, 0], [10, 10, 10], [40, 120, 60], [40, 120, 60], [40, 120, 60], [40, 120, 60]],
+        ],
+        np.uint8,
+    )
+    assert RGB_THESIS.mask(colours)[0].tolist() == [False, False, True, False, False, False]
+    assert HSV_GREEN.mask(colours)[0].tolist() == [True, True, True, False, False, False]
+    assert not HSV_GREEN.mask(colours)[1, :2].any()
 
 
 def test_automatic_depth_range_finds_the_near_surface():

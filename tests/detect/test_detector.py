@@ -22,6 +22,11 @@ def detector():
 def test_shipped_weights_load_from_the_package(detector):
     assert default_weights_path().stat().st_size < 1_000_000
     assert detector.name
+    # the cascade: candidates below the working threshold, rescored by the verifier
+    assert detector.verifier is not None
+    assert detector.candidate_threshold < detector.threshold
+    alone = TaxelDetector.load(use_verifier=False)
+    assert alone.verifier is None and alone.candidate_threshold == alone.threshold
 
 
 def test_detector_finds_twin_taxels(detector):
@@ -71,6 +76,32 @@ def test_training_learns_and_weights_round_trip(tmp_path):
     loaded = TaxelDetector.load(tmp_path / "w.pt")
     x = torch.rand(4, 3, 16, 16) * 255
     assert torch.allclose(loaded.network(x), result.network(x))
+
+
+def test_training_with_a_verifier_saves_and_loads_the_cascade(tmp_path):
+    from skincal.pipeline.detect_jobs import CANDIDATE_THRESHOLD, train_job
+    from skincal.pipeline.synth_jobs import synth_cutouts
+
+    synth_cutouts(
+        tmp_path / "cuts", ["demo"], scenes_per_part=2, views=1, resolution=(640, 480), seed=3
+    )
+    summary = train_job(
+        [tmp_path / "cuts"],
+        tmp_path / "w.pt",
+        TrainConfig(network="cnn2", epochs=2, optimizer="adam"),
+        bootstrap_rounds=0,
+        gate_name="hsv",
+        verifier_scenes=1,
+        verifier_epochs=1,
+    )
+    assert summary["verifier"]["cutouts"] > 0
+    loaded = TaxelDetector.load(tmp_path / "w.pt")
+    assert loaded.verifier is not None and loaded.candidate_threshold == CANDIDATE_THRESHOLD
+    assert loaded.gate.space == "hsv"
+    assert TaxelDetector.load(tmp_path / "w.pt", use_verifier=False).verifier is None
+    with pytest.raises(SkincalError, match="unknown gate"):
+        train_job([tmp_path / "cuts"], tmp_path / "x.pt", TrainConfig(epochs=1), gate_name="lab")
+    assert not (tmp_path / "x.pt").exists()
 
 
 def test_thesis_folder_layout_and_bad_labels(tmp_path):
@@ -130,3 +161,17 @@ def test_detect_command_writes_csv_and_overlays(tmp_path):
         app, ["detect", str(tmp_path / "nothing"), "--out", str(tmp_path / "d2")]
     )
     assert result.exit_code == 2
+
+
+def test_photometric_augmentation_stays_in_range_and_draws_highlights():
+    from skincal.detect.training import _augment
+
+    x = torch.full((64, 3, 16, 16), 100.0)
+    always = TrainConfig(photometric=True, glare_probability=1.0)
+    out = _augment(x.clone(), torch.Generator().manual_seed(0), always)
+    assert out.shape == x.shape and out.min() >= 0 and out.max() <= 255
+    # every window got a highlight: a clipped or far brighter spot than its median
+    peak = out.amax(dim=(1, 2, 3))
+    assert (peak > out.flatten(1).median(dim=1).values + 40).all()
+    plain = _augment(x.clone(), torch.Generator().manual_seed(0), TrainConfig())
+    assert plain.std(dim=(1, 2, 3)).max() < 1e-3  # only a gain: a flat window stays flat

@@ -284,9 +284,17 @@ def test_picked_origin_module_is_the_output_frame(demo_capture, tmp_path):
     assert result.exit_code == 0, result.output
     assert "picked origin (module 4)" in result.output and "not in the link's" in result.output
     positions = read_positions(out)
-    # module 4's frame: its centre pad at the origin, its pads in the z = 0 plane
+    # module 4's frame: its centre pad at the origin, its pads in the z = 0 plane. The module
+    # is draped on a curved part, so the centre pad stands off its pads' plane by the sag the
+    # truth shows
     centre = positions.positions[4 * 12 + 3]
-    assert np.linalg.norm(centre) < 0.5e-3
+    _, truth_ids, truth_points = truth_of(capture)
+    module = truth_points[(truth_ids >= 4 * 12) & (truth_ids < 5 * 12)]
+    normal = np.linalg.svd(module - module.mean(axis=0))[2][2]
+    truth_centre = truth_points[truth_ids == 4 * 12 + 3][0]
+    sag = abs((truth_centre - module.mean(axis=0)) @ normal)
+    assert np.linalg.norm(centre[:2]) < 0.5e-3
+    assert abs(abs(centre[2]) - sag) < 0.3e-3
     pads = positions.positions[4 * 12 : 4 * 12 + 12][positions.used_rows[4 * 12 : 4 * 12 + 12]]
     assert np.abs(pads[:, 2]).max() < 1.5e-3
     # and the shape matches the truth

@@ -363,6 +363,15 @@ def train_command(
     bootstrap_scenes: int = typer.Option(8, "--bootstrap-scenes"),
     bootstrap_epochs: int = typer.Option(5, "--bootstrap-epochs"),
     learn_gate: bool = typer.Option(False, "--learn-gate", help="learn the colour gate"),
+    gate: str = typer.Option(
+        "thesis", "--gate", help="colour gate stored with the weights: thesis (RGB box) or hsv"
+    ),
+    verifier_scenes: int = typer.Option(
+        0,
+        "--verifier-scenes",
+        help="twin scenes whose candidates train the verifier (0: no verifier)",
+    ),
+    verifier_epochs: int = typer.Option(20, "--verifier-epochs"),
     seed: int = typer.Option(0, "--seed"),
 ) -> None:
     """Train the taxel classifier from cutout folders (the twin's or labelled photos)."""
@@ -393,6 +402,7 @@ def train_command(
                     epochs_done[0] += 1
                     if progress is not None:
                         total = epochs + bootstrap * bootstrap_epochs
+                        total += verifier_epochs if verifier_scenes else 0
                         progress("train", epochs_done[0], total)
 
                 summary = train_job(
@@ -404,6 +414,9 @@ def train_command(
                     bootstrap_epochs,
                     progress=on_epoch,
                     learn_gate=learn_gate,
+                    gate_name=gate,
+                    verifier_scenes=verifier_scenes,
+                    verifier_epochs=verifier_epochs,
                 )
     except SkincalError as exc:
         _fail(exc)

@@ -119,7 +119,15 @@ def dense_skin_regions(
 
 
 class TaxelDetector:
-    """A trained network, densified, with its gates and peak settings."""
+    """A trained network, densified, with its gates and peak settings; optionally a verifier
+    (``detect.verify``) that rescores the dense pass's taxel candidates on their
+    neighbourhood.
+
+    Without a verifier a taxel is a peak scoring above ``threshold``. With one, peaks above
+    ``candidate_threshold`` are candidates, and a taxel is a candidate whose mean of the two
+    scores is above ``threshold`` (a candidate too near the border for the verifier keeps its
+    first score). Thermal pads are peaks above ``threshold``.
+    """
 
     def __init__(
         self,
@@ -129,6 +137,8 @@ class TaxelDetector:
         gate: ColorGate | None = RGB_THESIS,
         use_depth_gate: bool = True,
         region_filter: bool = True,
+        verifier=None,
+        candidate_threshold: float | None = None,
     ):
 
         from skincal.detect.dense import densify
@@ -140,10 +150,21 @@ class TaxelDetector:
         self.gate = gate
         self.use_depth_gate = use_depth_gate
         self.region_filter = region_filter
+        self.verifier = None if verifier is None else verifier.eval()
+        self._candidate_threshold = candidate_threshold
+
+    @property
+    def candidate_threshold(self) -> float:
+        """The dense pass's peak threshold: ``threshold`` itself when there is no verifier."""
+        if self.verifier is None or self._candidate_threshold is None:
+            return self.threshold
+        return self._candidate_threshold
 
     @classmethod
     def load(cls, path: str | Path | None = None, **kwargs) -> TaxelDetector:
-        """Weights from ``path`` (default: the ones shipped in the package); local files only."""
+        """Weights from ``path`` (default: the ones shipped in the package); local files only.
+        ``use_verifier=False`` leaves the verifier out (the dense pass alone, at its own
+        threshold); other keywords override the file's settings."""
         import pickle
 
         import torch
@@ -162,6 +183,19 @@ class TaxelDetector:
                 f"not skincal detector weights ({exc})", path=path, field="--weights"
             ) from None
         meta = data.get("meta", {})
+        if kwargs.pop("use_verifier", True) is False:
+            alone = meta.get("threshold_without_verifier", meta.get("threshold", 0.5))
+            kwargs.setdefault("threshold", float(alone))
+        elif "verifier" in data and "verifier" not in kwargs:
+            try:
+                verifier = build_network(data["verifier"]["network"])
+                verifier.load_state_dict(data["verifier"]["state_dict"])
+            except (KeyError, RuntimeError, ValueError) as exc:
+                raise SkincalError(
+                    f"bad verifier in the weights ({exc})", path=path, field="verifier"
+                ) from None
+            kwargs["verifier"] = verifier
+            kwargs.setdefault("candidate_threshold", float(meta["candidate_threshold"]))
         gate = meta.get("color_gate")
         if gate is not None and "gate" not in kwargs:
             kwargs["gate"] = ColorGate(gate["space"], tuple(gate["low"]), tuple(gate["high"]))
@@ -218,7 +252,9 @@ class TaxelDetector:
         found = []
         for channel, kind in ((0, "taxel"), (1, "thermal")):
             peaks = find_peaks(
-                scores[channel], self.threshold, radius * (1.0 if channel == 0 else 0.6)
+                scores[channel],
+                self.candidate_threshold if kind == "taxel" else self.threshold,
+                radius * (1.0 if channel == 0 else 0.6),
             )
             if not len(peaks):
                 continue
@@ -241,4 +277,13 @@ class TaxelDetector:
                     keep[j] = False
                 else:
                     keep[i] = False
+        uv, score, kind = uv[keep], score[keep], kind[keep]
+        if self.verifier is not None:
+            from skincal.detect.verify import verifier_scores
+
+            taxel = kind == "taxel"
+            second = verifier_scores(self.verifier, color, uv[taxel], radius / NMS_PITCH_FRACTION)
+            score = score.copy()
+            score[taxel] = np.where(np.isnan(second), score[taxel], (score[taxel] + second) / 2)
+        keep = score > self.threshold
         return Detections(uv[keep], score[keep], kind[keep])

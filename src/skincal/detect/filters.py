@@ -53,6 +53,11 @@ class ColorGate:
 
 
 RGB_THESIS = ColorGate()
+# The HSV variant: green hue, any brightness above the sensor floor. The thesis's box loses dim
+# skin (G < 52) and pads' surroundings washed out by highlights; this keeps 96-100 % of visible
+# taxels inside the gate on training-part frames of every training style, for ~20 % more area.
+HSV_GREEN = ColorGate("hsv", (30, 40, 15), (100, 255, 255))
+GATES = {"thesis": RGB_THESIS, "hsv": HSV_GREEN}
 
 
 def depth_range_auto(

@@ -25,6 +25,10 @@ class TrainConfig:
     weight_decay: float = 0.0
     seed: int = 0
     augment: bool = True
+    # lighting the training scenes do not span: exposure, white balance, contrast, noise and
+    # specular highlights (used for the verifier; off, only a gain of 0.8-1.2 is drawn)
+    photometric: bool = False
+    glare_probability: float = 0.15
     thermal_weight: float = 0.5
 
 
@@ -44,14 +48,38 @@ def _tensors(cutouts: Cutouts):
     return x, y
 
 
-def _augment(x: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
+def _augment(x: torch.Tensor, generator: torch.Generator, config: TrainConfig) -> torch.Tensor:
+    """Label-preserving changes of a batch (B, 3, h, w) in 0-255."""
     # pads are discs: flips and quarter turns keep a cutout's label
     k = int(torch.randint(4, (1,), generator=generator))
     x = torch.rot90(x, k, dims=(2, 3))
     if torch.rand(1, generator=generator) < 0.5:
         x = torch.flip(x, dims=(3,))
-    gain = 0.8 + 0.4 * torch.rand((x.shape[0], 1, 1, 1), generator=generator)
-    return (x * gain).clamp(0, 255)
+    n = x.shape[0]
+
+    def uniform(low, high, *shape):
+        return low + (high - low) * torch.rand((n, *shape), generator=generator)
+
+    if not config.photometric:
+        return (x * uniform(0.8, 1.2, 1, 1, 1)).clamp(0, 255)
+    exposure = torch.exp(uniform(np.log(0.55), np.log(1.45), 1, 1, 1))
+    white_balance = uniform(0.85, 1.15, 3, 1, 1)
+    mean = x.mean(dim=(1, 2, 3), keepdim=True)
+    contrast = uniform(0.7, 1.3, 1, 1, 1)
+    x = ((x - mean) * contrast + mean) * exposure * white_balance
+    x = x + uniform(0.0, 6.0, 1, 1, 1) * torch.randn(x.shape, generator=generator)
+    # a specular highlight: a bright blob anywhere in the window, clipped like a sensor
+    h, w = x.shape[2:]
+    glare = torch.rand(n, generator=generator) < config.glare_probability
+    if glare.any():
+        m = int(glare.sum())
+        centre = torch.rand((m, 2), generator=generator) * torch.tensor([w - 1.0, h - 1.0])
+        sigma = 1.5 + 3.5 * torch.rand((m, 1, 1), generator=generator)
+        amplitude = 80 + 220 * torch.rand((m, 1, 1), generator=generator)
+        yy, xx = torch.meshgrid(torch.arange(h), torch.arange(w), indexing="ij")
+        d2 = (xx[None] - centre[:, 0, None, None]) ** 2 + (yy[None] - centre[:, 1, None, None]) ** 2
+        x[glare] = x[glare] + (amplitude * torch.exp(-d2 / (2 * sigma**2)))[:, None]
+    return x.clamp(0, 255)
 
 
 def evaluate(network: nn.Module, cutouts: Cutouts, thermal_weight: float = 0.5):
@@ -113,7 +141,7 @@ def train(
         total = 0.0
         for start in range(0, len(x), config.batch):
             index = order[start : start + config.batch]
-            xb = _augment(x[index], generator) if config.augment else x[index]
+            xb = _augment(x[index], generator, config) if config.augment else x[index]
             loss = _loss(network(xb), y[index], config.thermal_weight)
             optimiser.zero_grad()
             loss.backward()
@@ -131,19 +159,27 @@ def train(
     return result
 
 
-def save_weights(result: TrainResult, path, meta: dict | None = None) -> None:
+def save_weights(
+    result: TrainResult, path, meta: dict | None = None, verifier: TrainResult | None = None
+) -> None:
+    """One file: the dense pass's network, optionally the verifier's, and ``meta`` (gate,
+    thresholds, training summary)."""
     import io
 
     from skincal.fileio import atomic_write_bytes
 
+    content = {
+        "network": result.config.network,
+        "state_dict": result.network.state_dict(),
+        "config": result.config.__dict__,
+        "meta": meta or {},
+    }
+    if verifier is not None:
+        content["verifier"] = {
+            "network": verifier.config.network,
+            "state_dict": verifier.network.state_dict(),
+            "config": verifier.config.__dict__,
+        }
     buffer = io.BytesIO()
-    torch.save(
-        {
-            "network": result.config.network,
-            "state_dict": result.network.state_dict(),
-            "config": result.config.__dict__,
-            "meta": meta or {},
-        },
-        buffer,
-    )
+    torch.save(content, buffer)
     atomic_write_bytes(path, buffer.getvalue())

@@ -6,11 +6,15 @@ import csv
 import io
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from skincal.errors import SkincalError
 from skincal.fileio import atomic_write_bytes, atomic_write_text
+
+if TYPE_CHECKING:
+    from skincal.detect.dataset import Cutouts
 
 
 def __getattr__(name):
@@ -27,6 +31,9 @@ TRAINING_PARTS = ("demo", "right_leg_lower", "left_leg_upper", "torso", "right_f
 HELD_OUT_PARTS = ("left_leg_lower", "right_leg_upper", "left_forearm", "right_forearm")
 MATCH_PX = 3.0
 HARD_REPEAT = 3
+# the dense pass's peak threshold when a verifier rescores its candidates: low, so that the
+# verifier sees nearly every taxel (recall of the candidates ~99 % on training-part frames)
+CANDIDATE_THRESHOLD = 0.3
 
 
 def make_twin_cutouts(
@@ -76,16 +83,13 @@ def evaluate_frame(uv: np.ndarray, seen: dict, max_incidence_deg: float = 60.0):
     return len(pairs), len(good), len(match(uv, everything)), len(uv), list(pairs[:, 2])
 
 
-def hard_negatives(detector, seed: int, scenes: int, parts=TRAINING_PARTS, size: int = 16):
-    """False detections on freshly rendered training scenes, as negative cutouts."""
-    from skincal.detect.dataset import Cutouts
-    from skincal.pipeline.synth_jobs import cutout
+def _training_frames(seed: int, scenes: int, parts=TRAINING_PARTS):
+    """(frame, truth frame, fx) of freshly rendered training-part scenes, two views each."""
     from skincal.synth.parts import load_part
     from skincal.synth.styles import TRAINING_STYLES
     from skincal.synth.twin import Variant, render_capture
 
     rng = np.random.default_rng(seed)
-    images = []
     for k in range(scenes):
         part = load_part(parts[k % len(parts)])
         style = TRAINING_STYLES[k % len(TRAINING_STYLES)]
@@ -99,25 +103,60 @@ def hard_negatives(detector, seed: int, scenes: int, parts=TRAINING_PARTS, size:
             Variant(remount_mm=0.5, remount_deg=1.0),
         )
         for frame, truth_frame in zip(capture.frames, truth["frames"], strict=True):
-            found = detector.detect(frame.color, frame.depth, capture.intrinsics.fx).of_kind(
-                "taxel"
-            )
-            truth_uv = np.array([[v["u"], v["v"]] for v in truth_frame["visible"]]).reshape(-1, 2)
-            matched = match(found.uv, truth_uv)
-            false = np.setdiff1d(np.arange(len(found)), matched[:, 0].astype(int))
-            for i in false:
-                patch = cutout(frame.color, *found.uv[i], size)
-                if patch is not None:
-                    images.append(patch)
+            yield frame, truth_frame, capture.intrinsics.fx
+
+
+def _cutout_set(images: list, labels: list, kind: str, size: int) -> Cutouts:
+    from skincal.detect.dataset import Cutouts
+
     n = len(images)
     return Cutouts(
         np.array(images, dtype=np.uint8).reshape(n, size, size, 3),
+        np.array(labels, np.float32).reshape(n),
         np.zeros(n, np.float32),
-        np.zeros(n, np.float32),
-        np.full(n, "hard"),
+        np.full(n, kind),
         np.full(n, "bootstrap"),
         np.full(n, "train"),
     )
+
+
+def hard_negatives(detector, seed: int, scenes: int, parts=TRAINING_PARTS, size: int = 16):
+    """False detections on freshly rendered training scenes, as negative cutouts."""
+    from skincal.pipeline.synth_jobs import cutout
+
+    images = []
+    for frame, truth_frame, fx in _training_frames(seed, scenes, parts):
+        found = detector.detect(frame.color, frame.depth, fx).of_kind("taxel")
+        truth_uv = np.array([[v["u"], v["v"]] for v in truth_frame["visible"]]).reshape(-1, 2)
+        matched = match(found.uv, truth_uv)
+        false = np.setdiff1d(np.arange(len(found)), matched[:, 0].astype(int))
+        for i in false:
+            patch = cutout(frame.color, *found.uv[i], size)
+            if patch is not None:
+                images.append(patch)
+    return _cutout_set(images, [0.0] * len(images), "hard", size)
+
+
+def verifier_cutouts(detector, seed: int, scenes: int, parts=TRAINING_PARTS) -> Cutouts:
+    """The neighbourhoods (``detect.verify.context_cutouts``) of the dense pass's candidates
+    on freshly rendered training scenes, labelled by the truth: 1 where a candidate matches a
+    visible taxel, else 0."""
+    from skincal.detect.detector import NMS_PITCH_FRACTION
+    from skincal.detect.networks import WINDOW
+    from skincal.detect.verify import context_cutouts
+
+    images, labels = [], []
+    for frame, truth_frame, fx in _training_frames(seed, scenes, parts):
+        found = detector.detect(frame.color, frame.depth, fx).of_kind("taxel")
+        _, mask = detector.score_maps(frame.color, frame.depth)
+        pitch = detector.nms_radius(frame.depth, fx, mask) / NMS_PITCH_FRACTION
+        truth_uv = np.array([[v["u"], v["v"]] for v in truth_frame["visible"]]).reshape(-1, 2)
+        right = np.zeros(len(found), bool)
+        right[match(found.uv, truth_uv)[:, 0].astype(int)] = True
+        patches, inside = context_cutouts(frame.color, found.uv, pitch)
+        images += list(patches)
+        labels += right[inside].astype(float).tolist()
+    return _cutout_set(images, labels, "context", WINDOW)
 
 
 def frame_scores(detector, frames) -> np.ndarray:
@@ -169,6 +208,10 @@ def train_job(
     bootstrap_epochs: int = 4,
     progress=None,
     learn_gate: bool = False,
+    gate_name: str = "thesis",
+    mining_threshold: float = 0.5,
+    verifier_scenes: int = 0,
+    verifier_epochs: int = 20,
 ) -> dict:
     """Train, mine hard negatives ``bootstrap_rounds`` times, retrain, and save weights with
     their colour gate and settings. Returns a summary (numbers for the note and docs)."""
@@ -176,13 +219,17 @@ def train_job(
 
     from skincal.detect.dataset import Cutouts, load_cutouts
     from skincal.detect.detector import TaxelDetector
-    from skincal.detect.filters import RGB_THESIS, ColorGate
+    from skincal.detect.filters import GATES, ColorGate
     from skincal.detect.training import evaluate, save_weights, train
 
     data = Cutouts.concatenate([load_cutouts(d) for d in cutout_dirs])
     train_set = data.subset(data.split != "val")
     val_set = data.subset(data.split == "val")
-    gate = ColorGate.learn(train_set.images[train_set.taxel > 0.5]) if learn_gate else RGB_THESIS
+    if gate_name not in GATES:
+        raise SkincalError(f"unknown gate '{gate_name}' ({', '.join(GATES)})", field="--gate")
+    gate = (
+        ColorGate.learn(train_set.images[train_set.taxel > 0.5]) if learn_gate else GATES[gate_name]
+    )
     result = train(train_set, val_set, config, progress=progress)
     summary = {
         "cutouts": len(data),
@@ -192,7 +239,9 @@ def train_job(
         "rounds": [],
     }
     for round_index in range(bootstrap_rounds):
-        detector = TaxelDetector(result.network, config.network, gate=gate)
+        detector = TaxelDetector(
+            result.network, config.network, threshold=mining_threshold, gate=gate
+        )
         hard = hard_negatives(detector, config.seed + 1000 + round_index, bootstrap_scenes)
         summary["rounds"].append({"hard_negatives": len(hard)})
         if len(hard):
@@ -205,8 +254,30 @@ def train_job(
                 network=result.network,
                 progress=progress,
             )
+    verifier = None
+    if verifier_scenes > 0:
+        candidates = TaxelDetector(
+            result.network, config.network, threshold=CANDIDATE_THRESHOLD, gate=gate
+        )
+        context = verifier_cutouts(candidates, config.seed + 3000, verifier_scenes)
+        wrong = context.subset(context.taxel < 0.5)
+        summary["verifier"] = {"cutouts": len(context), "wrong_candidates": len(wrong)}
+        # wrong candidates are about one in eight: repeat them so both classes count
+        verifier = train(
+            Cutouts.concatenate([context] + [wrong] * 2),
+            None,
+            replace(config, epochs=verifier_epochs, seed=config.seed + 3000, photometric=True),
+            progress=progress,
+        )
     threshold = choose_threshold(
-        TaxelDetector(result.network, config.network, gate=gate), config.seed + 2000
+        TaxelDetector(
+            result.network,
+            config.network,
+            gate=gate,
+            verifier=None if verifier is None else verifier.network,
+            candidate_threshold=CANDIDATE_THRESHOLD,
+        ),
+        config.seed + 2000,
     )
     summary["threshold"] = threshold
     loss, accuracy, confusion = evaluate(result.network, val_set) if len(val_set) else (0, 0, None)
@@ -217,15 +288,18 @@ def train_job(
             "confusion": None if confusion is None else confusion.tolist(),
         }
     )
-    save_weights(
-        result,
-        out,
-        meta={
-            "color_gate": {"space": gate.space, "low": list(gate.low), "high": list(gate.high)},
-            "threshold": threshold,
-            "summary": summary,
-        },
-    )
+    meta = {
+        "color_gate": {"space": gate.space, "low": list(gate.low), "high": list(gate.high)},
+        "threshold": threshold,
+        "summary": summary,
+    }
+    if verifier is not None:
+        meta["candidate_threshold"] = CANDIDATE_THRESHOLD
+        # for running the dense pass alone (benchmarks, --no-verifier)
+        meta["threshold_without_verifier"] = choose_threshold(
+            TaxelDetector(result.network, config.network, gate=gate), config.seed + 2000
+        )
+    save_weights(result, out, meta=meta, verifier=verifier)
     return summary
 
 
