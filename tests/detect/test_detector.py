@@ -101,6 +101,11 @@ def test_training_with_a_verifier_saves_and_loads_the_cascade(tmp_path):
     assert TaxelDetector.load(tmp_path / "w.pt", use_verifier=False).verifier is None
     with pytest.raises(SkincalError, match="unknown gate"):
         train_job([tmp_path / "cuts"], tmp_path / "x.pt", TrainConfig(epochs=1), gate_name="lab")
+    with pytest.raises(SkincalError, match="unknown gate") as err:
+        train_job(
+            [tmp_path / "cuts"], tmp_path / "x.pt", TrainConfig(epochs=1), mining_gate_name="x"
+        )
+    assert err.value.field == "--mining-gate"
     assert not (tmp_path / "x.pt").exists()
 
 

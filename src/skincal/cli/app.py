@@ -366,6 +366,9 @@ def train_command(
     gate: str = typer.Option(
         "thesis", "--gate", help="colour gate stored with the weights: thesis (RGB box) or hsv"
     ),
+    mining_gate: Optional[str] = typer.Option(
+        None, "--mining-gate", help="gate the hard negatives are mined in (default: --gate)"
+    ),
     verifier_scenes: int = typer.Option(
         0,
         "--verifier-scenes",
@@ -415,6 +418,7 @@ def train_command(
                     progress=on_epoch,
                     learn_gate=learn_gate,
                     gate_name=gate,
+                    mining_gate_name=mining_gate,
                     verifier_scenes=verifier_scenes,
                     verifier_epochs=verifier_epochs,
                 )

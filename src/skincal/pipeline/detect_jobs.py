@@ -210,6 +210,7 @@ def train_job(
     learn_gate: bool = False,
     gate_name: str = "thesis",
     mining_threshold: float = 0.5,
+    mining_gate_name: str | None = None,
     verifier_scenes: int = 0,
     verifier_epochs: int = 20,
 ) -> dict:
@@ -230,6 +231,12 @@ def train_job(
     gate = (
         ColorGate.learn(train_set.images[train_set.taxel > 0.5]) if learn_gate else GATES[gate_name]
     )
+    if mining_gate_name is not None and mining_gate_name not in GATES:
+        raise SkincalError(
+            f"unknown gate '{mining_gate_name}' ({', '.join(GATES)})", field="--mining-gate"
+        )
+    # the region hard negatives are mined on (default: the gate itself)
+    mining_gate = gate if mining_gate_name is None else GATES[mining_gate_name]
     result = train(train_set, val_set, config, progress=progress)
     summary = {
         "cutouts": len(data),
@@ -240,7 +247,7 @@ def train_job(
     }
     for round_index in range(bootstrap_rounds):
         detector = TaxelDetector(
-            result.network, config.network, threshold=mining_threshold, gate=gate
+            result.network, config.network, threshold=mining_threshold, gate=mining_gate
         )
         hard = hard_negatives(detector, config.seed + 1000 + round_index, bootstrap_scenes)
         summary["rounds"].append({"hard_negatives": len(hard)})
