@@ -71,6 +71,8 @@ def main() -> None:
         "windows": [],
     }
     glare_misses = []
+    miss_causes = {"glare": 0, "grazing": 0, "other": 0}
+    false_at = {"under 5 px": 0, "5-12 px": 0, "farther": 0}
     for index, (_part, style, frame, seen, intrinsics, view) in enumerate(
         frames(args.frames_per_part)
     ):
@@ -88,15 +90,25 @@ def main() -> None:
             if method == "dense":
                 s = by_style.setdefault(style, np.zeros(4))
                 s += [tp_r, n_good, tp_p, n_found]
-        # which missed taxels sat under glare
+        # why taxels were missed: under glare, seen at a grazing angle, or neither
         good = [v for v in seen["visible"] if v["incidence_deg"] <= 60]
         pairs = match(found.uv, np.array([[v["u"], v["v"]] for v in good]).reshape(-1, 2))
         missed = set(range(len(good))) - set(pairs[:, 1].astype(int).tolist())
         for i in missed:
             x, y = int(round(good[i]["u"])), int(round(good[i]["v"]))
-            glare_misses.append(
-                bool(view.saturated[max(0, y - 3) : y + 4, max(0, x - 3) : x + 4].any())
+            glare = bool(view.saturated[max(0, y - 3) : y + 4, max(0, x - 3) : x + 4].any())
+            glare_misses.append(glare)
+            miss_causes[
+                "glare" if glare else "grazing" if good[i]["incidence_deg"] > 45 else "other"
+            ] += 1
+        # where false detections are: how far from the nearest visible taxel
+        visible_uv = np.array([[v["u"], v["v"]] for v in seen["visible"]]).reshape(-1, 2)
+        right = set(match(found.uv, visible_uv)[:, 0].astype(int).tolist())
+        for i in set(range(len(found))) - right:
+            gap = (
+                np.min(np.linalg.norm(visible_uv - found.uv[i], axis=1)) if len(visible_uv) else 99
             )
+            false_at["under 5 px" if gap < 5 else "5-12 px" if gap < 12 else "farther"] += 1
         if index < 2:  # the sliding windows are slow: time them on two frames
             _, mask = detector.score_maps(frame.color, frame.depth)
             ys, xs = np.nonzero(mask[8:-7, 8:-7])
@@ -139,6 +151,8 @@ def main() -> None:
         "by_style": styles,
         "speed_s": speed,
         "missed_under_glare": float(np.mean(glare_misses)) if glare_misses else 0.0,
+        "missed_by_cause": miss_causes,
+        "false_detections_by_distance_to_a_taxel": false_at,
         "network": detector.name,
         "verifier": detector.verifier is not None,
         "thresholds": {
@@ -179,6 +193,13 @@ def main() -> None:
         f"{speed['speedup_vs_batched']:.1f}x faster than batched; "
         f"{100 * summary['missed_under_glare']:.0f}% of missed taxels sat under saturated glare"
     )
+    print(
+        "missed taxels: "
+        + ", ".join(f"{k} {v}" for k, v in miss_causes.items())
+        + " (glare: saturated within 3 px; grazing: incidence 45-60 degrees)"
+    )
+    print("false detections, distance to the nearest visible taxel: ", end="")
+    print(", ".join(f"{k} {v}" for k, v in false_at.items()))
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(summary, indent=1))
