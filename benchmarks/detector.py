@@ -152,7 +152,7 @@ def main() -> None:
             )
             false_at["under 5 px" if gap < 5 else "5-12 px" if gap < 12 else "farther"] += 1
         if index < 2:  # the sliding windows are slow: time them on two frames
-            _, mask = detector.score_maps(frame.color, frame.depth)
+            mask = detector.gate_mask(frame.color, frame.depth)
             ys, xs = np.nonzero(mask[8:-7, 8:-7])
             positions = np.c_[xs, ys]
             timing["windows"].append(len(positions))

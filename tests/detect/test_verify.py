@@ -2,7 +2,6 @@
 
 import cv2
 import numpy as np
-import torch
 
 from skincal.detect.networks import build_network
 from skincal.detect.verify import context_cutouts, verifier_scores
@@ -39,5 +38,4 @@ def test_border_candidates_get_no_window_and_nan_scores():
     assert np.isfinite(scores[0]) and 0 <= scores[0] <= 1 and np.isnan(scores[1:]).all()
     empty, none_inside = context_cutouts(image, np.zeros((0, 2)), 12.0)
     assert empty.shape == (0, 16, 16, 3) and none_inside.shape == (0,)
-    torch.manual_seed(0)
     assert verifier_scores(build_network("cnn4"), image, np.zeros((0, 2)), 12.0).shape == (0,)

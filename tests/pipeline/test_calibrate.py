@@ -42,6 +42,14 @@ def truth_of(folder):
     return truth, ids, points
 
 
+def errors_against_truth(positions, folder) -> np.ndarray:
+    """(K,) metres: each calibrated row's distance from the twin's truth of the same id."""
+    _, ids, points = truth_of(folder)
+    row = {int(i): k for k, i in enumerate(ids)}
+    used = [i for i in np.flatnonzero(positions.used_rows) if i in row]
+    return np.linalg.norm(positions.positions[used] - points[[row[i] for i in used]], axis=1)
+
+
 @pytest.fixture(scope="module")
 def demo_capture(tmp_path_factory):
     folder = tmp_path_factory.mktemp("demo") / "capture"
@@ -68,10 +76,7 @@ def test_demo_part_calibrated_with_known_poses_matches_the_truth(demo_capture, t
     used = np.flatnonzero(positions.used_rows)
     # real unit normals on every calibrated row
     assert np.allclose(np.linalg.norm(positions.normals[used], axis=1), 1.0, atol=1e-5)
-    truth, ids, points = truth_of(demo_capture)
-    row = {int(i): k for k, i in enumerate(ids)}
-    common = [i for i in used if i in row]
-    error = np.linalg.norm(positions.positions[common] - points[[row[i] for i in common]], axis=1)
+    error = errors_against_truth(positions, demo_capture)
     assert np.mean(error) < 1.0e-3 and np.max(error) < 3.0e-3
     assert (out.with_name("demo.taxels.csv")).exists()
     for name in (
@@ -107,7 +112,6 @@ def test_without_poses_the_views_are_registered_from_the_images(demo_capture, tm
     out = tmp_path / "demo.txt"
     # anchored through a prior: the demo model file (from its exact module frames)
     prior = tmp_path / "prior.txt"
-    truth, ids, points = truth_of(capture)
     from skincal.model.builders import model_from_module_frames
     from skincal.model.demo import DEMO_FRAME, demo_layout, demo_module_frames
     from skincal.pipeline.model_jobs import export_model
@@ -125,10 +129,7 @@ def test_without_poses_the_views_are_registered_from_the_images(demo_capture, tm
     )
     assert result.exit_code == 0, result.output
     assert "anchor: prior" in result.output
-    positions = read_positions(out)
-    row = {int(i): k for k, i in enumerate(ids)}
-    used = [i for i in np.flatnonzero(positions.used_rows) if i in row]
-    error = np.linalg.norm(positions.positions[used] - points[[row[i] for i in used]], axis=1)
+    error = errors_against_truth(read_positions(out), capture)
     # the prior's flat modules stand up to 1.3 mm off the 45 mm cylinder at their corners, and
     # no link mesh corrects the height here: the anchor inherits part of that
     assert np.mean(error) < 1.5e-3

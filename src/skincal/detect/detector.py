@@ -203,6 +203,12 @@ class TaxelDetector:
             kwargs["threshold"] = float(meta["threshold"])
         return cls(network, data["network"], **kwargs)
 
+    def gate_mask(self, color: np.ndarray, depth: np.ndarray | None = None) -> np.ndarray:
+        """(H, W) bool: the pixels the dense pass covers (the gates, grown)."""
+        if self.gate is None:
+            return np.ones(color.shape[:2], bool)
+        return candidate_mask(color, depth if self.use_depth_gate else None, self.gate)
+
     def score_maps(self, color: np.ndarray, depth: np.ndarray | None = None):
         """Per-pixel scores (2, H, W) (taxel, thermal) for windows centred near each pixel,
         computed only over the gated regions; and the candidate mask."""
@@ -211,10 +217,7 @@ class TaxelDetector:
         from skincal.detect.dense import dense_logits
 
         h, w = color.shape[:2]
-        if self.gate is None:
-            mask = np.ones((h, w), bool)
-        else:
-            mask = candidate_mask(color, depth if self.use_depth_gate else None, self.gate)
+        mask = self.gate_mask(color, depth)
         scores = np.zeros((2, h, w), np.float32)
         for x0, y0, x1, y1 in regions(mask):
             if x1 - x0 < 16 or y1 - y0 < 16:
@@ -241,6 +244,10 @@ class TaxelDetector:
             z = float(np.median(valid))
         return float(np.clip(NMS_PITCH_FRACTION * fx * PAD_PITCH_M / z, 2.0, 12.0))
 
+    def pitch_px(self, depth: np.ndarray | None, fx: float | None, mask: np.ndarray) -> float:
+        """The pad pitch in pixels at the skin's distance (as the NMS radius sees it)."""
+        return self.nms_radius(depth, fx, mask) / NMS_PITCH_FRACTION
+
     def detect(
         self, color: np.ndarray, depth: np.ndarray | None = None, fx: float | None = None
     ) -> Detections:
@@ -249,6 +256,7 @@ class TaxelDetector:
             raise SkincalError(f"colour must be (H, W, 3) uint8, got {color.shape} {color.dtype}")
         scores, mask = self.score_maps(color, depth)
         radius = self.nms_radius(depth, fx, mask)
+        pitch = radius / NMS_PITCH_FRACTION
         found = []
         for channel, kind in ((0, "taxel"), (1, "thermal")):
             peaks = find_peaks(
@@ -264,7 +272,7 @@ class TaxelDetector:
             return Detections.empty()
         uv, score, kind = (np.concatenate(c) for c in zip(*found, strict=True))
         if self.region_filter and depth is not None:
-            keep = dense_skin_regions(uv, kind, mask, depth, radius / NMS_PITCH_FRACTION)
+            keep = dense_skin_regions(uv, kind, mask, depth, pitch)
             uv, score, kind = uv[keep], score[keep], kind[keep]
         # a pad is one kind: where a taxel and a thermal peak coincide, the stronger one wins
         keep = np.ones(len(uv), bool)
@@ -282,7 +290,7 @@ class TaxelDetector:
             from skincal.detect.verify import verifier_scores
 
             taxel = kind == "taxel"
-            second = verifier_scores(self.verifier, color, uv[taxel], radius / NMS_PITCH_FRACTION)
+            second = verifier_scores(self.verifier, color, uv[taxel], pitch)
             score = score.copy()
             score[taxel] = np.where(np.isnan(second), score[taxel], (score[taxel] + second) / 2)
         keep = score > self.threshold

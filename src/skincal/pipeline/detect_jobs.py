@@ -141,15 +141,13 @@ def verifier_cutouts(detector, seed: int, scenes: int, parts=TRAINING_PARTS) -> 
     """The neighbourhoods (``detect.verify.context_cutouts``) of the dense pass's candidates
     on freshly rendered training scenes, labelled by the truth: 1 where a candidate matches a
     visible taxel, else 0."""
-    from skincal.detect.detector import NMS_PITCH_FRACTION
     from skincal.detect.networks import WINDOW
     from skincal.detect.verify import context_cutouts
 
     images, labels = [], []
     for frame, truth_frame, fx in _training_frames(seed, scenes, parts):
         found = detector.detect(frame.color, frame.depth, fx).of_kind("taxel")
-        _, mask = detector.score_maps(frame.color, frame.depth)
-        pitch = detector.nms_radius(frame.depth, fx, mask) / NMS_PITCH_FRACTION
+        pitch = detector.pitch_px(frame.depth, fx, detector.gate_mask(frame.color, frame.depth))
         truth_uv = np.array([[v["u"], v["v"]] for v in truth_frame["visible"]]).reshape(-1, 2)
         right = np.zeros(len(found), bool)
         right[match(found.uv, truth_uv)[:, 0].astype(int)] = True
@@ -169,8 +167,9 @@ def frame_scores(detector, frames) -> np.ndarray:
     return totals
 
 
-def choose_threshold(detector, seed: int, scenes: int = 4) -> float:
-    """The score threshold with the best F1 on freshly rendered training-part frames."""
+def threshold_frames(seed: int, scenes: int = 4) -> list:
+    """(frame, truth frame, fx) of freshly rendered training-part frames, one per scene, for
+    choosing score thresholds."""
     from skincal.synth.parts import load_part
     from skincal.synth.styles import TRAINING_STYLES
     from skincal.synth.twin import Variant, render_capture
@@ -188,6 +187,11 @@ def choose_threshold(detector, seed: int, scenes: int = 4) -> float:
             Variant(remount_mm=0.5, remount_deg=1.0),
         )
         frames.append((capture.frames[0], truth["frames"][0], capture.intrinsics.fx))
+    return frames
+
+
+def choose_threshold(detector, frames) -> float:
+    """The score threshold with the best F1 on ``frames`` (from ``threshold_frames``)."""
     detector.threshold = min(THRESHOLDS)
     totals = frame_scores(detector, frames)
     recall = totals[:, 0] / np.maximum(totals[:, 1], 1)
@@ -276,6 +280,7 @@ def train_job(
             replace(config, epochs=verifier_epochs, seed=config.seed + 3000, photometric=True),
             progress=progress,
         )
+    frames = threshold_frames(config.seed + 2000)
     threshold = choose_threshold(
         TaxelDetector(
             result.network,
@@ -284,7 +289,7 @@ def train_job(
             verifier=None if verifier is None else verifier.network,
             candidate_threshold=CANDIDATE_THRESHOLD,
         ),
-        config.seed + 2000,
+        frames,
     )
     summary["threshold"] = threshold
     loss, accuracy, confusion = evaluate(result.network, val_set) if len(val_set) else (0, 0, None)
@@ -304,7 +309,7 @@ def train_job(
         meta["candidate_threshold"] = CANDIDATE_THRESHOLD
         # for running the dense pass alone (benchmarks, --no-verifier)
         meta["threshold_without_verifier"] = choose_threshold(
-            TaxelDetector(result.network, config.network, gate=gate), config.seed + 2000
+            TaxelDetector(result.network, config.network, gate=gate), frames
         )
     save_weights(result, out, meta=meta, verifier=verifier)
     return summary
