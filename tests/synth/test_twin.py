@@ -63,6 +63,22 @@ def test_rendered_pads_sit_at_the_truth_pixels(demo_render):
     assert len(offsets) > 50 and np.median(offsets) < 0.3
 
 
+@pytest.mark.parametrize("name, seed", [("right_leg_lower", 61013), ("left_leg_lower", 61065)])
+def test_every_visible_taxel_shows_its_pad(icub_data, robot, name, seed):
+    # in these scenes a module's edge dips under the shell: the shell hides pads there
+    part = load_part(name, robot, icub_data)
+    _, truth, views = render_capture(
+        part, 1, (1280, 720), seed, "mixed", Variant(remount_mm=0.5, remount_deg=1.0)
+    )
+    hidden = []
+    for seen in truth["frames"][0]["visible"]:
+        x, y = int(round(seen["u"])), int(round(seen["v"]))
+        around = views[0].taxel_mask[max(0, y - 1) : y + 2, max(0, x - 1) : x + 2]
+        if seen["incidence_deg"] <= 80 and not (around == seen["id"]).any():
+            hidden.append(seen["id"])
+    assert len(truth["frames"][0]["visible"]) > 300 and hidden == []
+
+
 def test_same_seed_same_capture_other_seed_other_capture():
     part = load_part("demo")
     a = render_capture(part, 1, (320, 240), seed=7)[0].frames[0]

@@ -198,7 +198,11 @@ def render_view(
 
 
 def visible_taxels(scene, T_link_cam, intrinsics, positions, normals, ids) -> list:
-    """Taxels in the image, facing the camera and not occluded, with pixel and incidence."""
+    """Taxels in the image, facing the camera and not occluded, with pixel and incidence.
+
+    The ray to a taxel must end on the skin: where the draped sheet dips under the shell (a
+    module's edge on a concave part), the shell hides the pad even within the occlusion
+    tolerance."""
     R, origin = T_link_cam[:3, :3], T_link_cam[:3, 3]
     points_cam = (positions - origin) @ R
     to_camera = origin - positions
@@ -219,7 +223,10 @@ def visible_taxels(scene, T_link_cam, intrinsics, positions, normals, ids) -> li
         return []
     directions = -to_camera[candidates] / distance[candidates, None]
     hit = _cast(scene, np.broadcast_to(origin, directions.shape), directions)
-    clear = hit["t_hit"] >= distance[candidates] - OCCLUSION_TOLERANCE_M
+    skin_ids = [gid for gid, obj in enumerate(scene.objects) if obj.kind == SKIN]
+    clear = (hit["t_hit"] >= distance[candidates] - OCCLUSION_TOLERANCE_M) & np.isin(
+        hit["geometry_ids"].astype(np.int64), skin_ids
+    )
     out = []
     for index in candidates[clear]:
         out.append(
