@@ -45,7 +45,7 @@ def frames(per_part: int):
                 style,
                 Variant(remount_mm=0.5, remount_deg=1.0),
             )
-            thermal = visible_thermal_pads(truth, capture.intrinsics, views[0])
+            thermal = truth["frames"][0]["visible_thermal"]
             yield (
                 name,
                 style,
@@ -55,29 +55,6 @@ def frames(per_part: int):
                 views[0],
                 thermal,
             )
-
-
-def visible_thermal_pads(truth, intrinsics, view, tolerance_m: float = 5e-3) -> np.ndarray:
-    """(K, 2) pixels of the thermal pads the view sees. The twin lists visible taxels only, so
-    a thermal pad counts as seen when its centre projects onto skin whose sensor depth is
-    within ``tolerance_m`` of the pad's own depth (occluders are centimetres in front; pads in
-    a depth hole are left out)."""
-    points = np.array([t["p_link"] for t in truth["thermal_pads"]]).reshape(-1, 3)
-    T = np.asarray(view.T_link_cam)
-    cam = (points - T[:3, 3]) @ T[:3, :3]
-    cam = cam[cam[:, 2] > 0.05]
-    if not len(cam):
-        return np.zeros((0, 2))
-    uv = intrinsics.project(cam)
-    h, w = view.depth.shape
-    x, y = np.round(uv[:, 0]).astype(int), np.round(uv[:, 1]).astype(int)
-    inside = (x >= 0) & (y >= 0) & (x < w) & (y < h)
-    seen = np.zeros(len(uv), bool)
-    xi, yi = x[inside], y[inside]
-    seen[inside] = view.skin_mask[yi, xi] & (
-        np.abs(view.depth[yi, xi] - cam[inside, 2]) < tolerance_m
-    )
-    return uv[seen]
 
 
 def main() -> None:
@@ -103,10 +80,11 @@ def main() -> None:
         "windows": [],
     }
     glare_misses = []
-    thermal_counts = np.zeros(4)  # matched, visible, thermal detections, taken for taxels
+    # matched good, good, matched any, thermal detections, good taken for taxels
+    thermal_counts = np.zeros(5)
     miss_causes = {"glare": 0, "grazing": 0, "other": 0}
     false_at = {"under 5 px": 0, "5-12 px": 0, "farther": 0}
-    for index, (_part, style, frame, seen, intrinsics, view, thermal_uv) in enumerate(
+    for index, (_part, style, frame, seen, intrinsics, view, thermal) in enumerate(
         frames(args.frames_per_part)
     ):
         start = time.perf_counter()
@@ -124,13 +102,17 @@ def main() -> None:
             if method == "dense":
                 s = by_style.setdefault(style, np.zeros(4))
                 s += [tp_r, n_good, tp_p, n_found]
-        # thermal pads: found as thermal pads, or taken for taxels
+        # thermal pads, counted as taxels are: found as thermal pads (recall up to 60 degrees,
+        # precision against every one seen), or taken for taxels
         thermal_found = everything.of_kind("thermal")
+        thermal_all = np.array([[t["u"], t["v"]] for t in thermal]).reshape(-1, 2)
+        thermal_good = thermal_all[[t["incidence_deg"] <= 60 for t in thermal]]
         thermal_counts += [
-            len(match(thermal_found.uv, thermal_uv)),
-            len(thermal_uv),
+            len(match(thermal_found.uv, thermal_good)),
+            len(thermal_good),
+            len(match(thermal_found.uv, thermal_all)),
             len(thermal_found),
-            len(match(found.uv, thermal_uv)),
+            len(match(found.uv, thermal_good)),
         ]
         # why taxels were missed: under glare, seen at a grazing angle, or neither
         good = [v for v in seen["visible"] if v["incidence_deg"] <= 60]
@@ -197,8 +179,8 @@ def main() -> None:
         "thermal_pads": {
             "visible": int(thermal_counts[1]),
             "recall": thermal_counts[0] / max(1, thermal_counts[1]),
-            "precision": thermal_counts[0] / max(1, thermal_counts[2]),
-            "taken_for_taxels": thermal_counts[3] / max(1, thermal_counts[1]),
+            "precision": thermal_counts[2] / max(1, thermal_counts[3]),
+            "taken_for_taxels": thermal_counts[4] / max(1, thermal_counts[1]),
         },
         "false_detections_by_distance_to_a_taxel": false_at,
         "network": detector.name,

@@ -33,6 +33,20 @@ def test_truth_pixels_are_projections_of_truth_points(demo_render):
             assert uvw[1] / uvw[2] == pytest.approx(seen["v"], abs=1e-6)
 
 
+def test_visible_thermal_pads_are_projections_beside_visible_taxels(demo_render):
+    _, (capture, truth, views) = demo_render
+    K = capture.intrinsics.K
+    points = {t["id"]: np.array(t["p_link"]) for t in truth["thermal_pads"]}
+    for frame in truth["frames"]:
+        T = np.array(frame["T_link_cam"])
+        assert frame["visible_thermal"], "the demo part's thermal pads must be seen"
+        modules_seen = {seen["id"] // 12 for seen in frame["visible"]}
+        for seen in frame["visible_thermal"]:
+            p_cam = np.linalg.inv(T) @ np.r_[points[seen["id"]], 1.0]
+            assert (K @ p_cam[:3])[0] / p_cam[2] == pytest.approx(seen["u"], abs=1e-6)
+            assert seen["id"] // 12 in modules_seen
+
+
 def test_depth_at_truth_pixels_matches_truth_points(demo_render):
     _, (capture, truth, views) = demo_render
     points = {t["id"]: np.array(t["p_link"]) for t in truth["taxels"]}
@@ -196,6 +210,35 @@ def test_cutouts_have_scene_level_splits(tmp_path):
 
     patch = cv2.imread(str(tmp_path / "cuts" / rows[0]["file"]))
     assert patch.shape == (16, 16, 3)
+
+
+def test_thermal_cutouts_sit_on_thermal_pads_the_camera_sees(tmp_path, monkeypatch, icub_data):
+    import csv
+
+    import skincal.pipeline.synth_jobs as jobs
+
+    seen = {}  # scene seed order -> visible thermal pixels per frame
+
+    def recording(*args, **kwargs):
+        capture, truth, views = render_capture(*args, **kwargs)
+        seen[len(seen)] = [
+            {(round(t["u"], 2), round(t["v"], 2)) for t in f["visible_thermal"]}
+            for f in truth["frames"]
+        ]
+        return capture, truth, views
+
+    monkeypatch.setattr(jobs, "render_capture", recording)
+    # a leg: thermal pads on its far side project into the image behind the near skin
+    synth_cutouts(tmp_path / "cuts", ["right_leg_lower"], 1, 2, (848, 480), seed=4)
+    rows = [
+        r
+        for r in csv.DictReader((tmp_path / "cuts" / "labels.csv").open())
+        if r["kind"] == "thermal"
+    ]
+    assert len(rows) > 20
+    for row in rows:
+        frame = int(row["file"].split("_")[-2])
+        assert (round(float(row["u"]), 2), round(float(row["v"]), 2)) in seen[0][frame]
 
 
 def test_truth_normals_are_unit_vectors_on_every_named_part(icub_data, robot):

@@ -140,7 +140,6 @@ def synth_cutouts(
             capture, truth, rendered = render_capture(
                 part, views, sizes[(len(scenes) - 1) % len(sizes)], scene_seed, style, variant
             )
-            thermal = np.array([t["p_link"] for t in truth["thermal_pads"]]).reshape(-1, 3)
             for index, (frame, view) in enumerate(zip(capture.frames, rendered, strict=True)):
                 image = frame.color
                 samples = []
@@ -162,10 +161,14 @@ def synth_cutouts(
                         ("near", t["u"] + r * np.cos(angle), t["v"] + r * np.sin(angle), soft)
                     )
                 n_neg = int(len(visible) * negatives_per_positive) + 10
-                R, origin = view.T_link_cam[:3, :3], view.T_link_cam[:3, 3]
-                cam = (thermal - origin) @ R
-                ahead = cam[:, 2] > 0.05
-                uv = capture.intrinsics.project(cam[ahead]) if ahead.any() else np.zeros((0, 2))
+                # thermal pads the camera sees (not those behind the part or under an occluder)
+                uv = np.array(
+                    [
+                        [t["u"], t["v"]]
+                        for t in truth["frames"][index]["visible_thermal"]
+                        if t["incidence_deg"] <= max_incidence_deg
+                    ]
+                ).reshape(-1, 2)
                 for u, v in uv[rng.permutation(len(uv))[: max(1, n_neg // 6)]]:
                     samples.append(("thermal", u, v))
                 skin = view.skin_mask & (view.taxel_mask < 0)

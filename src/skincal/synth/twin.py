@@ -9,7 +9,7 @@ import numpy as np
 from skincal.capture.types import CameraIntrinsics, Capture, Frame
 from skincal.errors import SkincalError
 from skincal.model.builders import model_from_module_poses
-from skincal.synth.render import render_view
+from skincal.synth.render import render_view, visible_taxels
 from skincal.synth.scene import build_scene
 from skincal.synth.skin_sheet import build_skin_sheet
 from skincal.synth.styles import STYLES, draw_look
@@ -102,6 +102,7 @@ def render_capture(
     ids = model.taxel_ids[taxels]
     positions = sheet.truth_positions[taxels]
     normals = sheet.truth_normals[taxels]
+    thermal = ~taxels
     frames, truth_frames, views = [], [], []
     for index, T_link_cam in enumerate(poses):
         if progress is not None:
@@ -110,7 +111,21 @@ def render_capture(
             scene, np.asarray(T_link_cam, float), intrinsics, look, rng, positions, normals, ids
         )
         frames.append(Frame(view.color, view.depth, f"{index:06d}", view.T_link_cam))
-        truth_frames.append({"T_link_cam": view.T_link_cam.tolist(), "visible": view.visible})
+        seen_thermal = visible_taxels(
+            scene,
+            view.T_link_cam,
+            intrinsics,
+            sheet.truth_positions[thermal],
+            sheet.truth_normals[thermal],
+            model.taxel_ids[thermal],
+        )
+        truth_frames.append(
+            {
+                "T_link_cam": view.T_link_cam.tolist(),
+                "visible": view.visible,
+                "visible_thermal": seen_thermal,
+            }
+        )
         views.append(view)
     truth = {
         "link": part.link,
