@@ -93,8 +93,12 @@ def test_training_with_a_verifier_saves_and_loads_the_cascade(tmp_path):
         gate_name="hsv",
         verifier_scenes=1,
         verifier_epochs=1,
+        dense_seeds=2,
     )
     assert summary["verifier"]["cutouts"] > 0
+    # the kept dense pass is the seed whose candidates found most taxels
+    recalls = summary["dense_seeds"]
+    assert set(recalls) == {0, 1} and all(0 <= r <= 1 for r in recalls.values())
     loaded = TaxelDetector.load(tmp_path / "w.pt")
     assert loaded.verifier is not None and loaded.candidate_threshold == CANDIDATE_THRESHOLD
     assert loaded.gate.space == "hsv"
@@ -180,3 +184,44 @@ def test_photometric_augmentation_stays_in_range_and_draws_highlights():
     assert (peak > out.flatten(1).median(dim=1).values + 40).all()
     plain = _augment(x.clone(), torch.Generator().manual_seed(0), TrainConfig())
     assert plain.std(dim=(1, 2, 3)).max() < 1e-3  # only a gain: a flat window stays flat
+
+
+def test_bootstrap_mines_false_detections_and_missed_taxels(monkeypatch):
+    import skincal.pipeline.detect_jobs as jobs
+    from skincal.capture.types import Frame
+    from skincal.pipeline.synth_jobs import cutout
+
+    color = np.random.default_rng(0).integers(0, 255, (120, 160, 3), dtype=np.uint8)
+    seen = {
+        "visible": [
+            {"u": 40.0, "v": 40.0, "incidence_deg": 10.0},  # found
+            {"u": 80.0, "v": 60.0, "incidence_deg": 30.0},  # missed
+            {"u": 120.0, "v": 80.0, "incidence_deg": 70.0},  # missed, but too grazing to count
+        ]
+    }
+    frame = Frame(name="000000", color=color, depth=np.full((120, 160), 0.3, np.float32))
+    monkeypatch.setattr(jobs, "_training_frames", lambda *a, **k: iter([(frame, seen, 600.0)]))
+
+    class Fixed:
+        def detect(self, color, depth, fx):
+            # one right (1 px off), one false, one false too near the border for a window
+            uv = np.array([[41.0, 40.0], [100.0, 30.0], [3.0, 3.0]])
+            return Detections(uv, np.ones(3), np.array(["taxel"] * 3))
+
+    negatives, positives = jobs.hard_examples(Fixed(), seed=0, scenes=1)
+    assert len(negatives) == 1 and negatives.taxel.tolist() == [0.0]
+    assert len(positives) == 1 and positives.taxel.tolist() == [1.0]
+    assert np.array_equal(negatives.images[0], cutout(color, 100.0, 30.0, 16))
+    assert np.array_equal(positives.images[0], cutout(color, 80.0, 60.0, 16))
+
+
+def test_train_command_rejects_a_bad_schedule_before_rendering(tmp_path):
+    from typer.testing import CliRunner
+
+    from skincal.cli.app import app
+
+    out = tmp_path / "w.pt"
+    args = ["train", "--twin", "--out", str(out), "--optimizer", "adam", "--schedule", "steps"]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code != 0 and "--schedule" in result.output
+    assert "rendered" not in result.output and not out.exists()

@@ -359,6 +359,9 @@ def train_command(
     batch: int = typer.Option(32, "--batch"),
     lr: float = typer.Option(1e-3, "--lr"),
     optimizer: str = typer.Option("sgd", "--optimizer", help="sgd (thesis) or adam"),
+    schedule: str = typer.Option(
+        "constant", "--schedule", help="learning rate: constant (thesis) or cosine to zero"
+    ),
     bootstrap: int = typer.Option(1, "--bootstrap", help="hard-negative mining rounds"),
     bootstrap_scenes: int = typer.Option(8, "--bootstrap-scenes"),
     bootstrap_epochs: int = typer.Option(5, "--bootstrap-epochs"),
@@ -375,6 +378,11 @@ def train_command(
         help="twin scenes whose candidates train the verifier (0: no verifier)",
     ),
     verifier_epochs: int = typer.Option(20, "--verifier-epochs"),
+    dense_seeds: int = typer.Option(
+        1,
+        "--dense-seeds",
+        help="train the dense pass with this many seeds; keep the one finding most taxels",
+    ),
     seed: int = typer.Option(0, "--seed"),
 ) -> None:
     """Train the taxel classifier from cutout folders (the twin's or labelled photos)."""
@@ -385,6 +393,16 @@ def train_command(
 
     folders = list(cutouts or [])
     try:
+        # checked before minutes of rendering
+        config = TrainConfig(
+            network=network,
+            epochs=epochs,
+            batch=batch,
+            lr=lr,
+            optimizer=optimizer,
+            seed=seed,
+            schedule=schedule,
+        )
         with tempfile.TemporaryDirectory(prefix="skincal-cutouts-") as scratch:
             if twin:
                 counts = make_twin_cutouts(Path(scratch) / "twin", seed, scenes=twin_scenes)
@@ -394,9 +412,6 @@ def train_command(
                 folders.append(Path(scratch) / "twin")
             if not folders:
                 raise SkincalError("give --cutouts DIR and/or --twin", field="--cutouts")
-            config = TrainConfig(
-                network=network, epochs=epochs, batch=batch, lr=lr, optimizer=optimizer, seed=seed
-            )
             with bars() as progress:
                 epochs_done = [0]
 
@@ -421,13 +436,14 @@ def train_command(
                     mining_gate_name=mining_gate,
                     verifier_scenes=verifier_scenes,
                     verifier_epochs=verifier_epochs,
+                    dense_seeds=dense_seeds,
                 )
     except SkincalError as exc:
         _fail(exc)
     console.print(
         f"wrote {out}: {network}, validation accuracy {summary['val_accuracy']:.4f} on "
-        f"{summary['val']} cutouts; hard negatives per round: "
-        f"{[r['hard_negatives'] for r in summary['rounds']]}"
+        f"{summary['val']} cutouts; hard negatives and missed taxels per round: "
+        f"{[(r['hard_negatives'], r['missed_taxels']) for r in summary['rounds']]}"
     )
 
 

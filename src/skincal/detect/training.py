@@ -30,6 +30,21 @@ class TrainConfig:
     photometric: bool = False
     glare_probability: float = 0.15
     thermal_weight: float = 0.5
+    # "constant" (thesis) or "cosine": the rate falls to zero over the run, so the network
+    # kept is not wherever the last noisy step of a constant rate left it
+    schedule: str = "constant"
+
+    def __post_init__(self):
+        from skincal.errors import SkincalError
+
+        if self.optimizer not in ("sgd", "adam"):
+            raise SkincalError(
+                f"unknown optimizer '{self.optimizer}' (sgd or adam)", field="--optimizer"
+            )
+        if self.schedule not in ("constant", "cosine"):
+            raise SkincalError(
+                f"unknown schedule '{self.schedule}' (constant or cosine)", field="--schedule"
+            )
 
 
 @dataclass
@@ -123,17 +138,17 @@ def train(
             momentum=config.momentum,
             weight_decay=config.weight_decay,
         )
-    elif config.optimizer == "adam":
+    else:
         optimiser = torch.optim.Adam(
             network.parameters(), lr=config.lr, weight_decay=config.weight_decay
         )
-    else:
-        from skincal.errors import SkincalError
-
-        raise SkincalError(
-            f"unknown optimizer '{config.optimizer}' (sgd or adam)", field="--optimizer"
-        )
     x, y = _tensors(train_set)
+    steps = config.epochs * -(-len(x) // config.batch)
+    scheduler = (
+        torch.optim.lr_scheduler.CosineAnnealingLR(optimiser, T_max=max(1, steps))
+        if config.schedule == "cosine"
+        else None
+    )
     result = TrainResult(network, config)
     for epoch in range(config.epochs):
         network.train()
@@ -146,6 +161,8 @@ def train(
             optimiser.zero_grad()
             loss.backward()
             optimiser.step()
+            if scheduler is not None:
+                scheduler.step()
             total += loss.item() * len(index)
         result.train_loss.append(total / len(x))
         if val_set is not None and len(val_set):

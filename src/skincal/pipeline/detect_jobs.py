@@ -120,21 +120,29 @@ def _cutout_set(images: list, labels: list, kind: str, size: int) -> Cutouts:
     )
 
 
-def hard_negatives(detector, seed: int, scenes: int, parts=TRAINING_PARTS, size: int = 16):
-    """False detections on freshly rendered training scenes, as negative cutouts."""
+def hard_examples(
+    detector, seed: int, scenes: int, parts=TRAINING_PARTS, size: int = 16
+) -> tuple[Cutouts, Cutouts]:
+    """(negatives, positives) on freshly rendered training scenes: the false detections, and
+    the visible taxels (incidence <= 60 degrees) the detector missed, as cutouts."""
     from skincal.pipeline.synth_jobs import cutout
 
-    images = []
+    negatives, positives = [], []
     for frame, truth_frame, fx in _training_frames(seed, scenes, parts):
         found = detector.detect(frame.color, frame.depth, fx).of_kind("taxel")
         truth_uv = np.array([[v["u"], v["v"]] for v in truth_frame["visible"]]).reshape(-1, 2)
         matched = match(found.uv, truth_uv)
-        false = np.setdiff1d(np.arange(len(found)), matched[:, 0].astype(int))
-        for i in false:
-            patch = cutout(frame.color, *found.uv[i], size)
-            if patch is not None:
-                images.append(patch)
-    return _cutout_set(images, [0.0] * len(images), "hard", size)
+        for i in np.setdiff1d(np.arange(len(found)), matched[:, 0].astype(int)):
+            negatives.append(cutout(frame.color, *found.uv[i], size))
+        good = np.array([v["incidence_deg"] <= 60 for v in truth_frame["visible"]], bool)
+        for j in np.setdiff1d(np.flatnonzero(good), matched[:, 1].astype(int)):
+            positives.append(cutout(frame.color, *truth_uv[j], size))
+    negatives = [p for p in negatives if p is not None]
+    positives = [p for p in positives if p is not None]
+    return (
+        _cutout_set(negatives, [0.0] * len(negatives), "hard", size),
+        _cutout_set(positives, [1.0] * len(positives), "missed", size),
+    )
 
 
 def verifier_cutouts(detector, seed: int, scenes: int, parts=TRAINING_PARTS) -> Cutouts:
@@ -201,6 +209,7 @@ def choose_threshold(detector, frames) -> float:
 
 
 THRESHOLDS = np.round(np.arange(0.3, 0.96, 0.05), 2)
+THRESHOLD_SCENES = 8  # fresh training-part frames for thresholds and the choice of seed
 
 
 def train_job(
@@ -217,9 +226,12 @@ def train_job(
     mining_gate_name: str | None = None,
     verifier_scenes: int = 0,
     verifier_epochs: int = 20,
+    dense_seeds: int = 1,
 ) -> dict:
-    """Train, mine hard negatives ``bootstrap_rounds`` times, retrain, and save weights with
-    their colour gate and settings. Returns a summary (numbers for the note and docs)."""
+    """Train (``dense_seeds`` > 1: that many seeds, keeping the network whose candidates find
+    most taxels on fresh frames), mine hard examples ``bootstrap_rounds`` times, retrain, and
+    save weights with their colour gate and settings. Returns a summary (numbers for the note
+    and docs)."""
     from dataclasses import replace
 
     from skincal.detect.dataset import Cutouts, load_cutouts
@@ -241,7 +253,6 @@ def train_job(
         )
     # the region hard negatives are mined on (default: the gate itself)
     mining_gate = gate if mining_gate_name is None else GATES[mining_gate_name]
-    result = train(train_set, val_set, config, progress=progress)
     summary = {
         "cutouts": len(data),
         "train": len(train_set),
@@ -249,15 +260,37 @@ def train_job(
         "gate": gate.__dict__,
         "rounds": [],
     }
+    frames = threshold_frames(config.seed + 2000, THRESHOLD_SCENES)
+    if dense_seeds > 1:
+        # networks trained on the same cutouts from other seeds differ by about a percent in
+        # the taxels they find: keep the one whose candidates find most on fresh frames
+        tried = []
+        for k in range(dense_seeds):
+            trial = train(
+                train_set, val_set, replace(config, seed=config.seed + k), progress=progress
+            )
+            candidates = TaxelDetector(
+                trial.network, config.network, threshold=CANDIDATE_THRESHOLD, gate=gate
+            )
+            found = good = 0
+            for frame, seen, fx in frames:
+                found_uv = candidates.detect(frame.color, frame.depth, fx).of_kind("taxel").uv
+                counts = evaluate_frame(found_uv, seen)
+                found, good = found + counts[0], good + counts[1]
+            tried.append((found / max(good, 1), k, trial))
+        summary["dense_seeds"] = {config.seed + k: recall for recall, k, _ in tried}
+        result = max(tried, key=lambda t: (t[0], -t[1]))[2]
+    else:
+        result = train(train_set, val_set, config, progress=progress)
     for round_index in range(bootstrap_rounds):
         detector = TaxelDetector(
             result.network, config.network, threshold=mining_threshold, gate=mining_gate
         )
-        hard = hard_negatives(detector, config.seed + 1000 + round_index, bootstrap_scenes)
-        summary["rounds"].append({"hard_negatives": len(hard)})
-        if len(hard):
-            # hard negatives are few next to the rest: repeat them so each round counts
-            train_set = Cutouts.concatenate([train_set] + [hard] * HARD_REPEAT)
+        hard, missed = hard_examples(detector, config.seed + 1000 + round_index, bootstrap_scenes)
+        summary["rounds"].append({"hard_negatives": len(hard), "missed_taxels": len(missed)})
+        if len(hard) or len(missed):
+            # hard examples are few next to the rest: repeat them so each round counts
+            train_set = Cutouts.concatenate([train_set] + [hard, missed] * HARD_REPEAT)
             result = train(
                 train_set,
                 val_set,
@@ -280,7 +313,6 @@ def train_job(
             replace(config, epochs=verifier_epochs, seed=config.seed + 3000, photometric=True),
             progress=progress,
         )
-    frames = threshold_frames(config.seed + 2000)
     threshold = choose_threshold(
         TaxelDetector(
             result.network,
