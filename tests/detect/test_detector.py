@@ -96,9 +96,18 @@ def test_training_with_a_verifier_saves_and_loads_the_cascade(tmp_path):
         dense_seeds=2,
     )
     assert summary["verifier"]["cutouts"] > 0
-    # the kept dense pass is the seed whose candidates found most taxels
+    # the kept dense pass is the seed whose candidates found most taxels (training is seeded:
+    # that seed, retrained here, gives the same network)
     recalls = summary["dense_seeds"]
-    assert set(recalls) == {0, 1} and all(0 <= r <= 1 for r in recalls.values())
+    assert set(recalls) == {0, 1} and summary["dense_seed"] == max(recalls, key=recalls.get)
+    data = load_cutouts(tmp_path / "cuts")
+    again = train(
+        data.subset(data.split != "val"),
+        None,
+        TrainConfig(network="cnn2", epochs=2, optimizer="adam", seed=summary["dense_seed"]),
+    ).network.state_dict()
+    kept = torch.load(tmp_path / "w.pt", weights_only=False)["state_dict"]
+    assert all(torch.equal(again[k], kept[k]) for k in kept)
     loaded = TaxelDetector.load(tmp_path / "w.pt")
     assert loaded.verifier is not None and loaded.candidate_threshold == CANDIDATE_THRESHOLD
     assert loaded.gate.space == "hsv"

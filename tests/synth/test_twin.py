@@ -19,32 +19,30 @@ def demo_render():
     return part, render_capture(part, n_views=2, resolution=(640, 480), seed=3)
 
 
-def test_truth_pixels_are_projections_of_truth_points(demo_render):
-    _, (capture, truth, views) = demo_render
+def _assert_seen_pixels_project(capture, truth, seen_key: str, points_key: str) -> None:
     K = capture.intrinsics.K
-    points = {t["id"]: np.array(t["p_link"]) for t in truth["taxels"]}
+    points = {t["id"]: np.array(t["p_link"]) for t in truth[points_key]}
     for frame in truth["frames"]:
         T = np.array(frame["T_link_cam"])
-        assert frame["visible"], "the demo part must be seen"
-        for seen in frame["visible"]:
+        assert frame[seen_key], f"the demo part's {points_key} must be seen"
+        for seen in frame[seen_key]:
             p_cam = np.linalg.inv(T) @ np.r_[points[seen["id"]], 1.0]
             uvw = K @ p_cam[:3]
             assert uvw[0] / uvw[2] == pytest.approx(seen["u"], abs=1e-6)
             assert uvw[1] / uvw[2] == pytest.approx(seen["v"], abs=1e-6)
 
 
+def test_truth_pixels_are_projections_of_truth_points(demo_render):
+    _, (capture, truth, views) = demo_render
+    _assert_seen_pixels_project(capture, truth, "visible", "taxels")
+
+
 def test_visible_thermal_pads_are_projections_beside_visible_taxels(demo_render):
     _, (capture, truth, views) = demo_render
-    K = capture.intrinsics.K
-    points = {t["id"]: np.array(t["p_link"]) for t in truth["thermal_pads"]}
+    _assert_seen_pixels_project(capture, truth, "visible_thermal", "thermal_pads")
     for frame in truth["frames"]:
-        T = np.array(frame["T_link_cam"])
-        assert frame["visible_thermal"], "the demo part's thermal pads must be seen"
         modules_seen = {seen["id"] // 12 for seen in frame["visible"]}
-        for seen in frame["visible_thermal"]:
-            p_cam = np.linalg.inv(T) @ np.r_[points[seen["id"]], 1.0]
-            assert (K @ p_cam[:3])[0] / p_cam[2] == pytest.approx(seen["u"], abs=1e-6)
-            assert seen["id"] // 12 in modules_seen
+        assert {seen["id"] // 12 for seen in frame["visible_thermal"]} <= modules_seen
 
 
 def test_depth_at_truth_pixels_matches_truth_points(demo_render):

@@ -165,12 +165,13 @@ def verifier_cutouts(detector, seed: int, scenes: int, parts=TRAINING_PARTS) -> 
     return _cutout_set(images, labels, "context", WINDOW)
 
 
-def frame_scores(detector, frames) -> np.ndarray:
-    """(K, 4) per threshold of THRESHOLDS: matched-good, good, matched-any, detections."""
-    totals = np.zeros((len(THRESHOLDS), 4))
+def frame_scores(detector, frames, thresholds=None) -> np.ndarray:
+    """(K, 4) per threshold (default THRESHOLDS): matched-good, good, matched-any, detections."""
+    thresholds = THRESHOLDS if thresholds is None else thresholds
+    totals = np.zeros((len(thresholds), 4))
     for frame, seen, fx in frames:
         found = detector.detect(frame.color, frame.depth, fx).of_kind("taxel")
-        for k, t in enumerate(THRESHOLDS):
+        for k, t in enumerate(thresholds):
             totals[k] += evaluate_frame(found.uv[found.score > t], seen)[:4]
     return totals
 
@@ -272,14 +273,11 @@ def train_job(
             candidates = TaxelDetector(
                 trial.network, config.network, threshold=CANDIDATE_THRESHOLD, gate=gate
             )
-            found = good = 0
-            for frame, seen, fx in frames:
-                found_uv = candidates.detect(frame.color, frame.depth, fx).of_kind("taxel").uv
-                counts = evaluate_frame(found_uv, seen)
-                found, good = found + counts[0], good + counts[1]
+            found, good = frame_scores(candidates, frames, [CANDIDATE_THRESHOLD])[0, :2]
             tried.append((found / max(good, 1), k, trial))
         summary["dense_seeds"] = {config.seed + k: recall for recall, k, _ in tried}
-        result = max(tried, key=lambda t: (t[0], -t[1]))[2]
+        _, best, result = max(tried, key=lambda t: (t[0], -t[1]))
+        summary["dense_seed"] = config.seed + best
     else:
         result = train(train_set, val_set, config, progress=progress)
     for round_index in range(bootstrap_rounds):
