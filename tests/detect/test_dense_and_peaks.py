@@ -114,3 +114,19 @@ def test_log_baseline_finds_drawn_disks():
     assert len(found) == 3
     for c in centres:
         assert np.min(np.linalg.norm(found.uv - np.array(c), axis=1)) <= 1.0
+
+
+def test_thermal_pads_are_kept_only_among_taxels():
+    from skincal.detect.detector import thermal_among_taxels
+
+    pitch = 12.0
+    # a thermal pad with three taxels 0.6 pitches away, one with a single taxel nearby, and
+    # one alone; the taxels themselves are always kept
+    around = [(100 + 0.6 * pitch * np.cos(a), 100 + 0.6 * pitch * np.sin(a)) for a in (0, 2, 4)]
+    uv = np.array(around + [(300, 300), (100, 100), (305, 300), (500, 100)], float)
+    kind = np.array(["taxel"] * 4 + ["thermal"] * 3)
+    keep = thermal_among_taxels(uv, kind, pitch)
+    assert keep.tolist() == [True] * 4 + [True, False, False]
+    # no taxel detections: no thermal pad either; nothing at all: an empty mask
+    assert not thermal_among_taxels(uv[4:], kind[4:], pitch).any()
+    assert thermal_among_taxels(np.zeros((0, 2)), np.zeros(0, "<U7"), pitch).shape == (0,)

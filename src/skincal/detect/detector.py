@@ -23,6 +23,10 @@ DEFAULT_NMS_PX = 4.0
 # NMS radius as a fraction of the pad pitch in pixels: neighbouring pads seen at 60 degrees
 # incidence are half a pitch apart in the image, so the radius must stay well below that
 NMS_PITCH_FRACTION = 0.33
+# a thermal pad sits among taxels: on training-part frames 94 % of the right thermal
+# detections have at least 3 taxel detections within 0.8 pad pitches, 21 % of the wrong ones
+THERMAL_NEIGHBOUR_PITCHES = 0.8
+THERMAL_MIN_NEIGHBOURS = 3
 
 
 @dataclass(frozen=True)
@@ -116,6 +120,33 @@ def dense_skin_regions(
     good = (taxels >= min_taxels) & (density >= min_density)
     good[0] = True  # outside every region (detections on a jump pixel): no evidence either way
     return good[region]
+
+
+def thermal_among_taxels(
+    uv: np.ndarray,
+    kind: np.ndarray,
+    pitch_px: float,
+    pitches: float = THERMAL_NEIGHBOUR_PITCHES,
+    min_taxels: int = THERMAL_MIN_NEIGHBOURS,
+) -> np.ndarray:
+    """(N,) bool: every taxel, and the thermal pads with at least ``min_taxels`` taxel
+    detections within ``pitches`` pad pitches (``uv`` (N, 2) pixels, ``kind`` (N,)).
+
+    A thermal pad's neighbours in its module are taxels; a thermal-looking spot on a trace,
+    a gap or clutter has few."""
+    keep = np.ones(len(uv), bool)
+    thermal = np.flatnonzero(kind == "thermal")
+    taxels = uv[kind == "taxel"]
+    if not len(thermal):
+        return keep
+    if not len(taxels):
+        keep[thermal] = False
+        return keep
+    from scipy.spatial import cKDTree
+
+    near = cKDTree(taxels).query_ball_point(uv[thermal], pitches * pitch_px, return_length=True)
+    keep[thermal] = np.asarray(near) >= min_taxels
+    return keep
 
 
 class TaxelDetector:
@@ -294,4 +325,6 @@ class TaxelDetector:
             score = score.copy()
             score[taxel] = np.where(np.isnan(second), score[taxel], (score[taxel] + second) / 2)
         keep = score > self.threshold
+        uv, score, kind = uv[keep], score[keep], kind[keep]
+        keep = thermal_among_taxels(uv, kind, pitch)
         return Detections(uv[keep], score[keep], kind[keep])
