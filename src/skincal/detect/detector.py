@@ -157,7 +157,8 @@ class TaxelDetector:
     Without a verifier a taxel is a peak scoring above ``threshold``. With one, peaks above
     ``candidate_threshold`` are candidates, and a taxel is a candidate whose mean of the two
     scores is above ``threshold`` (a candidate too near the border for the verifier keeps its
-    first score). Thermal pads are peaks above ``threshold``.
+    first score). Thermal pads are peaks above ``threshold`` with taxel detections around
+    them (``thermal_among_taxels``).
     """
 
     def __init__(
