@@ -39,12 +39,12 @@ test: system-deps $(STAMP)
 demo: system-deps $(STAMP)
 	$(BIN)/skincal demo --out demo-output
 
-# The shipped detector weights, reproduced from the twin (seeded; about 26 minutes on 2 cores).
+# The shipped detector weights, reproduced from the twin (seeded; about 41 minutes on 2 cores).
 weights: $(STAMP)
 	$(BIN)/skincal train --twin --twin-scenes 6 --network cnn4 --optimizer adam \
 	  --schedule cosine --epochs 20 --dense-seeds 3 \
 	  --bootstrap 3 --bootstrap-scenes 10 --bootstrap-epochs 6 --gate hsv \
-	  --verifier-scenes 160 --verifier-epochs 20 --seed 0 \
+	  --verifier-scenes 320 --verifier-epochs 20 --seed 0 \
 	  --out src/skincal/detect/weights/default.pt
 
 lint: $(STAMP)
