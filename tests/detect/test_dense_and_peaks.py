@@ -130,3 +130,15 @@ def test_thermal_pads_are_kept_only_among_taxels():
     # no taxel detections: no thermal pad either; nothing at all: an empty mask
     assert not thermal_among_taxels(uv[4:], kind[4:], pitch).any()
     assert thermal_among_taxels(np.zeros((0, 2)), np.zeros(0, "<U7"), pitch).shape == (0,)
+
+
+def test_close_points_keep_the_strongest():
+    from skincal.detect.peaks import suppress_close
+
+    uv = np.array([[10.0, 10.0], [12.0, 10.0], [14.5, 10.0], [40.0, 40.0]])
+    score = np.array([0.6, 0.9, 0.7, 0.1])
+    # 12 suppresses 10 and 14.5 (within 3 px); 40,40 is alone
+    assert suppress_close(uv, score, 3.0).tolist() == [False, True, False, True]
+    # greedy: with 12 weak, 14.5 goes first and suppresses only 12; 10 stays
+    assert suppress_close(uv, [0.6, 0.1, 0.7, 0.1], 3.0).tolist() == [True, False, True, True]
+    assert suppress_close(np.zeros((0, 2)), np.zeros(0), 3.0).shape == (0,)

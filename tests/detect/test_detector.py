@@ -79,6 +79,7 @@ def test_training_learns_and_weights_round_trip(tmp_path):
 
 
 def test_training_with_a_verifier_saves_and_loads_the_cascade(tmp_path):
+    from skincal.detect.networks import VERIFIER_OUTPUTS
     from skincal.pipeline.detect_jobs import CANDIDATE_THRESHOLD, train_job
     from skincal.pipeline.synth_jobs import synth_cutouts
 
@@ -110,6 +111,8 @@ def test_training_with_a_verifier_saves_and_loads_the_cascade(tmp_path):
     assert all(torch.equal(again[k], kept[k]) for k in kept)
     loaded = TaxelDetector.load(tmp_path / "w.pt")
     assert loaded.verifier is not None and loaded.candidate_threshold == CANDIDATE_THRESHOLD
+    # the verifier also learnt offsets to the pad's centre
+    assert loaded.verifier[-1].out_features == VERIFIER_OUTPUTS
     assert loaded.gate.space == "hsv"
     assert TaxelDetector.load(tmp_path / "w.pt", use_verifier=False).verifier is None
     with pytest.raises(SkincalError, match="unknown gate"):

@@ -2,9 +2,17 @@
 
 import cv2
 import numpy as np
+import torch
 
-from skincal.detect.networks import build_network
-from skincal.detect.verify import context_cutouts, verifier_scores
+from skincal.detect.networks import OFFSET_SCALE, build_network
+from skincal.detect.verify import (
+    CONTEXT_PITCHES,
+    MAX_OFFSET_PITCHES,
+    context_cutouts,
+    refine_candidates,
+    verifier_outputs,
+    verifier_scores,
+)
 
 
 def lattice_image(pitch: float, centre=(200.0, 150.0)) -> np.ndarray:
@@ -39,3 +47,48 @@ def test_border_candidates_get_no_window_and_nan_scores():
     empty, none_inside = context_cutouts(image, np.zeros((0, 2)), 12.0)
     assert empty.shape == (0, 16, 16, 3) and none_inside.shape == (0,)
     assert verifier_scores(build_network("cnn4"), image, np.zeros((0, 2)), 12.0).shape == (0,)
+
+
+class BrightCentroid(torch.nn.Module):
+    """A stand-in verifier that knows the answer: taxel logit +5, and the offset from the
+    window's centre to the centroid of its bright pixels, in pad pitches x OFFSET_SCALE
+    (the window spans CONTEXT_PITCHES pitches in 16 px)."""
+
+    def forward(self, x):
+        bright = (x.mean(dim=1) > 100).float()  # (B, 16, 16)
+        yy, xx = torch.meshgrid(torch.arange(16.0), torch.arange(16.0), indexing="ij")
+        total = bright.sum(dim=(1, 2)).clamp(min=1)
+        du = (bright * xx).sum(dim=(1, 2)) / total - 7.5
+        dv = (bright * yy).sum(dim=(1, 2)) / total - 7.5
+        scale = CONTEXT_PITCHES / 16 * OFFSET_SCALE
+        return torch.stack(
+            [torch.full_like(du, 5.0), torch.zeros_like(du), du * scale, dv * scale], 1
+        )
+
+
+def test_refinement_moves_candidates_onto_the_pad_and_scores_them_there():
+    # one bright disc at a known sub-pixel centre; candidates 4 px off in several directions
+    pitch, centre = 12.0, np.array([200.3, 150.6])
+    image = np.full((300, 400, 3), 20, np.uint8)
+    cv2.circle(image, (int(centre[0] * 16), int(centre[1] * 16)), 3 * 16, (220,) * 3, -1, shift=4)
+    angles = np.linspace(0, 2 * np.pi, 6, endpoint=False)
+    uv = centre + 4.0 * np.c_[np.cos(angles), np.sin(angles)]
+    moved, score = refine_candidates(BrightCentroid(), image, uv, pitch, steps=2)
+    assert np.linalg.norm(moved - centre, axis=1).max() < 0.6
+    assert np.allclose(score, 1 / (1 + np.exp(-5.0)))
+    # a move is capped at MAX_OFFSET_PITCHES: a candidate 1.1 pitches off moves that far only
+    far = centre + [[1.1 * pitch, 0.0]]
+    step, _ = refine_candidates(BrightCentroid(), image, far, pitch, steps=1)
+    assert np.isclose(far[0, 0] - step[0, 0], MAX_OFFSET_PITCHES * pitch)
+
+
+def test_a_verifier_without_offsets_leaves_candidates_where_they_are():
+    image = lattice_image(12.0)
+    uv = np.array([[200.0, 150.0], [5.0, 150.0]])
+    network = build_network("cnn4").eval()
+    score, offset = verifier_outputs(network, image, uv, 12.0)
+    assert np.isnan(offset).all() and np.isfinite(score[0]) and np.isnan(score[1])
+    moved, second = refine_candidates(network, image, uv, 12.0)
+    assert np.array_equal(moved, uv) and np.allclose(second, score, equal_nan=True)
+    empty, nothing = refine_candidates(BrightCentroid(), image, np.zeros((0, 2)), 12.0)
+    assert empty.shape == (0, 2) and nothing.shape == (0,)

@@ -19,7 +19,9 @@ THERMAL_FOLDERS = ("thermal",)
 @dataclass
 class Cutouts:
     """``images`` (N, h, w, 3) uint8 RGB; ``taxel`` and ``thermal`` (N,) float 0/1;
-    ``kind``, ``scene``, ``split`` (N,) str."""
+    ``kind``, ``scene``, ``split`` (N,) str; ``offset`` (N, 2) float32 or None: for a
+    verifier's cutouts, the offset (u, v) from the cutout's centre to the nearest pad's centre
+    in pad pitches, NaN where no pad is near."""
 
     images: np.ndarray
     taxel: np.ndarray
@@ -27,9 +29,16 @@ class Cutouts:
     kind: np.ndarray
     scene: np.ndarray
     split: np.ndarray
+    offset: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.images)
+
+    def offsets(self) -> np.ndarray:
+        """(N, 2) float32: ``offset``, or NaN throughout when there is none."""
+        if self.offset is None:
+            return np.full((len(self), 2), np.nan, np.float32)
+        return self.offset
 
     def subset(self, mask) -> Cutouts:
         return Cutouts(
@@ -39,15 +48,16 @@ class Cutouts:
             self.kind[mask],
             self.scene[mask],
             self.split[mask],
+            None if self.offset is None else self.offset[mask],
         )
 
     @classmethod
     def concatenate(cls, parts: list[Cutouts]) -> Cutouts:
+        fields = ("images", "taxel", "thermal", "kind", "scene", "split")
+        labelled = any(p.offset is not None for p in parts)
         return cls(
-            *(
-                np.concatenate([getattr(p, f) for p in parts])
-                for f in ("images", "taxel", "thermal", "kind", "scene", "split")
-            )
+            *(np.concatenate([getattr(p, f) for p in parts]) for f in fields),
+            np.concatenate([p.offsets() for p in parts]) if labelled else None,
         )
 
 

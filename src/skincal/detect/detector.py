@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from skincal.detect.filters import RGB_THESIS, ColorGate, candidate_mask, depth_range_auto
-from skincal.detect.peaks import find_peaks, subpixel
+from skincal.detect.peaks import find_peaks, subpixel, suppress_close
 from skincal.errors import SkincalError
 
 PAD_PITCH_M = 6.533e-3
@@ -157,8 +157,10 @@ class TaxelDetector:
     Without a verifier a taxel is a peak scoring above ``threshold``. With one, peaks above
     ``candidate_threshold`` are candidates, and a taxel is a candidate whose mean of the two
     scores is above ``threshold`` (a candidate too near the border for the verifier keeps its
-    first score). Thermal pads are peaks above ``threshold`` with taxel detections around
-    them (``thermal_among_taxels``).
+    first score). A verifier that learnt offsets (``networks.VERIFIER_OUTPUTS``) first moves
+    each candidate ``refine_steps`` times to where it says the pad's centre is and scores it
+    there; candidates that land on the same pad leave the stronger one. Thermal pads are peaks
+    above ``threshold`` with taxel detections around them (``thermal_among_taxels``).
     """
 
     def __init__(
@@ -171,6 +173,7 @@ class TaxelDetector:
         region_filter: bool = True,
         verifier=None,
         candidate_threshold: float | None = None,
+        refine_steps: int = 2,
     ):
 
         from skincal.detect.dense import densify
@@ -184,6 +187,7 @@ class TaxelDetector:
         self.region_filter = region_filter
         self.verifier = None if verifier is None else verifier.eval()
         self._candidate_threshold = candidate_threshold
+        self.refine_steps = refine_steps
 
     @property
     def candidate_threshold(self) -> float:
@@ -220,7 +224,9 @@ class TaxelDetector:
             kwargs.setdefault("threshold", float(alone))
         elif "verifier" in data and "verifier" not in kwargs:
             try:
-                verifier = build_network(data["verifier"]["network"])
+                verifier = build_network(
+                    data["verifier"]["network"], data["verifier"].get("outputs", 2)
+                )
                 verifier.load_state_dict(data["verifier"]["state_dict"])
             except (KeyError, RuntimeError, ValueError) as exc:
                 raise SkincalError(
@@ -318,14 +324,25 @@ class TaxelDetector:
                 else:
                     keep[i] = False
         uv, score, kind = uv[keep], score[keep], kind[keep]
+        moved = False
         if self.verifier is not None:
-            from skincal.detect.verify import verifier_scores
+            from skincal.detect.verify import refine_candidates
 
             taxel = kind == "taxel"
-            second = verifier_scores(self.verifier, color, uv[taxel], pitch)
-            score = score.copy()
+            refined, second = refine_candidates(
+                self.verifier, color, uv[taxel], pitch, steps=self.refine_steps
+            )
+            moved = bool(np.any(refined != uv[taxel]))
+            uv, score = uv.copy(), score.copy()
+            uv[taxel] = refined
             score[taxel] = np.where(np.isnan(second), score[taxel], (score[taxel] + second) / 2)
         keep = score > self.threshold
         uv, score, kind = uv[keep], score[keep], kind[keep]
+        if moved:
+            # candidates moved onto the same pad: the stronger one stays
+            taxel = np.flatnonzero(kind == "taxel")
+            keep = np.ones(len(uv), bool)
+            keep[taxel] = suppress_close(uv[taxel], score[taxel], radius)
+            uv, score, kind = uv[keep], score[keep], kind[keep]
         keep = thermal_among_taxels(uv, kind, pitch)
         return Detections(uv[keep], score[keep], kind[keep])

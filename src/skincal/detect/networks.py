@@ -14,6 +14,10 @@ from torch import nn
 
 WINDOW = 16
 CLASSES = ("taxel", "thermal")
+# a verifier (``detect.verify``) has two more outputs: the offset (u, v) from its window's
+# centre to the nearest pad's centre, in pad pitches times ``OFFSET_SCALE``
+VERIFIER_OUTPUTS = 4
+OFFSET_SCALE = 5.0
 
 
 class Normalise(nn.Module):
@@ -32,12 +36,12 @@ def _fc(sizes: list[int]) -> list[nn.Module]:
     return layers
 
 
-def mlp() -> nn.Sequential:
+def mlp(outputs: int = len(CLASSES)) -> nn.Sequential:
     """3 fully connected layers."""
-    return nn.Sequential(Normalise(), nn.Flatten(), *_fc([3 * WINDOW * WINDOW, 128, 64, 2]))
+    return nn.Sequential(Normalise(), nn.Flatten(), *_fc([3 * WINDOW * WINDOW, 128, 64, outputs]))
 
 
-def cnn1() -> nn.Sequential:
+def cnn1(outputs: int = len(CLASSES)) -> nn.Sequential:
     """1 convolution + 3 fully connected layers."""
     return nn.Sequential(
         Normalise(),
@@ -45,11 +49,11 @@ def cnn1() -> nn.Sequential:
         nn.ReLU(),
         nn.MaxPool2d(2),
         nn.Flatten(),
-        *_fc([8 * 6 * 6, 64, 32, 2]),
+        *_fc([8 * 6 * 6, 64, 32, outputs]),
     )
 
 
-def cnn2() -> nn.Sequential:
+def cnn2(outputs: int = len(CLASSES)) -> nn.Sequential:
     """LeNet-like: 2 convolutions with pooling, then fully connected layers."""
     return nn.Sequential(
         Normalise(),
@@ -60,11 +64,11 @@ def cnn2() -> nn.Sequential:
         nn.ReLU(),
         nn.MaxPool2d(2),
         nn.Flatten(),
-        *_fc([16 * 1 * 1, 32, 16, 2]),
+        *_fc([16 * 1 * 1, 32, 16, outputs]),
     )
 
 
-def cnn3() -> nn.Sequential:
+def cnn3(outputs: int = len(CLASSES)) -> nn.Sequential:
     """2 convolutions, other kernels and channels than CNN2."""
     return nn.Sequential(
         Normalise(),
@@ -75,11 +79,11 @@ def cnn3() -> nn.Sequential:
         nn.ReLU(),
         nn.MaxPool2d(2),
         nn.Flatten(),
-        *_fc([32 * 2 * 2, 64, 32, 2]),
+        *_fc([32 * 2 * 2, 64, 32, outputs]),
     )
 
 
-def cnn4() -> nn.Sequential:
+def cnn4(outputs: int = len(CLASSES)) -> nn.Sequential:
     """3 convolutions + 3 fully connected layers."""
     return nn.Sequential(
         Normalise(),
@@ -92,11 +96,11 @@ def cnn4() -> nn.Sequential:
         nn.ReLU(),
         nn.MaxPool2d(2),
         nn.Flatten(),
-        *_fc([32 * 2 * 2, 64, 32, 2]),
+        *_fc([32 * 2 * 2, 64, 32, outputs]),
     )
 
 
-def cnn5() -> nn.Sequential:
+def cnn5(outputs: int = len(CLASSES)) -> nn.Sequential:
     """4 convolutions + 3 fully connected layers."""
     return nn.Sequential(
         Normalise(),
@@ -110,21 +114,23 @@ def cnn5() -> nn.Sequential:
         nn.Conv2d(32, 32, 3),
         nn.ReLU(),
         nn.Flatten(),
-        *_fc([32 * 2 * 2, 64, 32, 2]),
+        *_fc([32 * 2 * 2, 64, 32, outputs]),
     )
 
 
 NETWORKS = {"mlp": mlp, "cnn1": cnn1, "cnn2": cnn2, "cnn3": cnn3, "cnn4": cnn4, "cnn5": cnn5}
 
 
-def build_network(name: str) -> nn.Sequential:
+def build_network(name: str, outputs: int = len(CLASSES)) -> nn.Sequential:
+    """``name``'s network with ``outputs`` logits (2: taxel, thermal; ``VERIFIER_OUTPUTS``
+    adds the offset to the pad's centre)."""
     from skincal.errors import SkincalError
 
     if name not in NETWORKS:
         raise SkincalError(
             f"unknown network '{name}'; networks: {', '.join(NETWORKS)}", field="--network"
         )
-    return NETWORKS[name]()
+    return NETWORKS[name](outputs)
 
 
 def count_parameters(network: nn.Module) -> int:

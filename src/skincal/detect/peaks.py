@@ -17,11 +17,17 @@ def find_peaks(score: np.ndarray, threshold: float, radius_px: float) -> np.ndar
     if not len(xs):
         return np.zeros((0, 2), dtype=int)
     order = np.argsort(-score[ys, xs])
-    kept: list[int] = []
     points = np.c_[xs, ys][order]
+    return points[_greedy_suppression(points, radius_px)]
+
+
+def _greedy_suppression(points: np.ndarray, radius_px: float) -> list[int]:
+    """Indices kept from ``points`` (N, 2), strongest first: each suppresses the later ones
+    within ``radius_px``."""
     from scipy.spatial import cKDTree
 
     tree = cKDTree(points)
+    kept: list[int] = []
     suppressed = np.zeros(len(points), bool)
     for i in range(len(points)):
         if suppressed[i]:
@@ -30,7 +36,18 @@ def find_peaks(score: np.ndarray, threshold: float, radius_px: float) -> np.ndar
         for j in tree.query_ball_point(points[i], radius_px):
             if j != i:
                 suppressed[j] = True
-    return points[kept]
+    return kept
+
+
+def suppress_close(uv: np.ndarray, score: np.ndarray, radius_px: float) -> np.ndarray:
+    """(N,) bool: the points ``uv`` (N, 2) pixels that no stronger point lies within
+    ``radius_px`` of, after the stronger ones' own suppression (greedy, highest first)."""
+    keep = np.zeros(len(uv), bool)
+    if not len(uv):
+        return keep
+    order = np.argsort(-np.asarray(score), kind="stable")
+    keep[order[_greedy_suppression(np.asarray(uv, float)[order], radius_px)]] = True
+    return keep
 
 
 def subpixel(score: np.ndarray, peaks: np.ndarray, half: int = 2) -> np.ndarray:

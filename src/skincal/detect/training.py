@@ -9,7 +9,7 @@ import torch
 from torch import nn
 
 from skincal.detect.dataset import Cutouts
-from skincal.detect.networks import build_network
+from skincal.detect.networks import CLASSES, OFFSET_SCALE, build_network
 
 
 @dataclass
@@ -33,6 +33,10 @@ class TrainConfig:
     # "constant" (thesis) or "cosine": the rate falls to zero over the run, so the network
     # kept is not wherever the last noisy step of a constant rate left it
     schedule: str = "constant"
+    # 2 logits (taxel, thermal), or networks.VERIFIER_OUTPUTS: also the offset to the pad's
+    # centre, learnt where the cutouts carry one (smooth L1, with this weight)
+    outputs: int = len(CLASSES)
+    offset_weight: float = 1.0
 
     def __post_init__(self):
         from skincal.errors import SkincalError
@@ -58,18 +62,30 @@ class TrainResult:
 
 
 def _tensors(cutouts: Cutouts):
+    """(images (N, 3, h, w), labels (N, 4): taxel, thermal, offset u, v in pitches or NaN)."""
     x = torch.from_numpy(cutouts.images.transpose(0, 3, 1, 2).copy()).float()
-    y = torch.from_numpy(np.c_[cutouts.taxel, cutouts.thermal]).float()
+    y = torch.from_numpy(np.c_[cutouts.taxel, cutouts.thermal, cutouts.offsets()]).float()
     return x, y
 
 
-def _augment(x: torch.Tensor, generator: torch.Generator, config: TrainConfig) -> torch.Tensor:
-    """Label-preserving changes of a batch (B, 3, h, w) in 0-255."""
-    # pads are discs: flips and quarter turns keep a cutout's label
+def _turn(
+    x: torch.Tensor, y: torch.Tensor, generator: torch.Generator
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """A batch (B, 3, h, w) and its labels (B, 4) turned by a random quarter turn and maybe
+    flipped: pads are discs, so the classes stay; the offsets turn with the image."""
     k = int(torch.randint(4, (1,), generator=generator))
     x = torch.rot90(x, k, dims=(2, 3))
+    du, dv = y[:, 2], y[:, 3]
+    for _ in range(k):  # rot90 takes the pixel at offset (du, dv) to (dv, -du)
+        du, dv = dv, -du
     if torch.rand(1, generator=generator) < 0.5:
         x = torch.flip(x, dims=(3,))
+        du = -du
+    return x, torch.cat([y[:, :2], du[:, None], dv[:, None]], dim=1)
+
+
+def _augment(x: torch.Tensor, generator: torch.Generator, config: TrainConfig) -> torch.Tensor:
+    """Photometric changes of a batch (B, 3, h, w) in 0-255 (labels stay)."""
     n = x.shape[0]
 
     def uniform(low, high, *shape):
@@ -115,9 +131,23 @@ def evaluate(network: nn.Module, cutouts: Cutouts, thermal_weight: float = 0.5):
     return loss, float((predicted == truth).mean()), confusion
 
 
-def _loss(logits, y, thermal_weight):
+def _loss(logits, y, thermal_weight, offset_weight=1.0):
     bce = nn.functional.binary_cross_entropy_with_logits
-    return bce(logits[:, 0], y[:, 0]) + thermal_weight * bce(logits[:, 1], y[:, 1])
+    known = torch.isfinite(y[:, 0])  # NaN: a cutout that teaches only its offset
+    if known.all():
+        loss = bce(logits[:, 0], y[:, 0]) + thermal_weight * bce(logits[:, 1], y[:, 1])
+    elif known.any():
+        taxel, thermal = logits[known, :2].T
+        loss = bce(taxel, y[known, 0]) + thermal_weight * bce(thermal, y[known, 1])
+    else:
+        loss = logits.sum() * 0.0
+    labelled = torch.isfinite(y[:, 2])
+    if logits.shape[1] > 2 and labelled.any():
+        offset = logits[labelled, 2:4]
+        loss = loss + offset_weight * nn.functional.smooth_l1_loss(
+            offset, y[labelled, 2:4] * OFFSET_SCALE
+        )
+    return loss
 
 
 def train(
@@ -130,7 +160,7 @@ def train(
     """Train ``config.network`` (or continue ``network``); seeded, CPU."""
     torch.manual_seed(config.seed)
     generator = torch.Generator().manual_seed(config.seed)
-    network = network or build_network(config.network)
+    network = network or build_network(config.network, config.outputs)
     if config.optimizer == "sgd":
         optimiser = torch.optim.SGD(
             network.parameters(),
@@ -156,8 +186,11 @@ def train(
         total = 0.0
         for start in range(0, len(x), config.batch):
             index = order[start : start + config.batch]
-            xb = _augment(x[index], generator, config) if config.augment else x[index]
-            loss = _loss(network(xb), y[index], config.thermal_weight)
+            xb, yb = x[index], y[index]
+            if config.augment:
+                xb, yb = _turn(xb, yb, generator)
+                xb = _augment(xb, generator, config)
+            loss = _loss(network(xb), yb, config.thermal_weight, config.offset_weight)
             optimiser.zero_grad()
             loss.backward()
             optimiser.step()
@@ -194,6 +227,7 @@ def save_weights(
     if verifier is not None:
         content["verifier"] = {
             "network": verifier.config.network,
+            "outputs": verifier.config.outputs,
             "state_dict": verifier.network.state_dict(),
             "config": verifier.config.__dict__,
         }

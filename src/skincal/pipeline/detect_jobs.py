@@ -34,6 +34,10 @@ HARD_REPEAT = 3
 # the dense pass's peak threshold when a verifier rescores its candidates: low, so that the
 # verifier sees nearly every taxel (recall of the candidates ~99 % on training-part frames)
 CANDIDATE_THRESHOLD = 0.3
+# the verifier's shifted training copies (``verifier_cutouts``): up to this many pad pitches
+# from a taxel, counted as on it within this many pixels
+SHIFT_PITCHES = 0.45
+MATCH_SHIFTED_PX = 2.5
 
 
 def make_twin_cutouts(
@@ -145,24 +149,57 @@ def hard_examples(
     )
 
 
-def verifier_cutouts(detector, seed: int, scenes: int, parts=TRAINING_PARTS) -> Cutouts:
+def verifier_cutouts(
+    detector, seed: int, scenes: int, parts=TRAINING_PARTS, shifted: bool = True
+) -> Cutouts:
     """The neighbourhoods (``detect.verify.context_cutouts``) of the dense pass's candidates
     on freshly rendered training scenes, labelled by the truth: 1 where a candidate matches a
-    visible taxel, else 0."""
-    from skincal.detect.networks import WINDOW
-    from skincal.detect.verify import context_cutouts
+    visible taxel, else 0, and the offset to the nearest visible taxel in pad pitches where one
+    lies within ``verify.MAX_OFFSET_PITCHES`` (else NaN).
 
-    images, labels = [], []
+    ``shifted``: every candidate near a taxel also gets a copy moved to a random point up to
+    ``SHIFT_PITCHES`` from that taxel, labelled 1 within ``MATCH_SHIFTED_PX``, 0 beyond
+    ``MATCH_PX`` + 1 px and NaN (offset only) between, so that offsets are learnt from every
+    side of a pad and the score where a moved candidate lands is trained too."""
+    from scipy.spatial import cKDTree
+
+    from skincal.detect.networks import WINDOW
+    from skincal.detect.verify import MAX_OFFSET_PITCHES, context_cutouts
+
+    rng = np.random.default_rng(seed)
+    images, labels, offsets = [], [], []
     for frame, truth_frame, fx in _training_frames(seed, scenes, parts):
         found = detector.detect(frame.color, frame.depth, fx).of_kind("taxel")
         pitch = detector.pitch_px(frame.depth, fx, detector.gate_mask(frame.color, frame.depth))
         truth_uv = np.array([[v["u"], v["v"]] for v in truth_frame["visible"]]).reshape(-1, 2)
-        right = np.zeros(len(found), bool)
-        right[match(found.uv, truth_uv)[:, 0].astype(int)] = True
-        patches, inside = context_cutouts(frame.color, found.uv, pitch)
+        label = np.zeros(len(found))
+        label[match(found.uv, truth_uv)[:, 0].astype(int)] = 1.0
+        offset = np.full((len(found), 2), np.nan)
+        points = [found.uv]
+        if len(found) and len(truth_uv):
+            distance, nearest = cKDTree(truth_uv).query(found.uv)
+            near = distance < MAX_OFFSET_PITCHES * pitch
+            offset[near] = (truth_uv[nearest[near]] - found.uv[near]) / pitch
+            if shifted and near.any():
+                centre = truth_uv[nearest[near]]
+                angle = rng.uniform(0, 2 * np.pi, len(centre))
+                radius = SHIFT_PITCHES * pitch * np.sqrt(rng.uniform(0, 1, len(centre)))
+                moved = centre + radius[:, None] * np.c_[np.cos(angle), np.sin(angle)]
+                points.append(moved)
+                label = np.r_[
+                    label,
+                    np.where(
+                        radius < MATCH_SHIFTED_PX, 1.0, np.where(radius > MATCH_PX + 1, 0, np.nan)
+                    ),
+                ]
+                offset = np.r_[offset, (centre - moved) / pitch]
+        patches, inside = context_cutouts(frame.color, np.concatenate(points), pitch)
         images += list(patches)
-        labels += right[inside].astype(float).tolist()
-    return _cutout_set(images, labels, "context", WINDOW)
+        labels += label[inside].tolist()
+        offsets += list(offset[inside])
+    cutouts = _cutout_set(images, labels, "context", WINDOW)
+    cutouts.offset = np.array(offsets, np.float32).reshape(-1, 2)
+    return cutouts
 
 
 def frame_scores(detector, frames, thresholds=None) -> np.ndarray:
@@ -238,6 +275,7 @@ def train_job(
     from skincal.detect.dataset import Cutouts, load_cutouts
     from skincal.detect.detector import TaxelDetector
     from skincal.detect.filters import GATES, ColorGate
+    from skincal.detect.networks import VERIFIER_OUTPUTS
     from skincal.detect.training import evaluate, save_weights, train
 
     data = Cutouts.concatenate([load_cutouts(d) for d in cutout_dirs])
@@ -308,7 +346,13 @@ def train_job(
         verifier = train(
             Cutouts.concatenate([context] + [wrong] * 2),
             None,
-            replace(config, epochs=verifier_epochs, seed=config.seed + 3000, photometric=True),
+            replace(
+                config,
+                epochs=verifier_epochs,
+                seed=config.seed + 3000,
+                photometric=True,
+                outputs=VERIFIER_OUTPUTS,
+            ),
             progress=progress,
         )
     threshold = choose_threshold(
