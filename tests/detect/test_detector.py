@@ -80,7 +80,7 @@ def test_training_learns_and_weights_round_trip(tmp_path):
 
 def test_training_with_a_verifier_saves_and_loads_the_cascade(tmp_path):
     from skincal.detect.networks import VERIFIER_OUTPUTS
-    from skincal.pipeline.detect_jobs import CANDIDATE_THRESHOLD, train_job
+    from skincal.pipeline.detect_jobs import DETECTION_CANDIDATE_THRESHOLD, train_job
     from skincal.pipeline.synth_jobs import synth_cutouts
 
     synth_cutouts(
@@ -110,7 +110,9 @@ def test_training_with_a_verifier_saves_and_loads_the_cascade(tmp_path):
     kept = torch.load(tmp_path / "w.pt", weights_only=False)["state_dict"]
     assert all(torch.equal(again[k], kept[k]) for k in kept)
     loaded = TaxelDetector.load(tmp_path / "w.pt")
-    assert loaded.verifier is not None and loaded.candidate_threshold == CANDIDATE_THRESHOLD
+    assert (
+        loaded.verifier is not None and loaded.candidate_threshold == DETECTION_CANDIDATE_THRESHOLD
+    )
     # the verifier also learnt offsets to the pad's centre
     assert loaded.verifier[-1].out_features == VERIFIER_OUTPUTS
     assert loaded.gate.space == "hsv"

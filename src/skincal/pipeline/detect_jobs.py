@@ -31,9 +31,14 @@ TRAINING_PARTS = ("demo", "right_leg_lower", "left_leg_upper", "torso", "right_f
 HELD_OUT_PARTS = ("left_leg_lower", "right_leg_upper", "left_forearm", "right_forearm")
 MATCH_PX = 3.0
 HARD_REPEAT = 3
-# the dense pass's peak threshold when a verifier rescores its candidates: low, so that the
-# verifier sees nearly every taxel (recall of the candidates ~99 % on training-part frames)
+# the dense pass's peak threshold for the candidates a verifier is trained on, and that the
+# choice of the dense pass's seed counts: low, so that the verifier sees nearly every taxel
+# (recall of the candidates ~99 % on training-part frames)
 CANDIDATE_THRESHOLD = 0.3
+# ... and when the trained verifier (with offsets) rescores them: lower still, because it moves
+# a weak, off-centre peak onto its pad (on training-part frames 0.2 found 0.2-0.3 % more
+# taxels than 0.3 at the same precision)
+DETECTION_CANDIDATE_THRESHOLD = 0.2
 # the verifier's shifted training copies (``verifier_cutouts``): up to this many pad pitches
 # from a taxel, counted as on it within this many pixels
 SHIFT_PITCHES = 0.45
@@ -361,7 +366,7 @@ def train_job(
             config.network,
             gate=gate,
             verifier=None if verifier is None else verifier.network,
-            candidate_threshold=CANDIDATE_THRESHOLD,
+            candidate_threshold=DETECTION_CANDIDATE_THRESHOLD,
         ),
         frames,
     )
@@ -380,7 +385,7 @@ def train_job(
         "summary": summary,
     }
     if verifier is not None:
-        meta["candidate_threshold"] = CANDIDATE_THRESHOLD
+        meta["candidate_threshold"] = DETECTION_CANDIDATE_THRESHOLD
         # for running the dense pass alone (benchmarks, --no-verifier)
         meta["threshold_without_verifier"] = choose_threshold(
             TaxelDetector(result.network, config.network, gate=gate), frames
