@@ -142,3 +142,20 @@ def test_close_points_keep_the_strongest():
     # greedy: with 12 weak, 14.5 goes first and suppresses only 12; 10 stays
     assert suppress_close(uv, [0.6, 0.1, 0.7, 0.1], 3.0).tolist() == [True, False, True, True]
     assert suppress_close(np.zeros((0, 2)), np.zeros(0), 3.0).shape == (0,)
+
+
+def test_taxels_need_other_taxels_around():
+    from skincal.detect.detector import taxels_among_taxels
+
+    pitch = 12.0
+    # a row of four taxels a pitch apart: the inner ones have 3 others within 2 pitches, the
+    # end ones 2; a thermal pad alone is not judged here; a lone taxel has none
+    row = [[100.0 + k * pitch, 100.0] for k in range(4)]
+    uv = np.array(row + [[300.0, 100.0], [400.0, 100.0]])
+    kind = np.array(["taxel"] * 4 + ["thermal", "taxel"])
+    assert taxels_among_taxels(uv, kind, pitch).tolist() == [False, True, True, False, True, False]
+    assert taxels_among_taxels(uv, kind, pitch, min_taxels=2)[:4].all()
+    # thermal pads do not count as neighbours
+    kind_thermal = np.array(["taxel", "thermal", "thermal", "thermal", "thermal", "taxel"])
+    assert not taxels_among_taxels(uv, kind_thermal, pitch, min_taxels=1)[[0, 5]].any()
+    assert taxels_among_taxels(np.zeros((0, 2)), np.zeros(0, "<U7"), pitch).shape == (0,)

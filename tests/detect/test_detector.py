@@ -244,18 +244,36 @@ def test_train_command_rejects_a_bad_schedule_before_rendering(tmp_path):
 def test_detect_drops_thermal_peaks_away_from_taxels(monkeypatch):
     from skincal.detect.networks import build_network
 
-    # score maps drawn by hand: three taxel peaks around a thermal peak, and a thermal peak
+    # score maps drawn by hand: four taxel peaks around a thermal peak, and a thermal peak
     # alone; without depth the pitch is the default (DEFAULT_NMS_PX / NMS_PITCH_FRACTION)
     detector = TaxelDetector(build_network("cnn2"), threshold=0.5, gate=None)
     pitch = detector.pitch_px(None, None, np.ones((1, 1), bool))
     scores = np.zeros((2, 200, 300), np.float32)
-    for a in (0, 2, 4):
+    for a in (0, 1.5, 3, 4.5):
         x, y = 100 + 0.6 * pitch * np.cos(a), 100 + 0.6 * pitch * np.sin(a)
         scores[0, int(round(y)), int(round(x))] = 0.9
     scores[1, 100, 100] = 0.9
     scores[1, 100, 250] = 0.9
     monkeypatch.setattr(detector, "score_maps", lambda color, depth=None: (scores, None))
     found = detector.detect(np.zeros((200, 300, 3), np.uint8))
-    assert (found.kind == "taxel").sum() == 3
+    assert (found.kind == "taxel").sum() == 4
     thermal = found.of_kind("thermal").uv
     assert len(thermal) == 1 and np.allclose(thermal[0], (99.5, 99.5), atol=0.6)
+
+
+def test_detect_drops_taxels_with_few_taxels_around(monkeypatch):
+    from skincal.detect.networks import build_network
+
+    # a patch of skin (a 3 x 3 lattice at one pitch) and, far away, two lone taxel peaks
+    detector = TaxelDetector(build_network("cnn2"), threshold=0.5, gate=None)
+    pitch = detector.pitch_px(None, None, np.ones((1, 1), bool))
+    scores = np.zeros((2, 200, 300), np.float32)
+    sheet = [(60 + i * pitch, 60 + j * pitch) for i in range(3) for j in range(3)]
+    lone = [(240.0, 150.0), (240.0 + pitch, 150.0)]
+    for x, y in sheet + lone:
+        scores[0, int(round(y)), int(round(x))] = 0.9
+    monkeypatch.setattr(detector, "score_maps", lambda color, depth=None: (scores, None))
+    found = detector.detect(np.zeros((200, 300, 3), np.uint8))
+    assert len(found) == 9 and (found.uv[:, 0] < 200).all()
+    detector.neighbour_rule = False
+    assert len(detector.detect(np.zeros((200, 300, 3), np.uint8))) == 11

@@ -27,6 +27,11 @@ NMS_PITCH_FRACTION = 0.33
 # detections have at least 3 taxel detections within 0.8 pad pitches, 21 % of the wrong ones
 THERMAL_NEIGHBOUR_PITCHES = 0.8
 THERMAL_MIN_NEIGHBOURS = 3
+# a taxel sits in a sheet of taxels: on training-part frames, requiring 3 other taxel
+# detections within 2 pad pitches removed 40 % of the false detections (green clutter, plain
+# textures, where the cascade finds one or two) and no right one
+TAXEL_NEIGHBOUR_PITCHES = 2.0
+TAXEL_MIN_NEIGHBOURS = 3
 
 
 @dataclass(frozen=True)
@@ -122,6 +127,33 @@ def dense_skin_regions(
     return good[region]
 
 
+def among_taxels(
+    uv: np.ndarray,
+    kind: np.ndarray,
+    pitch_px: float,
+    of_kind: str,
+    pitches: float,
+    min_taxels: int,
+) -> np.ndarray:
+    """(N,) bool: every detection not of ``of_kind``, and those of it with at least
+    ``min_taxels`` other taxel detections within ``pitches`` pad pitches (``uv`` (N, 2)
+    pixels, ``kind`` (N,))."""
+    keep = np.ones(len(uv), bool)
+    tested = np.flatnonzero(kind == of_kind)
+    taxels = uv[kind == "taxel"]
+    if not len(tested):
+        return keep
+    if not len(taxels):
+        keep[tested] = min_taxels <= 0
+        return keep
+    from scipy.spatial import cKDTree
+
+    near = cKDTree(taxels).query_ball_point(uv[tested], pitches * pitch_px, return_length=True)
+    itself = 1 if of_kind == "taxel" else 0
+    keep[tested] = np.asarray(near) - itself >= min_taxels
+    return keep
+
+
 def thermal_among_taxels(
     uv: np.ndarray,
     kind: np.ndarray,
@@ -134,19 +166,23 @@ def thermal_among_taxels(
 
     A thermal pad's neighbours in its module are taxels; a thermal-looking spot on a trace,
     a gap or clutter has few."""
-    keep = np.ones(len(uv), bool)
-    thermal = np.flatnonzero(kind == "thermal")
-    taxels = uv[kind == "taxel"]
-    if not len(thermal):
-        return keep
-    if not len(taxels):
-        keep[thermal] = False
-        return keep
-    from scipy.spatial import cKDTree
+    return among_taxels(uv, kind, pitch_px, "thermal", pitches, min_taxels)
 
-    near = cKDTree(taxels).query_ball_point(uv[thermal], pitches * pitch_px, return_length=True)
-    keep[thermal] = np.asarray(near) >= min_taxels
-    return keep
+
+def taxels_among_taxels(
+    uv: np.ndarray,
+    kind: np.ndarray,
+    pitch_px: float,
+    pitches: float = TAXEL_NEIGHBOUR_PITCHES,
+    min_taxels: int = TAXEL_MIN_NEIGHBOURS,
+) -> np.ndarray:
+    """(N,) bool: every thermal pad, and the taxels with at least ``min_taxels`` other taxel
+    detections within ``pitches`` pad pitches.
+
+    A module holds 10 taxels about a pitch apart, so a real taxel has several within two
+    pitches, even at a module's corner; the false detections that pass both networks on
+    clutter and plain green textures come one or two together."""
+    return among_taxels(uv, kind, pitch_px, "taxel", pitches, min_taxels)
 
 
 class TaxelDetector:
@@ -159,8 +195,10 @@ class TaxelDetector:
     scores is above ``threshold`` (a candidate too near the border for the verifier keeps its
     first score). A verifier that learnt offsets (``networks.VERIFIER_OUTPUTS``) first moves
     each candidate ``refine_steps`` times to where it says the pad's centre is and scores it
-    there; candidates that land on the same pad leave the stronger one. Thermal pads are peaks
-    above ``threshold`` with taxel detections around them (``thermal_among_taxels``).
+    there; candidates that land on the same pad leave the stronger one. With
+    ``neighbour_rule``, a taxel needs other taxel detections around it
+    (``taxels_among_taxels``). Thermal pads are peaks above ``threshold`` with taxel
+    detections around them (``thermal_among_taxels``).
     """
 
     def __init__(
@@ -174,6 +212,7 @@ class TaxelDetector:
         verifier=None,
         candidate_threshold: float | None = None,
         refine_steps: int = 2,
+        neighbour_rule: bool = True,
     ):
 
         from skincal.detect.dense import densify
@@ -188,6 +227,7 @@ class TaxelDetector:
         self.verifier = None if verifier is None else verifier.eval()
         self._candidate_threshold = candidate_threshold
         self.refine_steps = refine_steps
+        self.neighbour_rule = neighbour_rule
 
     @property
     def candidate_threshold(self) -> float:
@@ -343,6 +383,9 @@ class TaxelDetector:
             taxel = np.flatnonzero(kind == "taxel")
             keep = np.ones(len(uv), bool)
             keep[taxel] = suppress_close(uv[taxel], score[taxel], radius)
+            uv, score, kind = uv[keep], score[keep], kind[keep]
+        if self.neighbour_rule:
+            keep = taxels_among_taxels(uv, kind, pitch)
             uv, score, kind = uv[keep], score[keep], kind[keep]
         keep = thermal_among_taxels(uv, kind, pitch)
         return Detections(uv[keep], score[keep], kind[keep])

@@ -242,7 +242,10 @@ def threshold_frames(seed: int, scenes: int = 4) -> list:
 
 
 def choose_threshold(detector, frames) -> float:
-    """The score threshold with the best F1 on ``frames`` (from ``threshold_frames``)."""
+    """The score threshold with the best F1 on ``frames`` (from ``threshold_frames``), on the
+    scores alone: the neighbour rule (``detect.detector.taxels_among_taxels``), a later
+    stage with its own settings, is off while choosing."""
+    detector.neighbour_rule = False
     detector.threshold = min(THRESHOLDS)
     totals = frame_scores(detector, frames)
     recall = totals[:, 0] / np.maximum(totals[:, 1], 1)
@@ -314,7 +317,11 @@ def train_job(
                 train_set, val_set, replace(config, seed=config.seed + k), progress=progress
             )
             candidates = TaxelDetector(
-                trial.network, config.network, threshold=CANDIDATE_THRESHOLD, gate=gate
+                trial.network,
+                config.network,
+                threshold=CANDIDATE_THRESHOLD,
+                gate=gate,
+                neighbour_rule=False,
             )
             found, good = frame_scores(candidates, frames, [CANDIDATE_THRESHOLD])[0, :2]
             tried.append((found / max(good, 1), k, trial))
@@ -324,8 +331,13 @@ def train_job(
     else:
         result = train(train_set, val_set, config, progress=progress)
     for round_index in range(bootstrap_rounds):
+        # mining and the verifier's candidates see every detection of the dense pass
         detector = TaxelDetector(
-            result.network, config.network, threshold=mining_threshold, gate=mining_gate
+            result.network,
+            config.network,
+            threshold=mining_threshold,
+            gate=mining_gate,
+            neighbour_rule=False,
         )
         hard, missed = hard_examples(detector, config.seed + 1000 + round_index, bootstrap_scenes)
         summary["rounds"].append({"hard_negatives": len(hard), "missed_taxels": len(missed)})
@@ -342,7 +354,11 @@ def train_job(
     verifier = None
     if verifier_scenes > 0:
         candidates = TaxelDetector(
-            result.network, config.network, threshold=CANDIDATE_THRESHOLD, gate=gate
+            result.network,
+            config.network,
+            threshold=CANDIDATE_THRESHOLD,
+            gate=gate,
+            neighbour_rule=False,
         )
         context = verifier_cutouts(candidates, config.seed + 3000, verifier_scenes)
         wrong = context.subset(context.taxel < 0.5)
