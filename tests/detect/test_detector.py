@@ -9,6 +9,7 @@ import torch
 from skincal.detect.dataset import load_cutouts
 from skincal.detect.detector import Detections, TaxelDetector, default_weights_path
 from skincal.detect.labelling import apply_clicks
+from skincal.detect.networks import VERIFIER_OUTPUTS
 from skincal.detect.training import TrainConfig, save_weights, train
 from skincal.errors import SkincalError
 from skincal.pipeline.detect_jobs import evaluate_frame
@@ -25,6 +26,8 @@ def test_shipped_weights_load_from_the_package(detector):
     # the cascade: candidates below the working threshold, rescored by the verifier
     assert detector.verifier is not None
     assert detector.candidate_threshold < detector.threshold
+    # ... which also moves each candidate onto its pad's centre
+    assert detector.verifier[-1].out_features == VERIFIER_OUTPUTS
     alone = TaxelDetector.load(use_verifier=False)
     assert alone.verifier is None and alone.candidate_threshold == alone.threshold
 
@@ -79,7 +82,6 @@ def test_training_learns_and_weights_round_trip(tmp_path):
 
 
 def test_training_with_a_verifier_saves_and_loads_the_cascade(tmp_path):
-    from skincal.detect.networks import VERIFIER_OUTPUTS
     from skincal.pipeline.detect_jobs import DETECTION_CANDIDATE_THRESHOLD, train_job
     from skincal.pipeline.synth_jobs import synth_cutouts
 

@@ -22,7 +22,10 @@ from skincal.recon.fuse import FusedTaxels
 from skincal.recon.register import ViewRegistration
 
 ANCHORS = ("auto", "prior", "mesh", "poses", "markers", "origin")
-MIN_IDENTIFIED_SHARE = 0.6  # of the modules seen; fewer: the layout is not this part's
+# of the modules seen; fewer: the layout is not this part's. Over the calibration benchmark's
+# 30 calibrations with the right layout the share is 0.94-1.0; torso.ini on the demo part's
+# capture explains 8 of 12 modules (0.67) with the detector shipped now, 6 with the one before
+MIN_IDENTIFIED_SHARE = 0.8
 
 
 @dataclass
