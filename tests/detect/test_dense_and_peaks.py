@@ -117,7 +117,7 @@ def test_log_baseline_finds_drawn_disks():
 
 
 def test_thermal_pads_are_kept_only_among_taxels():
-    from skincal.detect.detector import thermal_among_taxels
+    from skincal.detect.detector import among_taxels
 
     pitch = 12.0
     # a thermal pad with three taxels 0.6 pitches away, one with a single taxel nearby, and
@@ -125,11 +125,11 @@ def test_thermal_pads_are_kept_only_among_taxels():
     around = [(100 + 0.6 * pitch * np.cos(a), 100 + 0.6 * pitch * np.sin(a)) for a in (0, 2, 4)]
     uv = np.array(around + [(300, 300), (100, 100), (305, 300), (500, 100)], float)
     kind = np.array(["taxel"] * 4 + ["thermal"] * 3)
-    keep = thermal_among_taxels(uv, kind, pitch)
+    keep = among_taxels(uv, kind, pitch, "thermal")
     assert keep.tolist() == [True] * 4 + [True, False, False]
     # no taxel detections: no thermal pad either; nothing at all: an empty mask
-    assert not thermal_among_taxels(uv[4:], kind[4:], pitch).any()
-    assert thermal_among_taxels(np.zeros((0, 2)), np.zeros(0, "<U7"), pitch).shape == (0,)
+    assert not among_taxels(uv[4:], kind[4:], pitch, "thermal").any()
+    assert among_taxels(np.zeros((0, 2)), np.zeros(0, "<U7"), pitch, "thermal").shape == (0,)
 
 
 def test_close_points_keep_the_strongest():
@@ -145,7 +145,7 @@ def test_close_points_keep_the_strongest():
 
 
 def test_taxels_need_other_taxels_around():
-    from skincal.detect.detector import taxels_among_taxels
+    from skincal.detect.detector import among_taxels
 
     pitch = 12.0
     # a row of four taxels a pitch apart: the inner ones have 3 others within 2 pitches, the
@@ -153,9 +153,16 @@ def test_taxels_need_other_taxels_around():
     row = [[100.0 + k * pitch, 100.0] for k in range(4)]
     uv = np.array(row + [[300.0, 100.0], [400.0, 100.0]])
     kind = np.array(["taxel"] * 4 + ["thermal", "taxel"])
-    assert taxels_among_taxels(uv, kind, pitch).tolist() == [False, True, True, False, True, False]
-    assert taxels_among_taxels(uv, kind, pitch, min_taxels=2)[:4].all()
+    assert among_taxels(uv, kind, pitch, "taxel").tolist() == [
+        False,
+        True,
+        True,
+        False,
+        True,
+        False,
+    ]
+    assert among_taxels(uv, kind, pitch, "taxel", min_taxels=2)[:4].all()
     # thermal pads do not count as neighbours
     kind_thermal = np.array(["taxel", "thermal", "thermal", "thermal", "thermal", "taxel"])
-    assert not taxels_among_taxels(uv, kind_thermal, pitch, min_taxels=1)[[0, 5]].any()
-    assert taxels_among_taxels(np.zeros((0, 2)), np.zeros(0, "<U7"), pitch).shape == (0,)
+    assert not among_taxels(uv, kind_thermal, pitch, "taxel", min_taxels=1)[[0, 5]].any()
+    assert among_taxels(np.zeros((0, 2)), np.zeros(0, "<U7"), pitch, "taxel").shape == (0,)

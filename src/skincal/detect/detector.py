@@ -23,15 +23,14 @@ DEFAULT_NMS_PX = 4.0
 # NMS radius as a fraction of the pad pitch in pixels: neighbouring pads seen at 60 degrees
 # incidence are half a pitch apart in the image, so the radius must stay well below that
 NMS_PITCH_FRACTION = 0.33
-# a thermal pad sits among taxels: on training-part frames 94 % of the right thermal
-# detections have at least 3 taxel detections within 0.8 pad pitches, 21 % of the wrong ones
-THERMAL_NEIGHBOUR_PITCHES = 0.8
-THERMAL_MIN_NEIGHBOURS = 3
-# a taxel sits in a sheet of taxels: on training-part frames, requiring 3 other taxel
-# detections within 2 pad pitches removed 40 % of the false detections (green clutter, plain
-# textures, where the cascade finds one or two) and no right one
-TAXEL_NEIGHBOUR_PITCHES = 2.0
-TAXEL_MIN_NEIGHBOURS = 3
+# Detections of a kind are kept only with taxel detections around them: kind -> (radius in pad
+# pitches, least count of other taxel detections). A thermal pad sits among its module's
+# taxels (on training-part frames 94 % of the right thermal detections have 3 within 0.8
+# pitches, 21 % of the wrong ones: traces, gaps, clutter). A taxel sits in a sheet of taxels,
+# with several within 2 pitches even at a module's corner; the false detections that pass both
+# networks on clutter and plain green textures come one or two together (requiring 3 removed
+# 40 % of the false detections on training-part frames, and no right one).
+NEIGHBOUR_RULES = {"thermal": (0.8, 3), "taxel": (2.0, 3)}
 
 
 @dataclass(frozen=True)
@@ -132,12 +131,15 @@ def among_taxels(
     kind: np.ndarray,
     pitch_px: float,
     of_kind: str,
-    pitches: float,
-    min_taxels: int,
+    pitches: float | None = None,
+    min_taxels: int | None = None,
 ) -> np.ndarray:
     """(N,) bool: every detection not of ``of_kind``, and those of it with at least
     ``min_taxels`` other taxel detections within ``pitches`` pad pitches (``uv`` (N, 2)
-    pixels, ``kind`` (N,))."""
+    pixels, ``kind`` (N,); defaults from ``NEIGHBOUR_RULES[of_kind]``)."""
+    default_pitches, default_count = NEIGHBOUR_RULES[of_kind]
+    pitches = default_pitches if pitches is None else pitches
+    min_taxels = default_count if min_taxels is None else min_taxels
     keep = np.ones(len(uv), bool)
     tested = np.flatnonzero(kind == of_kind)
     taxels = uv[kind == "taxel"]
@@ -154,37 +156,6 @@ def among_taxels(
     return keep
 
 
-def thermal_among_taxels(
-    uv: np.ndarray,
-    kind: np.ndarray,
-    pitch_px: float,
-    pitches: float = THERMAL_NEIGHBOUR_PITCHES,
-    min_taxels: int = THERMAL_MIN_NEIGHBOURS,
-) -> np.ndarray:
-    """(N,) bool: every taxel, and the thermal pads with at least ``min_taxels`` taxel
-    detections within ``pitches`` pad pitches (``uv`` (N, 2) pixels, ``kind`` (N,)).
-
-    A thermal pad's neighbours in its module are taxels; a thermal-looking spot on a trace,
-    a gap or clutter has few."""
-    return among_taxels(uv, kind, pitch_px, "thermal", pitches, min_taxels)
-
-
-def taxels_among_taxels(
-    uv: np.ndarray,
-    kind: np.ndarray,
-    pitch_px: float,
-    pitches: float = TAXEL_NEIGHBOUR_PITCHES,
-    min_taxels: int = TAXEL_MIN_NEIGHBOURS,
-) -> np.ndarray:
-    """(N,) bool: every thermal pad, and the taxels with at least ``min_taxels`` other taxel
-    detections within ``pitches`` pad pitches.
-
-    A module holds 10 taxels about a pitch apart, so a real taxel has several within two
-    pitches, even at a module's corner; the false detections that pass both networks on
-    clutter and plain green textures come one or two together."""
-    return among_taxels(uv, kind, pitch_px, "taxel", pitches, min_taxels)
-
-
 class TaxelDetector:
     """A trained network, densified, with its gates and peak settings; optionally a verifier
     (``detect.verify``) that rescores the dense pass's taxel candidates on their
@@ -196,9 +167,9 @@ class TaxelDetector:
     first score). A verifier that learnt offsets (``networks.VERIFIER_OUTPUTS``) first moves
     each candidate ``refine_steps`` times to where it says the pad's centre is and scores it
     there; candidates that land on the same pad leave the stronger one. With
-    ``neighbour_rule``, a taxel needs other taxel detections around it
-    (``taxels_among_taxels``). Thermal pads are peaks above ``threshold`` with taxel
-    detections around them (``thermal_among_taxels``).
+    ``neighbour_rule``, a taxel needs other taxel detections around it. Thermal pads are peaks
+    above ``threshold`` with taxel detections around them (``among_taxels``,
+    ``NEIGHBOUR_RULES``).
     """
 
     def __init__(
@@ -385,7 +356,7 @@ class TaxelDetector:
             keep[taxel] = suppress_close(uv[taxel], score[taxel], radius)
             uv, score, kind = uv[keep], score[keep], kind[keep]
         if self.neighbour_rule:
-            keep = taxels_among_taxels(uv, kind, pitch)
+            keep = among_taxels(uv, kind, pitch, "taxel")
             uv, score, kind = uv[keep], score[keep], kind[keep]
-        keep = thermal_among_taxels(uv, kind, pitch)
+        keep = among_taxels(uv, kind, pitch, "thermal")
         return Detections(uv[keep], score[keep], kind[keep])

@@ -115,10 +115,11 @@ def _training_frames(seed: int, scenes: int, parts=TRAINING_PARTS):
             yield frame, truth_frame, capture.intrinsics.fx
 
 
-def _cutout_set(images: list, labels: list, kind: str, size: int) -> Cutouts:
+def _cutout_set(images: list, labels: list, kind: str, size: int, offsets=None) -> Cutouts:
     from skincal.detect.dataset import Cutouts
 
     n = len(images)
+    offset = None if offsets is None else np.array(offsets, np.float32).reshape(n, 2)
     return Cutouts(
         np.array(images, dtype=np.uint8).reshape(n, size, size, 3),
         np.array(labels, np.float32).reshape(n),
@@ -126,6 +127,7 @@ def _cutout_set(images: list, labels: list, kind: str, size: int) -> Cutouts:
         np.full(n, kind),
         np.full(n, "bootstrap"),
         np.full(n, "train"),
+        offset,
     )
 
 
@@ -202,9 +204,7 @@ def verifier_cutouts(
         images += list(patches)
         labels += label[inside].tolist()
         offsets += list(offset[inside])
-    cutouts = _cutout_set(images, labels, "context", WINDOW)
-    cutouts.offset = np.array(offsets, np.float32).reshape(-1, 2)
-    return cutouts
+    return _cutout_set(images, labels, "context", WINDOW, offsets)
 
 
 def frame_scores(detector, frames, thresholds=None) -> np.ndarray:
@@ -243,7 +243,7 @@ def threshold_frames(seed: int, scenes: int = 4) -> list:
 
 def choose_threshold(detector, frames) -> float:
     """The score threshold with the best F1 on ``frames`` (from ``threshold_frames``), on the
-    scores alone: the neighbour rule (``detect.detector.taxels_among_taxels``), a later
+    scores alone: the neighbour rule (``detect.detector.among_taxels``), a later
     stage with its own settings, is off while choosing. (With it on, F1 on these frames is
     flat from 0.45 to 0.6 for the shipped weights, and 0.45 turned a module in the
     calibration benchmark; docs/detector.md.)"""
