@@ -23,6 +23,7 @@ from skincal.model.module_geometry import TRIANGLE_10PAD, ModuleGeometry, PadKin
 
 MATCH_M = 1.6e-3  # a template pad is explained by a detection this close (pitch 6.5 mm)
 MIN_TAXELS = 5  # of 10: a module needs half its taxels seen
+REFINED_TURNS = 4  # placements per anchor pad refitted to their matched pads
 WELL_SEEN_TAXELS = 7  # first pass: modules seen well enough to be grouped around their centre
 THERMAL_WEIGHT = 2.0
 
@@ -86,6 +87,12 @@ def _score_hypotheses(local, local_kind, template, kinds_thermal, angles, centre
         ],
         axis=-1,
     )  # (A, 12, 2)
+    return _match_score(predicted, local, local_kind, kinds_thermal)
+
+
+def _match_score(predicted, local, local_kind, kinds_thermal):
+    """Scores (A,) and matches (A, 12) of predicted pad positions (A, 12, 2) against the local
+    detections ``local`` (K, >= 2) of kinds ``local_kind`` (K,)."""
     d = np.linalg.norm(predicted[:, :, None, :] - local[None, None, :, :2], axis=-1)  # (A, 12, K)
     same_kind = kinds_thermal[:, None] == (local_kind == "thermal")[None, :]
     d = np.where(same_kind[None], d, np.inf)
@@ -193,16 +200,51 @@ def _hypotheses(
             score, match = _score_hypotheses(
                 local, kind[near], template, kinds_thermal, angles, anchor
             )
-            top = int(np.argmax(score))
-            if (match[top][taxel_pads] >= 0).sum() < min_taxels:
+            # the best few turns, each refitted to its pads: placed on one detection, the
+            # right turn can score below a wrong one until the fit removes that pad's error
+            refits = [
+                _refined(
+                    float(score[a]), match[a], local, kind[near], rel, angles[a], kinds_thermal
+                )
+                for a in np.argsort(-score, kind="stable")[:REFINED_TURNS]
+            ]
+            top_score, top_match = max(refits, key=lambda r: r[0])
+            if (top_match[taxel_pads] >= 0).sum() < min_taxels:
                 continue
-            if best is None or score[top] > best[0]:
-                pad_of = np.where(match[top] >= 0, near[np.maximum(match[top], 0)], -1)
-                best = (float(score[top]), int(i), pad_of)
+            if best is None or top_score > best[0]:
+                pad_of = np.where(top_match >= 0, near[np.maximum(top_match, 0)], -1)
+                best = (top_score, int(i), pad_of)
         if best is not None:
             found.append(best)
     found.sort(key=lambda h: -h[0])
     return found
+
+
+def _refined(score, match, local, local_kind, rel, angle, kinds_thermal, rounds: int = 2):
+    """(score, match (12,)) of a placement refitted to the pads it matched: the template is
+    first placed on one detection, whose lifting error (up to ~1.5 mm) shifts every other pad
+    and lowers the score, so that a wrong placement on a better-lifted pad could win; a 2D
+    rigid fit to all matched pads removes that. Kept only where it scores higher. ``local``
+    (K, >= 2) detections in the tangent plane, ``rel`` (12, 2) template offsets from the
+    anchor pad, metres; ``angle`` the placement's turn, radians."""
+    c, s = np.cos(angle), np.sin(angle)
+    predicted = rel[:, :2] @ np.array([[c, s], [-s, c]])
+    for _ in range(rounds):
+        seen = match >= 0
+        if seen.sum() < 3:
+            break
+        source, target = predicted[seen], local[match[seen], :2]
+        # 2D Kabsch: rotation and shift taking the predicted pads onto their detections
+        mu_s, mu_t = source.mean(axis=0), target.mean(axis=0)
+        u, _, vt = np.linalg.svd((source - mu_s).T @ (target - mu_t))
+        d = np.sign(np.linalg.det(u @ vt))
+        R = u @ np.diag([1.0, d]) @ vt
+        moved = (predicted - mu_s) @ R + mu_t
+        new_score, new_match = _match_score(moved[None], local, local_kind, kinds_thermal)
+        if new_score[0] <= score:
+            break
+        score, match, predicted = float(new_score[0]), new_match[0], moved
+    return score, match
 
 
 def _accept(hypotheses, claimed, modules, points, kind, template, kinds_thermal, symmetries):
