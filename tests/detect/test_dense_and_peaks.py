@@ -166,3 +166,11 @@ def test_taxels_need_other_taxels_around():
     kind_thermal = np.array(["taxel", "thermal", "thermal", "thermal", "thermal", "taxel"])
     assert not among_taxels(uv, kind_thermal, pitch, "taxel", min_taxels=1)[[0, 5]].any()
     assert among_taxels(np.zeros((0, 2)), np.zeros(0, "<U7"), pitch, "taxel").shape == (0,)
+
+
+def test_a_weaker_peak_on_the_diagonal_is_a_3x3_maximum():
+    # 5.7 px apart, outside a 4 px NMS disc but inside the 9 x 9 square around it
+    score = blob_image([[20, 20]]) + 0.8 * blob_image([[24, 24]])
+    assert len(find_peaks(score, 0.3, 4.0)) == 1
+    peaks = find_peaks(score, 0.3, 4.0, local_px=3)
+    assert sorted(map(tuple, peaks)) == [(20, 20), (24, 24)]

@@ -279,3 +279,35 @@ def test_detect_drops_taxels_with_few_taxels_around(monkeypatch):
     assert len(found) == 9 and (found.uv[:, 0] < 200).all()
     detector.neighbour_rule = False
     assert len(detector.detect(np.zeros((200, 300, 3), np.uint8))) == 11
+
+
+def test_with_a_verifier_every_3x3_maximum_is_a_candidate(monkeypatch):
+    import torch
+    from torch import nn
+
+    from skincal.detect.networks import build_network
+
+    # two taxel peaks 5.7 px apart on the diagonal, beyond the default 4 px NMS radius: the
+    # dense pass alone keeps the stronger only (the weaker is no maximum of the 9 x 9 square
+    # around it); a verifier that says yes everywhere judges both
+    always = nn.Sequential(nn.Flatten(), nn.Linear(3 * 16 * 16, 2))
+    with torch.no_grad():
+        always[1].weight.zero_()
+        always[1].bias.fill_(5.0)
+    scores = np.zeros((2, 200, 300), np.float32)
+    scores[0, 100, 100], scores[0, 104, 104] = 0.9, 0.8
+    image = np.zeros((200, 300, 3), np.uint8)
+    found = {}
+    for name, verifier in (("alone", None), ("verified", always)):
+        detector = TaxelDetector(
+            build_network("cnn2"),
+            threshold=0.5,
+            gate=None,
+            verifier=verifier,
+            candidate_threshold=0.5,
+            neighbour_rule=False,
+        )
+        monkeypatch.setattr(detector, "score_maps", lambda color, depth=None: (scores, None))
+        found[name] = detector.detect(image).uv
+    assert np.allclose(found["alone"], [[99.5, 99.5]], atol=0.3)
+    assert len(found["verified"]) == 2

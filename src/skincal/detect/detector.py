@@ -31,6 +31,10 @@ NMS_PITCH_FRACTION = 0.33
 # networks on clutter and plain green textures come one or two together (requiring 3 removed
 # 40 % of the false detections on training-part frames, and no right one).
 NEIGHBOUR_RULES = {"thermal": (0.8, 3), "taxel": (2.0, 3)}
+# With a verifier to judge them, a taxel candidate is any 3 x 3 maximum (then no two within
+# the NMS radius): at grazing incidence two pads' scores merge into a ridge, and the weaker pad
+# is no maximum of the square around the NMS disc although it lies outside the disc.
+CANDIDATE_LOCAL_PX = 3
 
 
 @dataclass(frozen=True)
@@ -162,7 +166,8 @@ class TaxelDetector:
     neighbourhood.
 
     Without a verifier a taxel is a peak scoring above ``threshold``. With one, peaks above
-    ``candidate_threshold`` are candidates, and a taxel is a candidate whose mean of the two
+    ``candidate_threshold`` (every 3 x 3 maximum, ``CANDIDATE_LOCAL_PX``) are candidates,
+    and a taxel is a candidate whose mean of the two
     scores is above ``threshold`` (a candidate too near the border for the verifier keeps its
     first score). A verifier that learnt offsets (``networks.VERIFIER_OUTPUTS``) first moves
     each candidate ``refine_steps`` times to where it says the pad's centre is and scores it
@@ -308,10 +313,12 @@ class TaxelDetector:
         pitch = radius / NMS_PITCH_FRACTION
         found = []
         for channel, kind in ((0, "taxel"), (1, "thermal")):
+            candidates = kind == "taxel" and self.verifier is not None
             peaks = find_peaks(
                 scores[channel],
                 self.candidate_threshold if kind == "taxel" else self.threshold,
                 radius * (1.0 if channel == 0 else 0.6),
+                CANDIDATE_LOCAL_PX if candidates else None,
             )
             if not len(peaks):
                 continue

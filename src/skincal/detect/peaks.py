@@ -6,10 +6,15 @@ import numpy as np
 from scipy import ndimage
 
 
-def find_peaks(score: np.ndarray, threshold: float, radius_px: float) -> np.ndarray:
+def find_peaks(
+    score: np.ndarray, threshold: float, radius_px: float, local_px: int | None = None
+) -> np.ndarray:
     """(N, 2) integer (x, y) of local maxima above ``threshold``, no two closer than
-    ``radius_px`` (greedy, highest first). "Nothing found" is an empty (0, 2) array."""
-    size = int(2 * np.ceil(radius_px) + 1)
+    ``radius_px`` (greedy, highest first). A local maximum is the highest pixel of the
+    ``local_px`` square around it (default: the square around the ``radius_px`` disc, so a
+    weaker peak on a stronger one's slope inside that square is not one). "Nothing found" is
+    an empty (0, 2) array."""
+    size = int(2 * np.ceil(radius_px) + 1) if local_px is None else int(local_px)
     local = (score == ndimage.maximum_filter(score, size=size, mode="constant")) & (
         score > threshold
     )
