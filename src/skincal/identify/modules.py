@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from skincal.geometry.fit import fit_rigid
+from skincal.geometry.fit import fit_rigid, fit_rigid_2d
 from skincal.model.module_geometry import TRIANGLE_10PAD, ModuleGeometry, PadKind
 
 MATCH_M = 1.6e-3  # a template pad is explained by a detection this close (pitch 6.5 mm)
@@ -233,13 +233,8 @@ def _refined(score, match, local, local_kind, rel, angle, kinds_thermal, rounds:
         seen = match >= 0
         if seen.sum() < 3:
             break
-        source, target = predicted[seen], local[match[seen], :2]
-        # 2D Kabsch: rotation and shift taking the predicted pads onto their detections
-        mu_s, mu_t = source.mean(axis=0), target.mean(axis=0)
-        u, _, vt = np.linalg.svd((source - mu_s).T @ (target - mu_t))
-        d = np.sign(np.linalg.det(u @ vt))
-        R = u @ np.diag([1.0, d]) @ vt
-        moved = (predicted - mu_s) @ R + mu_t
+        fit = fit_rigid_2d(predicted[seen], local[match[seen], :2])
+        moved = predicted @ fit.rotation.T + fit.translation
         new_score, new_match = _match_score(moved[None], local, local_kind, kinds_thermal)
         if new_score[0] <= score:
             break
