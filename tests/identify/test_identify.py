@@ -112,23 +112,21 @@ def test_pads_of_no_module_give_an_empty_answer(demo):
 
 
 def test_a_placement_off_by_its_anchor_pads_error_is_refitted_to_its_pads():
-    # the template placed on a pad lifted 1.5 mm off (a match needs 1.6 mm): every pad is
-    # matched, but each about 1.5 mm away, so the placement scores little; refitted to the
+    # the template placed on a pad lifted 1.45 mm off (a match needs 1.6 mm): every pad is
+    # matched, but each about 1.45 mm away, so the placement scores little; refitted to the
     # pads it matched it lands on them and scores nearly the 14 of a perfect fit
-    from skincal.identify.modules import _refined, _score_hypotheses
+    from skincal.identify.modules import _match_score, _refined, _turned
 
     geometry = TRIANGLE_10PAD
     thermal = np.array([k.value == "thermal" for k in geometry.kinds])
-    centre = geometry.centre_pad
-    local = np.c_[geometry.offsets_m - geometry.offsets_m[centre], np.zeros(geometry.n_pads)]
     kind = np.array([k.value for k in geometry.kinds])
-    shifted = local.copy()
-    shifted[:, 0] -= 1.45e-3  # every pad, seen from the anchor pad's wrong position
-    shifted[centre] = 0.0
-    angle = np.array([0.0])
-    score, match = _score_hypotheses(shifted, kind, geometry.offsets_m, thermal, angle, centre)
-    assert score[0] < 4.0
+    centre = geometry.centre_pad
     rel = geometry.offsets_m - geometry.offsets_m[centre]
-    refitted, labels = _refined(score[0], match[0], shifted, kind, rel, 0.0, thermal)
+    seen = rel - [1.45e-3, 0.0]  # every pad, seen from the anchor pad's wrong position
+    seen[centre] = 0.0
+    predicted = _turned(rel, np.array([0.0]))
+    score, match = _match_score(predicted, seen, kind, thermal)
+    assert score[0] < 4.0
+    refitted, labels = _refined(score[0], match[0], predicted[0], seen, kind, thermal)
     assert refitted > 13.0
     assert list(labels) == list(range(geometry.n_pads))

@@ -76,18 +76,17 @@ def _tangent_basis(normal: np.ndarray) -> np.ndarray:
     return np.c_[e1, np.cross(normal, e1), normal]
 
 
-def _score_hypotheses(local, local_kind, template, kinds_thermal, angles, centre_pad):
-    """Scores (A,) and matches (A, 12) of template rotations ``angles`` about the centre pad."""
-    rel = template - template[centre_pad]
+def _turned(rel: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """Template offsets ``rel`` (12, 2) from the anchor pad turned by each of ``angles`` (A,)
+    radians: predicted pad positions (A, 12, 2) around the anchor."""
     c, s = np.cos(angles), np.sin(angles)
-    predicted = np.stack(
+    return np.stack(
         [
             c[:, None] * rel[:, 0] - s[:, None] * rel[:, 1],
             s[:, None] * rel[:, 0] + c[:, None] * rel[:, 1],
         ],
         axis=-1,
-    )  # (A, 12, 2)
-    return _match_score(predicted, local, local_kind, kinds_thermal)
+    )
 
 
 def _match_score(predicted, local, local_kind, kinds_thermal):
@@ -197,15 +196,12 @@ def _hypotheses(
                 continue
             observed = np.arctan2(local[ring, 1], local[ring, 0])
             angles = (observed[:, None] - np.arctan2(rel[close, 1], rel[close, 0])[None]).ravel()
-            score, match = _score_hypotheses(
-                local, kind[near], template, kinds_thermal, angles, anchor
-            )
+            predicted = _turned(rel, angles)
+            score, match = _match_score(predicted, local, kind[near], kinds_thermal)
             # the best few turns, each refitted to its pads: placed on one detection, the
             # right turn can score below a wrong one until the fit removes that pad's error
             refits = [
-                _refined(
-                    float(score[a]), match[a], local, kind[near], rel, angles[a], kinds_thermal
-                )
+                _refined(float(score[a]), match[a], predicted[a], local, kind[near], kinds_thermal)
                 for a in np.argsort(-score, kind="stable")[:REFINED_TURNS]
             ]
             top_score, top_match = max(refits, key=lambda r: r[0])
@@ -220,15 +216,13 @@ def _hypotheses(
     return found
 
 
-def _refined(score, match, local, local_kind, rel, angle, kinds_thermal, rounds: int = 2):
+def _refined(score, match, predicted, local, local_kind, kinds_thermal, rounds: int = 2):
     """(score, match (12,)) of a placement refitted to the pads it matched: the template is
     first placed on one detection, whose lifting error (up to ~1.5 mm) shifts every other pad
     and lowers the score, so that a wrong placement on a better-lifted pad could win; a 2D
-    rigid fit to all matched pads removes that. Kept only where it scores higher. ``local``
-    (K, >= 2) detections in the tangent plane, ``rel`` (12, 2) template offsets from the
-    anchor pad, metres; ``angle`` the placement's turn, radians."""
-    c, s = np.cos(angle), np.sin(angle)
-    predicted = rel[:, :2] @ np.array([[c, s], [-s, c]])
+    rigid fit to all matched pads removes that. Kept only where it scores higher.
+    ``predicted`` (12, 2) the placement's pad positions and ``local`` (K, >= 2) the detections,
+    both in the tangent plane, metres."""
     for _ in range(rounds):
         seen = match >= 0
         if seen.sum() < 3:
