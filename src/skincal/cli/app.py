@@ -243,7 +243,9 @@ def synth_capture_command(
     views: int = typer.Option(3, "--views", help="views on an arc around the part"),
     resolution: str = typer.Option("1280x720", "--resolution", help="1280x720, 848x480, 640x480"),
     seed: int = typer.Option(0, "--seed"),
-    style: str = typer.Option("default", "--style", help="default, lab, clutter, glare, dim"),
+    style: str = typer.Option(
+        "default", "--style", help="default, lab, clutter, glare, dim, gloss, mixed"
+    ),
     remount_mm: float = typer.Option(0.0, "--remount-mm", help="rms in-plane shift per module"),
     remount_deg: float = typer.Option(0.0, "--remount-deg", help="rms in-plane rotation"),
     missing: int = typer.Option(0, "--missing", help="modules taken off"),

@@ -57,7 +57,19 @@ STYLES: dict[str, StyleRanges] = {
     "dim": StyleRanges(
         exposure=(0.45, 0.7), read_noise=(2.5, 5.0), shot_noise=(0.05, 0.1), jpeg_probability=0.6
     ),
-    # kept out of the detector's training: its benchmark measures on looks it never saw
+    # broad highlights from a strong lamp beside the camera on glossy soldermask: many pads
+    # clip to white (about 18 % of the visible taxels on training parts, against 5-10 % under
+    # `glare`, whose highlights are sharp and come from the ring light at a high exposure)
+    "gloss": StyleRanges(
+        exposure=(0.85, 1.1),
+        ring_light=(0.7, 1.0),
+        side_light=(0.5, 0.9),
+        specular=(0.25, 0.5),
+        pad_specular=(0.9, 1.5),
+        shininess=(15.0, 55.0),
+    ),
+    # `mixed` and `glare` are kept out of the detector's training: its benchmark measures on
+    # looks it never saw
     "mixed": StyleRanges(
         exposure=(0.7, 1.2),
         specular=(0.2, 0.5),
@@ -70,7 +82,7 @@ STYLES: dict[str, StyleRanges] = {
         jpeg_probability=0.5,
     ),
 }
-TRAINING_STYLES = ("default", "lab", "clutter", "dim")
+TRAINING_STYLES = ("default", "lab", "clutter", "dim", "gloss")
 
 
 @dataclass(frozen=True)
