@@ -39,7 +39,7 @@ test: system-deps $(STAMP)
 demo: system-deps $(STAMP)
 	$(BIN)/skincal demo --out demo-output
 
-# The shipped detector weights, reproduced from the twin (seeded; about 69 minutes on 2 cores).
+# The shipped detector weights, reproduced from the twin (seeded; about 60 minutes on 2 cores).
 weights: $(STAMP)
 	$(BIN)/skincal train --twin --twin-scenes 6 --network cnn4 --optimizer adam \
 	  --schedule cosine --epochs 20 --dense-seeds 3 \
