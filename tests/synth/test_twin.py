@@ -261,3 +261,29 @@ def test_triangle_normals_face_the_reference_and_survive_folded_triangles():
     folded = np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0]], float)  # no area
     normals = triangle_normals(np.stack([flat, flat[::-1], folded]), np.array([0, 0.6, 0.8]))
     np.testing.assert_allclose(normals, [[0, 0, 1], [0, 0, 1], [0, 0.6, 0.8]])
+
+
+def _clipped_share(style: str, seeds=range(4)) -> float:
+    """Share of the visible taxels (incidence <= 60 degrees) of the demo part with a saturated
+    pixel within 2 px of their centre, over ``seeds``."""
+    part = load_part("demo")
+    clipped, seen = 0, 0
+    for seed in seeds:
+        _, truth, views = render_capture(part, 1, (640, 480), seed=seed, style=style)
+        saturated = views[0].saturated
+        for taxel in truth["frames"][0]["visible"]:
+            if taxel["incidence_deg"] > 60:
+                continue
+            u, v = int(round(taxel["u"])), int(round(taxel["v"]))
+            clipped += bool(saturated[max(v - 2, 0) : v + 3, max(u - 2, 0) : u + 3].any())
+            seen += 1
+    return clipped / seen
+
+
+def test_gloss_is_the_training_style_whose_pads_clip():
+    # the detector sees clipped pads in training only through `gloss` (docs/detector.md)
+    from skincal.synth.styles import TRAINING_STYLES
+
+    assert "gloss" in TRAINING_STYLES and "glare" not in TRAINING_STYLES
+    gloss, default = _clipped_share("gloss"), _clipped_share("default")
+    assert gloss > 0.1 and gloss > 3 * default, (gloss, default)
