@@ -68,8 +68,6 @@ STYLES: dict[str, StyleRanges] = {
         pad_specular=(0.9, 1.5),
         shininess=(15.0, 55.0),
     ),
-    # `mixed` and `glare` are kept out of the detector's training: its benchmark measures on
-    # looks it never saw
     "mixed": StyleRanges(
         exposure=(0.7, 1.2),
         specular=(0.2, 0.5),
@@ -82,6 +80,8 @@ STYLES: dict[str, StyleRanges] = {
         jpeg_probability=0.5,
     ),
 }
+# the detector's training looks; `glare` and `mixed` are kept out, so that its benchmark
+# measures on looks it never saw
 TRAINING_STYLES = ("default", "lab", "clutter", "dim", "gloss")
 
 
