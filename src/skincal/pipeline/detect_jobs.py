@@ -244,9 +244,9 @@ def threshold_frames(seed: int, scenes: int = 4) -> list:
 def choose_threshold(detector, frames) -> float:
     """The score threshold with the best F1 on ``frames`` (from ``threshold_frames``), on the
     scores alone: the neighbour rule (``detect.detector.among_taxels``), a later
-    stage with its own settings, is off while choosing. (With it on, F1 on these frames is
-    flat from 0.45 to 0.6 for the shipped weights, and 0.45 turned a module in the
-    calibration benchmark; docs/detector.md.)"""
+    stage with its own settings, is off while choosing. (With it on, F1 on these frames was
+    flat from 0.45 to 0.6 for the weights before the `gloss` ones, and 0.45 turned a module in
+    the calibration benchmark; docs/detector.md.)"""
     detector.neighbour_rule = False
     detector.threshold = min(THRESHOLDS)
     totals = frame_scores(detector, frames)
