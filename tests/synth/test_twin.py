@@ -239,6 +239,22 @@ def test_thermal_cutouts_sit_on_thermal_pads_the_camera_sees(tmp_path, monkeypat
         assert (round(float(row["u"]), 2), round(float(row["v"]), 2)) in seen[0][frame]
 
 
+@pytest.mark.parametrize("name", ["right_forearm", "left_forearm"])
+def test_forearm_skin_lies_on_the_forearm_cad_mesh(icub_data, robot, name):
+    # the README's facts: the URDF module frames sit on the forearm link's mesh; the older
+    # positions files (collapsed and mirrored modules) are not what the twin draws
+    part = load_part(name, robot, icub_data)
+    assert part.model.frame == PARTS[name].link and len(part.model.modules) == 24
+    mesh = robot.link_mesh(PARTS[name].link)
+    distance = np.abs(mesh.nearest.signed_distance(part.model.positions))
+    assert np.median(distance) < 1e-3 and np.percentile(distance, 95) < 3e-3
+    # every module is a whole pad pattern: pads 6.5 mm apart, none collapsed onto another
+    for module in part.model.modules:
+        pads = part.model.positions[part.model.module_ids == module]
+        gaps = np.linalg.norm(pads[:, None] - pads[None], axis=2) + np.eye(len(pads))
+        assert gaps.min() > 3e-3
+
+
 def test_truth_normals_are_unit_vectors_on_every_named_part(icub_data, robot):
     from skincal.synth.skin_sheet import build_skin_sheet
     from skincal.synth.twin import apply_variant

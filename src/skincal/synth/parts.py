@@ -1,9 +1,10 @@
 """Parts the twin can render: a skin model, the shell it lies on, and what is around it.
 
 Named parts: the four leg parts and ``right_foot`` (CAD-based positions files on their links'
-meshes), ``torso`` and the forearms (older files not in a URDF link frame: rendered on a
-surface built through their modules), and ``demo`` (the project's own layout on a cylinder,
-needing nothing from ../shared). Any other part: a positions file or URDF frames plus its
+meshes), the forearms (the URDF's module frames ``l/r_forearm_skin_N`` on the forearm links'
+meshes), ``torso`` (an older file not on its link's mesh: rendered on a surface built through
+its modules), and ``demo`` (the project's own layout on a cylinder, needing nothing from
+../shared). Any other part: a positions file or URDF frames plus its
 ``.ini`` on a link.
 """
 
@@ -30,7 +31,7 @@ INSIDE_M = 2e-3  # taxels deeper than this inside the mesh sit under a cover: re
 class PartSpec:
     name: str
     ini: str | None
-    positions: str | None
+    positions: str | None  # None: the module frames of the URDF's link
     link: str
     surface: str  # "link-mesh", "hull" or "cylinder"
 
@@ -60,10 +61,11 @@ PARTS: dict[str, PartSpec] = {
         ),
         PartSpec("right_foot", "right_foot.ini", "right_foot.txt", "r_foot", "link-mesh"),
         PartSpec("torso", "torso.ini", "torso.txt", "chest", "hull"),
-        PartSpec(
-            "right_forearm", "right_forearm_V2.ini", "right_forearm_V2.txt", "r_forearm", "hull"
-        ),
-        PartSpec("left_forearm", "left_forearm_V2.ini", "left_forearm_V2.txt", "l_forearm", "hull"),
+        # Not the *_forearm_V2.txt files: 12 of their 24 modules are collapsed onto one point
+        # and 10 are mirrored (skincal lint), and a surface built through those rows bulges
+        # out over the modules. The URDF's frames put every module on the forearm's CAD mesh.
+        PartSpec("right_forearm", "right_forearm_V2.ini", None, "r_forearm", "link-mesh"),
+        PartSpec("left_forearm", "left_forearm_V2.ini", None, "l_forearm", "link-mesh"),
         PartSpec("demo", None, None, DEMO_FRAME, "cylinder"),
     )
 }
@@ -160,7 +162,8 @@ def load_part(
                 field="--part",
             )
         ini = Path(data_dir) / "skinGui" / spec.ini
-        positions = Path(data_dir) / "positions" / spec.positions
+        if spec.positions is not None:
+            positions = Path(data_dir) / "positions" / spec.positions
         link = link or spec.link
         surface = spec.surface
     else:
