@@ -30,6 +30,30 @@ from skincal.synth.twin import Variant, render_capture
 
 TEST_STYLES = ("mixed", "glare")
 ONE_BY_ONE_SAMPLE = 3000  # windows timed one at a time; the full count is extrapolated
+# a pad with at least this share of its pixels clipped to white shows nothing of itself
+CLIPPED_PAD_SHARE = 0.9
+
+
+FIGURE_TILES = 24
+CLOSE_UP_PX = 20  # half-width of a close-up, pixels; drawn 4x
+
+
+def close_up(color: np.ndarray, u: float, v: float, detections_uv: np.ndarray):
+    """(160, 160, 3) RGB: 40 px around (u, v), 4x, the true centre in red, detections in
+    green; None near the border."""
+    import cv2
+
+    x, y, h = int(u), int(v), CLOSE_UP_PX
+    if x < h or y < h or x + h > color.shape[1] or y + h > color.shape[0]:
+        return None
+    tile = cv2.resize(
+        color[y - h : y + h, x - h : x + h], None, fx=4, fy=4, interpolation=cv2.INTER_NEAREST
+    ).copy()
+    cv2.circle(tile, (int((u - x + h) * 4), int((v - y + h) * 4)), 6, (255, 0, 0), 1)
+    for du, dv in detections_uv - [x - h, y - h]:
+        if 0 <= du < 2 * h and 0 <= dv < 2 * h:
+            cv2.circle(tile, (int(du * 4), int(dv * 4)), 10, (0, 255, 0), 1)
+    return tile
 
 
 def frames(per_part: int):
@@ -61,6 +85,11 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--frames-per-part", type=int, default=4)
     parser.add_argument("--out", default="benchmarks/results/detector.json")
+    parser.add_argument(
+        "--clipped-misses-figure",
+        default=None,
+        help="PNG of close-ups of missed taxels whose pads are clipped (docs/detector.md)",
+    )
     args = parser.parse_args()
     torch.set_num_threads(os.cpu_count() or 1)
     detector = TaxelDetector.load()
@@ -83,6 +112,9 @@ def main() -> None:
     # matched good, good, matched any, thermal detections, good taken for taxels
     thermal_counts = np.zeros(5)
     miss_causes = {"glare": 0, "grazing": 0, "other": 0}
+    # per style: [visible taxels whose pads are clipped, of them found]
+    clipped = {}
+    close_ups = []
     false_at = {"under 5 px": 0, "5-12 px": 0, "farther": 0}
     for index, (_part, style, frame, seen, intrinsics, view, thermal) in enumerate(
         frames(args.frames_per_part)
@@ -118,6 +150,13 @@ def main() -> None:
         good = [v for v in seen["visible"] if v["incidence_deg"] <= 60]
         pairs = match(found.uv, np.array([[v["u"], v["v"]] for v in good]).reshape(-1, 2))
         missed = set(range(len(good))) - set(pairs[:, 1].astype(int).tolist())
+        for i, v in enumerate(good):
+            pad = view.taxel_mask == v["id"]
+            if pad.any() and view.saturated[pad].mean() >= CLIPPED_PAD_SHARE:
+                clipped.setdefault(style, np.zeros(2))
+                clipped[style] += [1, i not in missed]
+                if i in missed:
+                    close_ups.append(close_up(frame.color, v["u"], v["v"], found.uv))
         for i in missed:
             x, y = int(round(good[i]["u"])), int(round(good[i]["v"]))
             glare = bool(view.saturated[max(0, y - 3) : y + 4, max(0, x - 3) : x + 4].any())
@@ -162,6 +201,17 @@ def main() -> None:
         s: {"recall": v[0] / max(1, v[1]), "precision": v[2] / max(1, v[3])}
         for s, v in by_style.items()
     }
+    # a diagnosis, not the target: recall of the taxels whose pads show in the image at all
+    for s, v in by_style.items():
+        n_clipped, found_clipped = clipped.get(s, np.zeros(2))
+        styles[s]["clipped_pads"] = int(n_clipped)
+        styles[s]["recall_of_unclipped_pads"] = (v[0] - found_clipped) / max(1, v[1] - n_clipped)
+    n_clipped, found_clipped = sum(clipped.values(), np.zeros(2))
+    tp_r, n_good = totals["dense"][:2]
+    results["dense"]["clipped_pads"] = int(n_clipped)
+    results["dense"]["recall_of_unclipped_pads"] = (tp_r - found_clipped) / max(
+        1, n_good - n_clipped
+    )
     speed = {k: float(np.mean(v)) for k, v in timing.items() if v}
     speed["speedup_vs_one_by_one"] = speed["sliding_one_by_one"] / speed["dense"]
     speed["speedup_vs_batched"] = speed["sliding_batched"] / speed["dense"]
@@ -206,9 +256,24 @@ def main() -> None:
         }[method]
         error = "-" if r["median_error_px"] is None else f"{r['median_error_px']:.2f}"
         print(f"| {label} | {r['recall']:.4f} | {r['precision']:.4f} | {error} |")
-    print("\n| style | recall | precision |\n|---|---|---|")
+    print(
+        "\n| style | recall | precision | pads clipped to white | recall of the other pads |"
+        "\n|---|---|---|---|---|"
+    )
     for style, r in styles.items():
-        print(f"| {style} | {r['recall']:.4f} | {r['precision']:.4f} |")
+        print(
+            f"| {style} | {r['recall']:.4f} | {r['precision']:.4f} | {r['clipped_pads']} "
+            f"| {r['recall_of_unclipped_pads']:.4f} |"
+        )
+    r = results["dense"]
+    print(
+        f"| all | {r['recall']:.4f} | {r['precision']:.4f} | {r['clipped_pads']} "
+        f"| {r['recall_of_unclipped_pads']:.4f} |"
+    )
+    print(
+        f"(clipped: at least {CLIPPED_PAD_SHARE:.0%} of the pad's pixels saturated; recall "
+        "counts them, as the target does)"
+    )
     print("\n| per 1280x720 frame | seconds |\n|---|---|")
     print(f"| shipped detector (gates + dense pass + peaks + verifier) | {speed['dense']:.3f} |")
     print(f"| dense pass alone (gates + network + peaks) | {speed['dense_alone']:.3f} |")
@@ -235,6 +300,14 @@ def main() -> None:
     )
     print("false detections, distance to the nearest visible taxel: ", end="")
     print(", ".join(f"{k} {v}" for k, v in false_at.items()))
+    if args.clipped_misses_figure and close_ups:
+        import cv2
+
+        tiles = [t for t in close_ups if t is not None][:FIGURE_TILES]
+        columns = 6
+        rows = [np.hstack(tiles[i : i + columns]) for i in range(0, len(tiles), columns)]
+        rows[-1] = np.pad(rows[-1], ((0, 0), (0, rows[0].shape[1] - rows[-1].shape[1]), (0, 0)))
+        cv2.imwrite(args.clipped_misses_figure, np.vstack(rows)[:, :, ::-1])
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(summary, indent=1))
