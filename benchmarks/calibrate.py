@@ -6,7 +6,9 @@ Cases (3 views, 1280x720, seeds from 90 000 on, never looked at while tuning; th
 ``mixed`` style and ``default``):
 - right lower leg with ``--prior urdf``, as mounted and remounted (every module shifted and
   turned in plane, so the truth differs from every reference file by about 2 mm);
-- upper legs and left lower leg from the 2D layout only, anchored on the link's CAD mesh.
+- upper legs and left lower leg from the 2D layout only, anchored on the link's CAD mesh;
+- the forearms (no target in the issue): the right one remounted with ``--prior urdf``, the
+  left one from the layout only.
 Rows per scene: skincal (all views), skincal on the reference view only, the prior alone (the
 URDF model, what CAD gives), and nearest-neighbour ids after rigid ICP of the fused taxels onto
 the prior. Metrics against the twin's truth over the taxels seen at incidence <= 60 degrees:
@@ -32,7 +34,7 @@ from skincal.identify.prior import nearest_prior_rows, prior_index, register_to_
 from skincal.model.builders import model_from_urdf
 from skincal.model.urdf import RobotDescription, find_icub_data
 from skincal.pipeline.calibrate_jobs import calibrate
-from skincal.synth.parts import load_part
+from skincal.synth.parts import PARTS, load_part
 from skincal.synth.twin import Variant, render_capture
 
 REMOUNT = Variant(remount_mm=1.6, remount_deg=2.0)
@@ -42,6 +44,10 @@ CASES = (
     ("left_leg_upper", None, Variant()),
     ("right_leg_upper", None, Variant()),
     ("left_leg_lower", None, Variant()),
+    # the forearms (no target in the issue; appended, so the cases above keep their seeds):
+    # their twin modules are the URDF's frames, so the prior is only wrong when remounted
+    ("right_forearm", "urdf", REMOUNT),
+    ("left_forearm", None, Variant()),
 )
 STYLES = ("mixed", "default")
 # Scenes from 70 000 on were looked at while developing (tuning); the reported numbers come
@@ -193,9 +199,11 @@ def main() -> None:
                 if data is not None:
                     from skincal.model.positions import read_positions
 
-                    pf = read_positions(data / "positions" / f"{name}.txt")
-                    used = np.flatnonzero(pf.used_rows)
-                    references["positions file"] = (used, pf.positions[used])
+                    spec = PARTS[name]
+                    if spec.positions is not None:  # the forearms' files are in another frame
+                        pf = read_positions(data / "positions" / spec.positions)
+                        used = np.flatnonzero(pf.used_rows)
+                        references["positions file"] = (used, pf.positions[used])
                 row["truth_vs_references_mm"] = reference_differences(
                     all_ids, all_points, references
                 )
