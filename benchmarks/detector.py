@@ -34,6 +34,15 @@ ONE_BY_ONE_SAMPLE = 3000  # windows timed one at a time; the full count is extra
 CLIPPED_PAD_SHARE = 0.9
 
 
+def clipped_share_by_id(taxel_mask: np.ndarray, saturated: np.ndarray) -> dict:
+    """Taxel id -> share of its rendered pad's pixels that are saturated, for every pad in
+    ``taxel_mask`` (H, W) int, -1 where no pad; one pass over the image."""
+    pads = taxel_mask >= 0
+    ids, index = np.unique(taxel_mask[pads], return_inverse=True)
+    share = np.bincount(index, weights=saturated[pads]) / np.bincount(index)
+    return dict(zip(ids.tolist(), share.tolist(), strict=True))
+
+
 FIGURE_TILES = 24
 CLOSE_UP_PX = 20  # half-width of a close-up, pixels; drawn 4x
 
@@ -150,9 +159,9 @@ def main() -> None:
         good = [v for v in seen["visible"] if v["incidence_deg"] <= 60]
         pairs = match(found.uv, np.array([[v["u"], v["v"]] for v in good]).reshape(-1, 2))
         missed = set(range(len(good))) - set(pairs[:, 1].astype(int).tolist())
+        clipped_share = clipped_share_by_id(view.taxel_mask, view.saturated)
         for i, v in enumerate(good):
-            pad = view.taxel_mask == v["id"]
-            if pad.any() and view.saturated[pad].mean() >= CLIPPED_PAD_SHARE:
+            if clipped_share.get(v["id"], 0.0) >= CLIPPED_PAD_SHARE:
                 clipped.setdefault(style, np.zeros(2))
                 clipped[style] += [1, i not in missed]
                 if i in missed:
