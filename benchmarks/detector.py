@@ -4,8 +4,9 @@
         [--out benchmarks/results/detector.json]
 
 Accuracy (recall of visible taxels at incidence <= 60 degrees, precision against all visible
-taxels, median centre error, matching within 3 px) of the shipped detector (dense pass and
-verifier), of its dense pass alone and of the LoG baseline; speed per 1280x720 frame of both,
+taxels, median centre error, matching within 3 px) of the shipped detector (dense pass,
+verifier and the pads clipped by glare), of the same without the clipped pads, of its dense
+pass alone and of the LoG baseline; speed per 1280x720 frame of both,
 of the thesis-style sliding window (each candidate pixel's window through the same network, one
 window at a time) and of the batched sliding window, all in this one run on this machine.
 """
@@ -41,6 +42,29 @@ def clipped_share_by_id(taxel_mask: np.ndarray, saturated: np.ndarray) -> dict:
     ids, index = np.unique(taxel_mask[pads], return_inverse=True)
     share = np.bincount(index, weights=saturated[pads]) / np.bincount(index)
     return dict(zip(ids.tolist(), share.tolist(), strict=True))
+
+
+def false_detection_cause(u: float, v: float, view, visible: list, visible_ids: set) -> str:
+    """Why a false detection at pixel (u, v) is there, first rule that holds: ``glare``
+    (saturated within 3 px, as for missed taxels), ``hidden pad`` (a sliver of a pad whose
+    centre the camera cannot see shows within 4 px: where a module dips under the link's
+    shell, or at the frame's edge), ``grazing``
+    (the nearest visible taxel, within 6 px, is seen at more than 60 degrees), ``off centre``
+    (within 5 px of a visible taxel) or ``other`` (clutter, bare skin)."""
+    x, y = int(round(u)), int(round(v))
+    if view.saturated[max(0, y - 3) : y + 4, max(0, x - 3) : x + 4].any():
+        return "glare"
+    near = view.taxel_mask[max(0, y - 4) : y + 5, max(0, x - 4) : x + 5]
+    if set(np.unique(near[near >= 0]).tolist()) - visible_ids:
+        return "hidden pad"
+    if visible:
+        nearest = min(visible, key=lambda t: (t["u"] - u) ** 2 + (t["v"] - v) ** 2)
+        gap = np.hypot(nearest["u"] - u, nearest["v"] - v)
+        if gap < 6 and nearest["incidence_deg"] > 60:
+            return "grazing"
+        if gap < 5:
+            return "off centre"
+    return "other"
 
 
 FIGURE_TILES = 24
@@ -102,12 +126,14 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(os.cpu_count() or 1)
     detector = TaxelDetector.load()
-    alone = TaxelDetector.load(use_verifier=False)
+    alone = TaxelDetector.load(use_verifier=False, clipped_pads=False)
+    unfilled = TaxelDetector.load(clipped_pads=False)
     warm = np.zeros((720, 1280, 3), np.uint8)
     warm[300:420, 500:700] = (40, 120, 60)
     detector.detect(warm)  # the first call pays torch's one-off start-up
     alone.detect(warm)
-    totals = {m: np.zeros(4) for m in ("dense", "alone", "log")}
+    unfilled.detect(warm)
+    totals = {m: np.zeros(4) for m in ("dense", "unfilled", "alone", "log")}
     errors = {m: [] for m in totals}
     by_style = {}
     timing = {
@@ -125,6 +151,10 @@ def main() -> None:
     clipped = {}
     close_ups = []
     false_at = {"under 5 px": 0, "5-12 px": 0, "farther": 0}
+    false_causes = {
+        s: dict.fromkeys(("glare", "hidden pad", "grazing", "off centre", "other"), 0)
+        for s in TEST_STYLES
+    }
     for index, (_part, style, frame, seen, intrinsics, view, thermal) in enumerate(
         frames(args.frames_per_part)
     ):
@@ -136,7 +166,13 @@ def main() -> None:
         found_alone = alone.detect(frame.color, frame.depth, intrinsics.fx).of_kind("taxel")
         timing["dense_alone"].append(time.perf_counter() - start)
         baseline = log_blobs(frame.color, frame.depth)
-        for method, result in (("dense", found), ("alone", found_alone), ("log", baseline)):
+        found_unfilled = unfilled.detect(frame.color, frame.depth, intrinsics.fx).of_kind("taxel")
+        for method, result in (
+            ("dense", found),
+            ("unfilled", found_unfilled),
+            ("alone", found_alone),
+            ("log", baseline),
+        ):
             tp_r, n_good, tp_p, n_found, err = evaluate_frame(result.uv, seen)
             totals[method] += [tp_r, n_good, tp_p, n_found]
             errors[method] += err
@@ -181,6 +217,10 @@ def main() -> None:
                 np.min(np.linalg.norm(visible_uv - found.uv[i], axis=1)) if len(visible_uv) else 99
             )
             false_at["under 5 px" if gap < 5 else "5-12 px" if gap < 12 else "farther"] += 1
+            cause = false_detection_cause(
+                *found.uv[i], view, seen["visible"], {t["id"] for t in seen["visible"]}
+            )
+            false_causes[style][cause] += 1
         if index < 2:  # the sliding windows are slow: time them on two frames
             mask = detector.gate_mask(frame.color, frame.depth)
             ys, xs = np.nonzero(mask[8:-7, 8:-7])
@@ -242,6 +282,7 @@ def main() -> None:
             "taken_for_taxels": thermal_counts[4] / max(1, thermal_counts[1]),
         },
         "false_detections_by_distance_to_a_taxel": false_at,
+        "false_detections_by_cause": false_causes,
         "network": detector.name,
         "verifier": detector.verifier is not None,
         "thresholds": {
@@ -259,7 +300,8 @@ def main() -> None:
     print("|---|---|---|---|")
     for method, r in results.items():
         label = {
-            "dense": f"{detector.name} dense + verifier (shipped)",
+            "dense": f"{detector.name} dense + verifier + clipped pads (shipped)",
+            "unfilled": f"{detector.name} dense + verifier, without the clipped pads",
             "alone": f"{detector.name} dense pass alone",
             "log": "LoG blobs (baseline)",
         }[method]
@@ -309,6 +351,10 @@ def main() -> None:
     )
     print("false detections, distance to the nearest visible taxel: ", end="")
     print(", ".join(f"{k} {v}" for k, v in false_at.items()))
+    for style, causes in false_causes.items():
+        print(
+            f"false detections under {style}: " + ", ".join(f"{k} {v}" for k, v in causes.items())
+        )
     if args.clipped_misses_figure and close_ups:
         import cv2
 

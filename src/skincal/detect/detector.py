@@ -172,9 +172,11 @@ class TaxelDetector:
     first score). A verifier that learnt offsets (``networks.VERIFIER_OUTPUTS``) first moves
     each candidate ``refine_steps`` times to where it says the pad's centre is and scores it
     there; candidates that land on the same pad leave the stronger one. With
-    ``neighbour_rule``, a taxel needs other taxel detections around it. Thermal pads are peaks
-    above ``threshold`` with taxel detections around them (``among_taxels``,
-    ``NEIGHBOUR_RULES``).
+    ``neighbour_rule``, a taxel needs other taxel detections around it. With ``clipped_pads``,
+    pads a highlight clipped to near white, which the network passes over, are found as
+    bright discs among the other pads (``detect.glare``); their score rises from
+    ``threshold`` at the least contrast accepted towards 1. Thermal pads are peaks above
+    ``threshold`` with taxel detections around them (``among_taxels``, ``NEIGHBOUR_RULES``).
     """
 
     def __init__(
@@ -189,6 +191,7 @@ class TaxelDetector:
         candidate_threshold: float | None = None,
         refine_steps: int = 2,
         neighbour_rule: bool = True,
+        clipped_pads: bool = True,
     ):
 
         from skincal.detect.dense import densify
@@ -204,6 +207,7 @@ class TaxelDetector:
         self._candidate_threshold = candidate_threshold
         self.refine_steps = refine_steps
         self.neighbour_rule = neighbour_rule
+        self.clipped_pads = clipped_pads
 
     @property
     def candidate_threshold(self) -> float:
@@ -365,5 +369,13 @@ class TaxelDetector:
         if self.neighbour_rule:
             keep = among_taxels(uv, kind, pitch, "taxel")
             uv, score, kind = uv[keep], score[keep], kind[keep]
+        if self.clipped_pads:
+            from skincal.detect.glare import MIN_CONTRAST_DN, clipped_pads
+
+            found_uv, contrast = clipped_pads(color, uv, uv[kind == "taxel"], pitch)
+            uv = np.r_[uv, found_uv]
+            rising = 1.0 - MIN_CONTRAST_DN / contrast
+            score = np.r_[score, self.threshold + (1.0 - self.threshold) * rising]
+            kind = np.r_[kind, np.full(len(found_uv), "taxel")]
         keep = among_taxels(uv, kind, pitch, "thermal")
         return Detections(uv[keep], score[keep], kind[keep])
