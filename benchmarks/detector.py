@@ -1,6 +1,6 @@
 """Detector benchmark on twin frames from parts, styles and seeds never used in training.
 
-    .venv/bin/python benchmarks/detector.py [--frames-per-part 4]
+    .venv/bin/python benchmarks/detector.py [--frames-per-part 4] [--seed-base 50000]
         [--out benchmarks/results/detector.json]
 
 Accuracy (recall of visible taxels at incidence <= 60 degrees, precision against all visible
@@ -31,6 +31,7 @@ from skincal.synth.twin import Variant, render_capture
 
 TEST_STYLES = ("mixed", "glare")
 ONE_BY_ONE_SAMPLE = 3000  # windows timed one at a time; the full count is extrapolated
+SLIDING_EVERY = 4  # the sliding windows are timed on every 4th frame: each part's first
 # a pad with at least this share of its pixels clipped to white shows nothing of itself
 CLIPPED_PAD_SHARE = 0.9
 
@@ -89,7 +90,10 @@ def close_up(color: np.ndarray, u: float, v: float, detections_uv: np.ndarray):
     return tile
 
 
-def frames(per_part: int):
+SEED_BASE = 50_000  # the benchmark's frames; another base draws fresh ones, for confirmation
+
+
+def frames(per_part: int, seed_base: int = SEED_BASE):
     for k, name in enumerate(HELD_OUT_PARTS):
         part = load_part(name)
         for j in range(per_part):
@@ -98,7 +102,7 @@ def frames(per_part: int):
                 part,
                 1,
                 (1280, 720),
-                50_000 + 97 * k + j,
+                seed_base + 97 * k + j,
                 style,
                 Variant(remount_mm=0.5, remount_deg=1.0),
             )
@@ -118,6 +122,12 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--frames-per-part", type=int, default=4)
     parser.add_argument("--out", default="benchmarks/results/detector.json")
+    parser.add_argument(
+        "--seed-base",
+        type=int,
+        default=SEED_BASE,
+        help="first scene seed; another value renders fresh frames never looked at",
+    )
     parser.add_argument(
         "--clipped-misses-figure",
         default=None,
@@ -142,6 +152,8 @@ def main() -> None:
         "sliding_one_by_one": [],
         "sliding_batched": [],
         "windows": [],
+        "dense_timed": [],
+        "dense_alone_timed": [],
     }
     glare_misses = []
     # matched good, good, matched any, thermal detections, good taken for taxels
@@ -156,7 +168,7 @@ def main() -> None:
         for s in TEST_STYLES
     }
     for index, (_part, style, frame, seen, intrinsics, view, thermal) in enumerate(
-        frames(args.frames_per_part)
+        frames(args.frames_per_part, args.seed_base)
     ):
         start = time.perf_counter()
         everything = detector.detect(frame.color, frame.depth, intrinsics.fx)
@@ -221,7 +233,11 @@ def main() -> None:
                 *found.uv[i], view, seen["visible"], {t["id"] for t in seen["visible"]}
             )
             false_causes[style][cause] += 1
-        if index < 2:  # the sliding windows are slow: time them on two frames
+        if index % SLIDING_EVERY == 0:  # the sliding windows are slow: time them on a few frames
+            # the speed-ups compare times on the same frames: the gated area, and so every
+            # method's time, varies from frame to frame by 2x and more
+            timing["dense_timed"].append(timing["dense"][-1])
+            timing["dense_alone_timed"].append(timing["dense_alone"][-1])
             mask = detector.gate_mask(frame.color, frame.depth)
             ys, xs = np.nonzero(mask[8:-7, 8:-7])
             positions = np.c_[xs, ys]
@@ -262,13 +278,16 @@ def main() -> None:
         1, n_good - n_clipped
     )
     speed = {k: float(np.mean(v)) for k, v in timing.items() if v}
-    speed["speedup_vs_one_by_one"] = speed["sliding_one_by_one"] / speed["dense"]
-    speed["speedup_vs_batched"] = speed["sliding_batched"] / speed["dense"]
-    speed["dense_alone_speedup_vs_one_by_one"] = speed["sliding_one_by_one"] / speed["dense_alone"]
+    speed["speedup_vs_one_by_one"] = speed["sliding_one_by_one"] / speed["dense_timed"]
+    speed["speedup_vs_batched"] = speed["sliding_batched"] / speed["dense_timed"]
+    speed["dense_alone_speedup_vs_one_by_one"] = (
+        speed["sliding_one_by_one"] / speed["dense_alone_timed"]
+    )
     summary = {
         "parts": HELD_OUT_PARTS,
         "styles": TEST_STYLES,
         "frames": len(timing["dense"]),
+        "seed_base": args.seed_base,
         "cpu_count": os.cpu_count(),
         "accuracy": results,
         "by_style": styles,
@@ -326,13 +345,21 @@ def main() -> None:
         "counts them, as the target does)"
     )
     print("\n| per 1280x720 frame | seconds |\n|---|---|")
-    print(f"| shipped detector (gates + dense pass + peaks + verifier) | {speed['dense']:.3f} |")
+    print(
+        "| shipped detector (gates + dense pass + peaks + verifier + clipped pads) | "
+        f"{speed['dense']:.3f} |"
+    )
     print(f"| dense pass alone (gates + network + peaks) | {speed['dense_alone']:.3f} |")
     print(
         f"| sliding window, one window at a time (thesis; {ONE_BY_ONE_SAMPLE} timed, "
         f"{int(speed['windows'])} windows extrapolated) | {speed['sliding_one_by_one']:.1f} |"
     )
     print(f"| sliding window, batched 4096 | {speed['sliding_batched']:.2f} |")
+    print(
+        f"\n(sliding windows timed on {len(timing['dense_timed'])} of the frames, where the "
+        f"shipped detector took {speed['dense_timed']:.3f} s and the dense pass alone "
+        f"{speed['dense_alone_timed']:.3f} s; the speed-ups compare those)"
+    )
     print(
         f"\nthe shipped detector is {speed['speedup_vs_one_by_one']:.0f}x faster than one-by-one "
         f"(the dense pass alone {speed['dense_alone_speedup_vs_one_by_one']:.0f}x), "

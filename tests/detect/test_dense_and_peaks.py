@@ -47,6 +47,22 @@ def test_peaks_recover_blobs_at_known_subpixel_positions():
         assert np.min(np.linalg.norm(found - c, axis=1)) < 0.12
 
 
+def test_peaks_are_the_local_maxima_of_the_whole_map_and_centres_reach_its_edges():
+    from scipy import ndimage
+
+    rng = np.random.default_rng(3)
+    score = (rng.random((60, 80)) * (rng.random((60, 80)) > 0.8)).astype(np.float32)
+    # the definition, over the whole map (find_peaks searches only the box above threshold)
+    local = (score == ndimage.maximum_filter(score, size=3, mode="constant")) & (score > 0.5)
+    ys, xs = np.nonzero(local)
+    peaks = find_peaks(score, 0.5, 0.5, 3)
+    assert {tuple(p) for p in peaks} == set(zip(xs.tolist(), ys.tolist(), strict=True))
+    # a blob cut by the map's corner: its centroid from the cells inside only
+    corner = blob_image([[0.0, 0.0]])
+    (u, v), *_ = subpixel(corner, np.array([[0, 0]]))
+    assert 0 <= u < 1 and 0 <= v < 1
+
+
 def test_nothing_found_is_an_empty_array():
     peaks = find_peaks(np.zeros((20, 20)), 0.5, 3.0)
     assert peaks.shape == (0, 2)

@@ -49,7 +49,10 @@ def densify(network: nn.Sequential, window: int = WINDOW) -> nn.Sequential:
     channels = 3
     flattened = False
     for layer in network:
-        if isinstance(layer, Normalise | nn.ReLU):
+        if isinstance(layer, nn.ReLU):
+            # in place: the dense pass runs under no_grad, and a full-image copy per layer costs
+            layers.append(nn.ReLU(inplace=True))
+        elif isinstance(layer, Normalise):
             layers.append(layer.__class__())
         elif isinstance(layer, nn.Conv2d):
             if layer.padding not in ((0, 0), 0) or layer.stride not in ((1, 1), 1):

@@ -15,12 +15,16 @@ def find_peaks(
     weaker peak on a stronger one's slope inside that square is not one). "Nothing found" is
     an empty (0, 2) array."""
     size = int(2 * np.ceil(radius_px) + 1) if local_px is None else int(local_px)
-    local = (score == ndimage.maximum_filter(score, size=size, mode="constant")) & (
-        score > threshold
-    )
-    ys, xs = np.nonzero(local)
+    # only the box around the pixels above the threshold: a pixel outside it cannot be higher
+    # than one inside, so the maxima are the same as over the whole map (which is mostly 0)
+    ys, xs = np.nonzero(score > threshold)
     if not len(xs):
         return np.zeros((0, 2), dtype=int)
+    x0, y0 = xs.min(), ys.min()
+    box = score[y0 : ys.max() + 1, x0 : xs.max() + 1]
+    local = (box == ndimage.maximum_filter(box, size=size, mode="constant")) & (box > threshold)
+    ys, xs = np.nonzero(local)
+    ys, xs = ys + y0, xs + x0
     order = np.argsort(-score[ys, xs])
     points = np.c_[xs, ys][order]
     return points[_greedy_suppression(points, radius_px)]
@@ -56,19 +60,22 @@ def suppress_close(uv: np.ndarray, score: np.ndarray, radius_px: float) -> np.nd
 
 
 def subpixel(score: np.ndarray, peaks: np.ndarray, half: int = 2) -> np.ndarray:
-    """Score-weighted centroid over a (2 half + 1)^2 window at each peak -> (N, 2) float."""
+    """Score-weighted centroid over a (2 half + 1)^2 window at each peak -> (N, 2) float.
+
+    Weights are the scores above half the window's highest; window cells past the map's edge
+    weigh nothing."""
     if not len(peaks):
         return np.zeros((0, 2))
     h, w = score.shape
-    out = np.zeros((len(peaks), 2))
-    for k, (x, y) in enumerate(peaks):
-        x0, x1 = max(0, x - half), min(w, x + half + 1)
-        y0, y1 = max(0, y - half), min(h, y + half + 1)
-        patch = score[y0:y1, x0:x1]
-        weights = np.clip(patch - 0.5 * patch.max(), 0, None)
-        yy, xx = np.mgrid[y0:y1, x0:x1]
-        total = weights.sum()
-        out[k] = (
-            (x, y) if total <= 0 else ((weights * xx).sum() / total, (weights * yy).sum() / total)
-        )
-    return out
+    offsets = np.arange(-half, half + 1)
+    xx = peaks[:, 0, None, None] + offsets[None, None, :]  # (N, 1, K)
+    yy = peaks[:, 1, None, None] + offsets[None, :, None]  # (N, K, 1)
+    inside = (xx >= 0) & (xx < w) & (yy >= 0) & (yy < h)  # (N, K, K)
+    patch = np.where(inside, score[np.clip(yy, 0, h - 1), np.clip(xx, 0, w - 1)], -np.inf)
+    weights = np.clip(patch - 0.5 * patch.max(axis=(1, 2), keepdims=True), 0, None)
+    weights = np.where(inside, weights, 0.0)
+    total = weights.sum(axis=(1, 2))
+    safe = np.where(total > 0, total, 1.0)
+    u = (weights * xx).sum(axis=(1, 2)) / safe
+    v = (weights * yy).sum(axis=(1, 2)) / safe
+    return np.where((total > 0)[:, None], np.c_[u, v], peaks.astype(float))
