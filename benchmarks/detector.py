@@ -32,7 +32,7 @@ from skincal.synth.twin import Variant, render_capture
 TEST_STYLES = ("mixed", "glare")
 ONE_BY_ONE_SAMPLE = 3000  # windows timed one at a time; the full count is extrapolated
 SLIDING_EVERY = 4  # the sliding windows are timed on every 4th frame: each part's first
-# a pad with at least this share of its pixels clipped to white shows nothing of itself
+# a pad counts as clipped to white with at least this share of its pixels saturated
 CLIPPED_PAD_SHARE = 0.9
 
 
@@ -45,26 +45,31 @@ def clipped_share_by_id(taxel_mask: np.ndarray, saturated: np.ndarray) -> dict:
     return dict(zip(ids.tolist(), share.tolist(), strict=True))
 
 
-def false_detection_cause(u: float, v: float, view, visible: list, visible_ids: set) -> str:
+def saturated_near(view, u: float, v: float, px: int = 3) -> bool:
+    """A saturated pixel of the rendered ``view`` within ``px`` of pixel (u, v): glare."""
+    x, y = int(round(u)), int(round(v))
+    return bool(view.saturated[max(0, y - px) : y + px + 1, max(0, x - px) : x + px + 1].any())
+
+
+def false_detection_cause(
+    u: float, v: float, view, visible_ids: set, nearest: dict | None, gap: float
+) -> str:
     """Why a false detection at pixel (u, v) is there, first rule that holds: ``glare``
     (saturated within 3 px, as for missed taxels), ``hidden pad`` (a sliver of a pad whose
     centre the camera cannot see shows within 4 px: where a module dips under the link's
-    shell, or at the frame's edge), ``grazing``
-    (the nearest visible taxel, within 6 px, is seen at more than 60 degrees), ``off centre``
-    (within 5 px of a visible taxel) or ``other`` (clutter, bare skin)."""
-    x, y = int(round(u)), int(round(v))
-    if view.saturated[max(0, y - 3) : y + 4, max(0, x - 3) : x + 4].any():
+    shell, or at the frame's edge), ``grazing`` (the nearest visible taxel, ``nearest`` at
+    ``gap`` px, lies within 6 px and is seen at more than 60 degrees), ``off centre`` (within
+    5 px of a visible taxel) or ``other`` (clutter, bare skin)."""
+    if saturated_near(view, u, v):
         return "glare"
+    x, y = int(round(u)), int(round(v))
     near = view.taxel_mask[max(0, y - 4) : y + 5, max(0, x - 4) : x + 5]
     if set(np.unique(near[near >= 0]).tolist()) - visible_ids:
         return "hidden pad"
-    if visible:
-        nearest = min(visible, key=lambda t: (t["u"] - u) ** 2 + (t["v"] - v) ** 2)
-        gap = np.hypot(nearest["u"] - u, nearest["v"] - v)
-        if gap < 6 and nearest["incidence_deg"] > 60:
-            return "grazing"
-        if gap < 5:
-            return "off centre"
+    if nearest is not None and gap < 6 and nearest["incidence_deg"] > 60:
+        return "grazing"
+    if nearest is not None and gap < 5:
+        return "off centre"
     return "other"
 
 
@@ -152,8 +157,6 @@ def main() -> None:
         "sliding_one_by_one": [],
         "sliding_batched": [],
         "windows": [],
-        "dense_timed": [],
-        "dense_alone_timed": [],
     }
     glare_misses = []
     # matched good, good, matched any, thermal detections, good taken for taxels
@@ -215,8 +218,7 @@ def main() -> None:
                 if i in missed:
                     close_ups.append(close_up(frame.color, v["u"], v["v"], found.uv))
         for i in missed:
-            x, y = int(round(good[i]["u"])), int(round(good[i]["v"]))
-            glare = bool(view.saturated[max(0, y - 3) : y + 4, max(0, x - 3) : x + 4].any())
+            glare = saturated_near(view, good[i]["u"], good[i]["v"])
             glare_misses.append(glare)
             miss_causes[
                 "glare" if glare else "grazing" if good[i]["incidence_deg"] > 45 else "other"
@@ -224,20 +226,16 @@ def main() -> None:
         # where false detections are: how far from the nearest visible taxel
         visible_uv = np.array([[v["u"], v["v"]] for v in seen["visible"]]).reshape(-1, 2)
         right = set(match(found.uv, visible_uv)[:, 0].astype(int).tolist())
+        visible_ids = {t["id"] for t in seen["visible"]}
         for i in set(range(len(found))) - right:
-            gap = (
-                np.min(np.linalg.norm(visible_uv - found.uv[i], axis=1)) if len(visible_uv) else 99
-            )
+            nearest, gap = None, 99.0
+            if len(visible_uv):
+                distances = np.linalg.norm(visible_uv - found.uv[i], axis=1)
+                nearest, gap = seen["visible"][int(np.argmin(distances))], float(distances.min())
             false_at["under 5 px" if gap < 5 else "5-12 px" if gap < 12 else "farther"] += 1
-            cause = false_detection_cause(
-                *found.uv[i], view, seen["visible"], {t["id"] for t in seen["visible"]}
-            )
+            cause = false_detection_cause(*found.uv[i], view, visible_ids, nearest, gap)
             false_causes[style][cause] += 1
         if index % SLIDING_EVERY == 0:  # the sliding windows are slow: time them on a few frames
-            # the speed-ups compare times on the same frames: the gated area, and so every
-            # method's time, varies from frame to frame by 2x and more
-            timing["dense_timed"].append(timing["dense"][-1])
-            timing["dense_alone_timed"].append(timing["dense_alone"][-1])
             mask = detector.gate_mask(frame.color, frame.depth)
             ys, xs = np.nonzero(mask[8:-7, 8:-7])
             positions = np.c_[xs, ys]
@@ -278,6 +276,10 @@ def main() -> None:
         1, n_good - n_clipped
     )
     speed = {k: float(np.mean(v)) for k, v in timing.items() if v}
+    # the speed-ups compare times on the frames the sliding windows were timed on: the gated
+    # area, and so every method's time, varies from frame to frame by 2x and more
+    speed["dense_timed"] = float(np.mean(timing["dense"][::SLIDING_EVERY]))
+    speed["dense_alone_timed"] = float(np.mean(timing["dense_alone"][::SLIDING_EVERY]))
     speed["speedup_vs_one_by_one"] = speed["sliding_one_by_one"] / speed["dense_timed"]
     speed["speedup_vs_batched"] = speed["sliding_batched"] / speed["dense_timed"]
     speed["dense_alone_speedup_vs_one_by_one"] = (
@@ -356,7 +358,7 @@ def main() -> None:
     )
     print(f"| sliding window, batched 4096 | {speed['sliding_batched']:.2f} |")
     print(
-        f"\n(sliding windows timed on {len(timing['dense_timed'])} of the frames, where the "
+        f"\n(sliding windows timed on {len(timing['windows'])} of the frames, where the "
         f"shipped detector took {speed['dense_timed']:.3f} s and the dense pass alone "
         f"{speed['dense_alone_timed']:.3f} s; the speed-ups compare those)"
     )

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from skincal.detect import glare
 from skincal.detect.filters import RGB_THESIS, ColorGate, candidate_mask, depth_range_auto
 from skincal.detect.peaks import find_peaks, subpixel, suppress_close
 from skincal.errors import SkincalError
@@ -370,11 +371,9 @@ class TaxelDetector:
             keep = among_taxels(uv, kind, pitch, "taxel")
             uv, score, kind = uv[keep], score[keep], kind[keep]
         if self.clipped_pads:
-            from skincal.detect.glare import MIN_CONTRAST_DN, clipped_pads
-
-            found_uv, contrast = clipped_pads(color, uv, uv[kind == "taxel"], pitch)
+            found_uv, contrast = glare.clipped_pads(color, uv, uv[kind == "taxel"], pitch)
             uv = np.r_[uv, found_uv]
-            rising = 1.0 - MIN_CONTRAST_DN / contrast
+            rising = 1.0 - glare.MIN_CONTRAST_DN / contrast
             score = np.r_[score, self.threshold + (1.0 - self.threshold) * rising]
             kind = np.r_[kind, np.full(len(found_uv), "taxel")]
         keep = among_taxels(uv, kind, pitch, "thermal")

@@ -21,15 +21,13 @@ class ColorGate:
 
     def mask(self, color: np.ndarray) -> np.ndarray:
         """(H, W) bool of pixels inside the box."""
+        import cv2
+
         image = np.ascontiguousarray(color)
         if self.space == "hsv":
-            import cv2
-
             image = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
         elif self.space != "rgb":
             raise SkincalError(f"unknown colour space '{self.space}' (rgb or hsv)", field="space")
-        import cv2
-
         # cv2.inRange is the same inclusive box test as numpy's, ~10x faster on a frame
         return cv2.inRange(image, self.low, self.high) > 0
 

@@ -116,13 +116,25 @@ def clipped_pads(
 def roundness(smooth: np.ndarray, points: np.ndarray) -> np.ndarray:
     """(N,) the smaller over the larger principal curvature of ``smooth`` (H, W) float32 at
     integer ``points`` (N, 2) (x, y), where both curve the same way (a blob); 0 elsewhere (a
-    ridge, a saddle)."""
-    import cv2
+    ridge, a saddle). The curvatures are OpenCV's 3 x 3 Sobel second derivatives, taken at the
+    points only (edges mirrored as ``cv2.Sobel`` does, BORDER_REFLECT_101)."""
+    h, w = smooth.shape
 
-    x, y = points[:, 0], points[:, 1]
-    dxx = cv2.Sobel(smooth, cv2.CV_32F, 2, 0, ksize=3)[y, x]
-    dyy = cv2.Sobel(smooth, cv2.CV_32F, 0, 2, ksize=3)[y, x]
-    dxy = cv2.Sobel(smooth, cv2.CV_32F, 1, 1, ksize=3)[y, x]
+    def around(index, size):  # (N, 3) the index and its two neighbours, mirrored at the edges
+        near = index[:, None] + np.array([-1, 0, 1])
+        near = np.abs(near)
+        return np.where(near > size - 1, 2 * (size - 1) - near, near)
+
+    rows, cols = around(points[:, 1], h), around(points[:, 0], w)
+    patch = smooth[rows[:, :, None], cols[:, None, :]].astype(np.float32)  # (N, 3, 3) [y, x]
+    second, smoothing, first = (
+        np.array([1, -2, 1], np.float32),
+        np.array([1, 2, 1], np.float32),
+        np.array([-1, 0, 1], np.float32),
+    )
+    dxx = np.einsum("nij,i,j->n", patch, smoothing, second)
+    dyy = np.einsum("nij,i,j->n", patch, second, smoothing)
+    dxy = np.einsum("nij,i,j->n", patch, first, first)
     half_trace = (dxx + dyy) / 2
     spread = np.sqrt(((dxx - dyy) / 2) ** 2 + dxy**2)
     small, large = np.abs(half_trace) - spread, np.abs(half_trace) + spread
