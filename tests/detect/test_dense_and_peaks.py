@@ -27,6 +27,9 @@ def test_dense_pass_equals_sliding_window(name):
     scale = max(1.0, np.abs(batched).max())
     np.testing.assert_allclose(dense.reshape(2, -1).T, batched, atol=1e-4 * scale)
     np.testing.assert_allclose(one_by_one, batched[:50], atol=1e-4 * scale)
+    # in bands of 16 rows (the least a band holds), the pass gives the same logits
+    banded = dense_logits(densify(network), image, band_bytes=1)
+    np.testing.assert_allclose(banded.reshape(2, -1).T, batched, atol=1e-4 * scale)
 
 
 def blob_image(centres, shape=(60, 80), sigma=1.6):

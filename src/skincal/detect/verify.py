@@ -68,7 +68,8 @@ def verifier_outputs(
     score = np.full(len(inside), np.nan)
     offset = np.full((len(inside), 2), np.nan)
     if len(patches):
-        x = torch.from_numpy(patches.transpose(0, 3, 1, 2).copy()).float()
+        # channels last, the cutouts' own layout: the convolutions run faster on it
+        x = torch.from_numpy(patches).permute(0, 3, 1, 2).float()
         with torch.no_grad():
             logits = network(x)
         score[inside] = torch.sigmoid(logits[:, 0]).numpy()
