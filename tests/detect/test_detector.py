@@ -311,3 +311,39 @@ def test_with_a_verifier_every_3x3_maximum_is_a_candidate(monkeypatch):
         found[name] = detector.detect(image).uv
     assert np.allclose(found["alone"], [[99.5, 99.5]], atol=0.3)
     assert len(found["verified"]) == 2
+
+
+def test_a_candidate_the_verifier_cannot_see_needs_the_dense_pass_alones_threshold(monkeypatch):
+    import torch
+    from torch import nn
+
+    from skincal.detect.networks import build_network
+
+    # two candidates scoring 0.7: one in the middle, which a verifier saying yes judges, and
+    # one 3 px from the border, past its window (2.5 pitches wide): that one has the dense
+    # score alone, which passes the cascade's threshold (0.5) but not the dense pass alone's
+    always = nn.Sequential(nn.Flatten(), nn.Linear(3 * 16 * 16, 2))
+    with torch.no_grad():
+        always[1].weight.zero_()
+        always[1].bias.fill_(5.0)
+    scores = np.zeros((2, 200, 300), np.float32)
+    scores[0, 100, 150], scores[0, 3, 150] = 0.7, 0.7
+    image = np.zeros((200, 300, 3), np.uint8)
+    kept = {}
+    for alone in (None, 0.75):
+        detector = TaxelDetector(
+            build_network("cnn2"),
+            threshold=0.5,
+            gate=None,
+            verifier=always,
+            candidate_threshold=0.5,
+            neighbour_rule=False,
+            clipped_pads=False,
+            unverified_threshold=alone,
+        )
+        monkeypatch.setattr(detector, "score_maps", lambda color, depth=None: (scores, None))
+        kept[alone] = detector.detect(image).uv
+    assert len(kept[None]) == 2
+    assert np.allclose(kept[0.75], [[149.5, 99.5]], atol=0.3)
+    shipped = TaxelDetector.load()
+    assert shipped.unverified_threshold > shipped.threshold

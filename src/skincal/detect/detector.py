@@ -168,9 +168,10 @@ class TaxelDetector:
 
     Without a verifier a taxel is a peak scoring above ``threshold``. With one, peaks above
     ``candidate_threshold`` (every 3 x 3 maximum, ``CANDIDATE_LOCAL_PX``) are candidates,
-    and a taxel is a candidate whose mean of the two
-    scores is above ``threshold`` (a candidate too near the border for the verifier keeps its
-    first score). A verifier that learnt offsets (``networks.VERIFIER_OUTPUTS``) first moves
+    and a taxel is a candidate whose mean of the two scores is above ``threshold`` (a
+    candidate too near the border for the verifier keeps its first score and must pass
+    ``unverified_threshold``, the dense pass alone's). A verifier that learnt offsets
+    (``networks.VERIFIER_OUTPUTS``) first moves
     each candidate ``refine_steps`` times to where it says the pad's centre is and scores it
     there; candidates that land on the same pad leave the stronger one. With
     ``neighbour_rule``, a taxel needs other taxel detections around it. With ``clipped_pads``,
@@ -193,6 +194,7 @@ class TaxelDetector:
         refine_steps: int = 2,
         neighbour_rule: bool = True,
         clipped_pads: bool = True,
+        unverified_threshold: float | None = None,
     ):
 
         from skincal.detect.dense import densify
@@ -209,6 +211,7 @@ class TaxelDetector:
         self.refine_steps = refine_steps
         self.neighbour_rule = neighbour_rule
         self.clipped_pads = clipped_pads
+        self._unverified_threshold = unverified_threshold
 
     @property
     def candidate_threshold(self) -> float:
@@ -216,6 +219,15 @@ class TaxelDetector:
         if self.verifier is None or self._candidate_threshold is None:
             return self.threshold
         return self._candidate_threshold
+
+    @property
+    def unverified_threshold(self) -> float:
+        """The threshold for a taxel candidate too near the border for the verifier's window:
+        it has the dense pass's score alone, so it is judged as the dense pass alone is
+        (``threshold`` where no other is given)."""
+        if self._unverified_threshold is None:
+            return self.threshold
+        return self._unverified_threshold
 
     @classmethod
     def load(cls, path: str | Path | None = None, **kwargs) -> TaxelDetector:
@@ -255,6 +267,8 @@ class TaxelDetector:
                 ) from None
             kwargs["verifier"] = verifier
             kwargs.setdefault("candidate_threshold", float(meta["candidate_threshold"]))
+            if "threshold_without_verifier" in meta:
+                kwargs.setdefault("unverified_threshold", float(meta["threshold_without_verifier"]))
         gate = meta.get("color_gate")
         if gate is not None and "gate" not in kwargs:
             kwargs["gate"] = ColorGate(gate["space"], tuple(gate["low"]), tuple(gate["high"]))
@@ -348,6 +362,7 @@ class TaxelDetector:
                     keep[i] = False
         uv, score, kind = uv[keep], score[keep], kind[keep]
         moved = False
+        unverified = np.zeros(len(uv), bool)
         if self.verifier is not None:
             from skincal.detect.verify import refine_candidates
 
@@ -359,7 +374,9 @@ class TaxelDetector:
             uv, score = uv.copy(), score.copy()
             uv[taxel] = refined
             score[taxel] = np.where(np.isnan(second), score[taxel], (score[taxel] + second) / 2)
-        keep = score > self.threshold
+            unverified[taxel] = np.isnan(second)
+        # a candidate past the verifier's reach has the dense pass's score alone
+        keep = score > np.where(unverified, self.unverified_threshold, self.threshold)
         uv, score, kind = uv[keep], score[keep], kind[keep]
         if moved:
             # candidates moved onto the same pad: the stronger one stays
