@@ -7,7 +7,12 @@ import pytest
 import torch
 
 from skincal.detect.dataset import load_cutouts
-from skincal.detect.detector import Detections, TaxelDetector, default_weights_path
+from skincal.detect.detector import (
+    SURE_DENSE_SCORE,
+    Detections,
+    TaxelDetector,
+    default_weights_path,
+)
 from skincal.detect.labelling import apply_clicks
 from skincal.detect.networks import VERIFIER_OUTPUTS
 from skincal.detect.training import TrainConfig, save_weights, train
@@ -347,3 +352,37 @@ def test_a_candidate_the_verifier_cannot_see_needs_the_dense_pass_alones_thresho
     assert np.allclose(kept[0.75], [[149.5, 99.5]], atol=0.3)
     shipped = TaxelDetector.load()
     assert shipped.unverified_threshold > shipped.threshold
+
+
+def test_a_candidate_the_dense_pass_is_sure_of_survives_the_verifiers_veto(monkeypatch):
+    import torch
+    from torch import nn
+
+    from skincal.detect.networks import build_network
+
+    # a verifier that says no everywhere; candidates scoring 0.99 and 0.9 in the dense pass:
+    # the first is sure enough (SURE_DENSE_SCORE) to stay, unless the veto is unlimited
+    never = nn.Sequential(nn.Flatten(), nn.Linear(3 * 16 * 16, 2))
+    with torch.no_grad():
+        never[1].weight.zero_()
+        never[1].bias.fill_(-5.0)
+    scores = np.zeros((2, 200, 300), np.float32)
+    scores[0, 100, 100], scores[0, 100, 200] = 0.99, 0.9
+    image = np.zeros((200, 300, 3), np.uint8)
+    kept = {}
+    for sure in (SURE_DENSE_SCORE, None):
+        detector = TaxelDetector(
+            build_network("cnn2"),
+            threshold=0.6,
+            gate=None,
+            verifier=never,
+            candidate_threshold=0.2,
+            neighbour_rule=False,
+            clipped_pads=False,
+            sure_threshold=sure,
+        )
+        monkeypatch.setattr(detector, "score_maps", lambda color, depth=None: (scores, None))
+        kept[sure] = detector.detect(image)
+    assert np.allclose(kept[SURE_DENSE_SCORE].uv, [[99.5, 99.5]], atol=0.3)
+    assert np.isclose(kept[SURE_DENSE_SCORE].score[0], 0.99)
+    assert len(kept[None]) == 0

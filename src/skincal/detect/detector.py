@@ -36,6 +36,11 @@ NEIGHBOUR_RULES = {"thermal": (0.8, 3), "taxel": (2.0, 3)}
 # the NMS radius): at grazing incidence two pads' scores merge into a ridge, and the weaker pad
 # is no maximum of the square around the NMS disc although it lies outside the disc.
 CANDIDATE_LOCAL_PX = 3
+# The verifier's veto is limited: a candidate the dense pass scores at least this high is a
+# taxel whatever the verifier says. The verifier rejects some plainly visible pads in module
+# colours the training styles lack (the `mixed` style's); on the tuning frames 0.98 kept one
+# more taxel and no false detection, 0.95 two more and four false ones.
+SURE_DENSE_SCORE = 0.98
 
 
 @dataclass(frozen=True)
@@ -170,7 +175,9 @@ class TaxelDetector:
     ``candidate_threshold`` (every 3 x 3 maximum, ``CANDIDATE_LOCAL_PX``) are candidates,
     and a taxel is a candidate whose mean of the two scores is above ``threshold`` (a
     candidate too near the border for the verifier keeps its first score and must pass
-    ``unverified_threshold``, the dense pass alone's). A verifier that learnt offsets
+    ``unverified_threshold``, the dense pass alone's); one the dense pass scores at least
+    ``sure_threshold`` is a taxel whatever the verifier says, with the higher of the two
+    (``None``: the verifier always has its say). A verifier that learnt offsets
     (``networks.VERIFIER_OUTPUTS``) first moves
     each candidate ``refine_steps`` times to where it says the pad's centre is and scores it
     there; candidates that land on the same pad leave the stronger one. With
@@ -195,6 +202,7 @@ class TaxelDetector:
         neighbour_rule: bool = True,
         clipped_pads: bool = True,
         unverified_threshold: float | None = None,
+        sure_threshold: float | None = SURE_DENSE_SCORE,
     ):
 
         from skincal.detect.dense import densify
@@ -212,6 +220,7 @@ class TaxelDetector:
         self.neighbour_rule = neighbour_rule
         self.clipped_pads = clipped_pads
         self._unverified_threshold = unverified_threshold
+        self.sure_threshold = sure_threshold
 
     @property
     def candidate_threshold(self) -> float:
@@ -373,7 +382,13 @@ class TaxelDetector:
             moved = bool(np.any(refined != uv[taxel]))
             uv, score = uv.copy(), score.copy()
             uv[taxel] = refined
-            score[taxel] = np.where(np.isnan(second), score[taxel], (score[taxel] + second) / 2)
+            first = score[taxel]
+            combined = np.where(np.isnan(second), first, (first + second) / 2)
+            if self.sure_threshold is not None:
+                combined = np.where(
+                    first >= self.sure_threshold, np.maximum(combined, first), combined
+                )
+            score[taxel] = combined
             unverified[taxel] = np.isnan(second)
         # a candidate past the verifier's reach has the dense pass's score alone
         keep = score > np.where(unverified, self.unverified_threshold, self.threshold)

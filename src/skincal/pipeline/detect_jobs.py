@@ -243,11 +243,15 @@ def threshold_frames(seed: int, scenes: int = 4) -> list:
 
 def choose_threshold(detector, frames) -> float:
     """The score threshold with the best F1 on ``frames`` (from ``threshold_frames``), on the
-    scores alone: the neighbour rule (``detect.detector.among_taxels``), a later
-    stage with its own settings, is off while choosing. (With it on, F1 on these frames was
-    flat from 0.45 to 0.6 for the weights before the `gloss` ones, and 0.45 turned a module in
-    the calibration benchmark; docs/detector.md.)"""
+    scores alone: the stages with their own settings are off while choosing, as they were
+    when the shipped weights were made: the neighbour rule (``detect.detector.among_taxels``),
+    the clipped pads (``detect.glare``) and the dense pass's sure candidates
+    (``SURE_DENSE_SCORE``). (With the neighbour rule on, F1 on these frames was flat from 0.45
+    to 0.6 for the weights before the `gloss` ones, and 0.45 turned a module in the
+    calibration benchmark; docs/detector.md.)"""
     detector.neighbour_rule = False
+    detector.clipped_pads = False
+    detector.sure_threshold = None
     detector.threshold = min(THRESHOLDS)
     totals = frame_scores(detector, frames)
     recall = totals[:, 0] / np.maximum(totals[:, 1], 1)
