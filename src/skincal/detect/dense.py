@@ -113,8 +113,8 @@ def image_tensor(image: np.ndarray, channels_last: bool = False) -> torch.Tensor
 
 
 # the dense pass runs over bands of rows whose widest feature map stays under this many
-# bytes: a larger tensor is a fresh mmap from glibc's malloc every time, and faulting its pages
-# in cost a third of the pass (2 cores); bands re-use heap memory and stay nearer the caches
+# bytes: glibc's malloc serves every block over 32 MB by a fresh mmap, and faulting its pages
+# in cost 35-50 % of the pass on 2 cores; bands re-use heap memory and stay nearer the caches
 BAND_BYTES = 24_000_000
 
 

@@ -37,8 +37,8 @@ NEIGHBOUR_RULES = {"thermal": (0.8, 3), "taxel": (2.0, 3)}
 # is no maximum of the square around the NMS disc although it lies outside the disc.
 CANDIDATE_LOCAL_PX = 3
 # The verifier's veto is limited: a candidate the dense pass scores at least this high is a
-# taxel whatever the verifier says. The verifier rejects some plainly visible pads in module
-# colours the training styles lack (the `mixed` style's); on the tuning frames 0.98 kept one
+# taxel whatever the verifier says. The verifier rejects some plainly visible pads on brightly
+# lit modules under `mixed`, a look it was not trained on; on the tuning frames 0.98 kept one
 # more taxel and no false detection, 0.95 two more and four false ones.
 SURE_DENSE_SCORE = 0.98
 
