@@ -286,68 +286,63 @@ def test_detect_drops_taxels_with_few_taxels_around(monkeypatch):
     assert len(detector.detect(np.zeros((200, 300, 3), np.uint8))) == 11
 
 
-def test_with_a_verifier_every_3x3_maximum_is_a_candidate(monkeypatch):
+def constant_verifier(logit: float):
+    """A verifier whose taxel logit is ``logit`` for every window (yes: +5, no: -5)."""
     import torch
     from torch import nn
 
+    verifier = nn.Sequential(nn.Flatten(), nn.Linear(3 * 16 * 16, 2))
+    with torch.no_grad():
+        verifier[1].weight.zero_()
+        verifier[1].bias.fill_(logit)
+    return verifier
+
+
+def detect_on_scores(monkeypatch, scores, **settings):
+    """Detections of a cnn2 detector (no gate, no neighbour rule) whose dense pass gives the
+    hand-drawn ``scores`` (2, H, W), on a black image."""
     from skincal.detect.networks import build_network
 
+    settings = {"gate": None, "neighbour_rule": False, **settings}
+    detector = TaxelDetector(build_network("cnn2"), **settings)
+    monkeypatch.setattr(detector, "score_maps", lambda color, depth=None: (scores, None))
+    return detector.detect(np.zeros((*scores.shape[1:], 3), np.uint8))
+
+
+def test_with_a_verifier_every_3x3_maximum_is_a_candidate(monkeypatch):
     # two taxel peaks 5.7 px apart on the diagonal, beyond the default 4 px NMS radius: the
     # dense pass alone keeps the stronger only (the weaker is no maximum of the 9 x 9 square
     # around it); a verifier that says yes everywhere judges both
-    always = nn.Sequential(nn.Flatten(), nn.Linear(3 * 16 * 16, 2))
-    with torch.no_grad():
-        always[1].weight.zero_()
-        always[1].bias.fill_(5.0)
     scores = np.zeros((2, 200, 300), np.float32)
     scores[0, 100, 100], scores[0, 104, 104] = 0.9, 0.8
-    image = np.zeros((200, 300, 3), np.uint8)
-    found = {}
-    for name, verifier in (("alone", None), ("verified", always)):
-        detector = TaxelDetector(
-            build_network("cnn2"),
-            threshold=0.5,
-            gate=None,
-            verifier=verifier,
-            candidate_threshold=0.5,
-            neighbour_rule=False,
-        )
-        monkeypatch.setattr(detector, "score_maps", lambda color, depth=None: (scores, None))
-        found[name] = detector.detect(image).uv
+    found = {
+        name: detect_on_scores(
+            monkeypatch, scores, threshold=0.5, verifier=verifier, candidate_threshold=0.5
+        ).uv
+        for name, verifier in (("alone", None), ("verified", constant_verifier(5.0)))
+    }
     assert np.allclose(found["alone"], [[99.5, 99.5]], atol=0.3)
     assert len(found["verified"]) == 2
 
 
 def test_a_candidate_the_verifier_cannot_see_needs_the_dense_pass_alones_threshold(monkeypatch):
-    import torch
-    from torch import nn
-
-    from skincal.detect.networks import build_network
-
     # two candidates scoring 0.7: one in the middle, which a verifier saying yes judges, and
     # one 3 px from the border, past its window (2.5 pitches wide): that one has the dense
     # score alone, which passes the cascade's threshold (0.5) but not the dense pass alone's
-    always = nn.Sequential(nn.Flatten(), nn.Linear(3 * 16 * 16, 2))
-    with torch.no_grad():
-        always[1].weight.zero_()
-        always[1].bias.fill_(5.0)
     scores = np.zeros((2, 200, 300), np.float32)
     scores[0, 100, 150], scores[0, 3, 150] = 0.7, 0.7
-    image = np.zeros((200, 300, 3), np.uint8)
-    kept = {}
-    for alone in (None, 0.75):
-        detector = TaxelDetector(
-            build_network("cnn2"),
+    kept = {
+        alone: detect_on_scores(
+            monkeypatch,
+            scores,
             threshold=0.5,
-            gate=None,
-            verifier=always,
+            verifier=constant_verifier(5.0),
             candidate_threshold=0.5,
-            neighbour_rule=False,
             clipped_pads=False,
             unverified_threshold=alone,
-        )
-        monkeypatch.setattr(detector, "score_maps", lambda color, depth=None: (scores, None))
-        kept[alone] = detector.detect(image).uv
+        ).uv
+        for alone in (None, 0.75)
+    }
     assert len(kept[None]) == 2
     assert np.allclose(kept[0.75], [[149.5, 99.5]], atol=0.3)
     shipped = TaxelDetector.load()
@@ -355,34 +350,22 @@ def test_a_candidate_the_verifier_cannot_see_needs_the_dense_pass_alones_thresho
 
 
 def test_a_candidate_the_dense_pass_is_sure_of_survives_the_verifiers_veto(monkeypatch):
-    import torch
-    from torch import nn
-
-    from skincal.detect.networks import build_network
-
     # a verifier that says no everywhere; candidates scoring 0.99 and 0.9 in the dense pass:
     # the first is sure enough (SURE_DENSE_SCORE) to stay, unless the veto is unlimited
-    never = nn.Sequential(nn.Flatten(), nn.Linear(3 * 16 * 16, 2))
-    with torch.no_grad():
-        never[1].weight.zero_()
-        never[1].bias.fill_(-5.0)
     scores = np.zeros((2, 200, 300), np.float32)
     scores[0, 100, 100], scores[0, 100, 200] = 0.99, 0.9
-    image = np.zeros((200, 300, 3), np.uint8)
-    kept = {}
-    for sure in (SURE_DENSE_SCORE, None):
-        detector = TaxelDetector(
-            build_network("cnn2"),
+    kept = {
+        sure: detect_on_scores(
+            monkeypatch,
+            scores,
             threshold=0.6,
-            gate=None,
-            verifier=never,
+            verifier=constant_verifier(-5.0),
             candidate_threshold=0.2,
-            neighbour_rule=False,
             clipped_pads=False,
             sure_threshold=sure,
         )
-        monkeypatch.setattr(detector, "score_maps", lambda color, depth=None: (scores, None))
-        kept[sure] = detector.detect(image)
+        for sure in (SURE_DENSE_SCORE, None)
+    }
     assert np.allclose(kept[SURE_DENSE_SCORE].uv, [[99.5, 99.5]], atol=0.3)
     assert np.isclose(kept[SURE_DENSE_SCORE].score[0], 0.99)
     assert len(kept[None]) == 0
