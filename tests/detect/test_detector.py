@@ -86,13 +86,50 @@ def test_training_learns_and_weights_round_trip(tmp_path):
     assert torch.allclose(loaded.network(x), result.network(x))
 
 
-def test_training_with_a_verifier_saves_and_loads_the_cascade(tmp_path):
+def test_mining_sees_the_dense_pass_as_the_shipped_weights_were_made(tmp_path, monkeypatch):
+    from skincal.pipeline import detect_jobs as jobs
+    from skincal.pipeline.synth_jobs import synth_cutouts
+
+    synth_cutouts(
+        tmp_path / "cuts", ["demo"], scenes_per_part=2, views=1, resolution=(640, 480), seed=3
+    )
+    mined = []
+    real_hard_examples = jobs.hard_examples
+
+    def hard_examples(detector, *args, **kwargs):
+        mined.append(detector.clipped_pads)
+        return real_hard_examples(detector, *args, **kwargs)
+
+    monkeypatch.setattr(jobs, "hard_examples", hard_examples)
+    monkeypatch.setattr(jobs, "THRESHOLD_SCENES", 1)
+    jobs.train_job(
+        [tmp_path / "cuts"],
+        tmp_path / "w.pt",
+        TrainConfig(network="cnn2", epochs=1, optimizer="adam"),
+        bootstrap_rounds=1,
+        bootstrap_scenes=1,
+        bootstrap_epochs=1,
+        gate_name="hsv",
+    )
+    # step 8 came after the shipped weights: mining with it would mine other examples
+    assert mined == [False]
+
+
+def test_training_with_a_verifier_saves_and_loads_the_cascade(tmp_path, monkeypatch):
+    from skincal.detect import glare
     from skincal.pipeline.detect_jobs import DETECTION_CANDIDATE_THRESHOLD, train_job
     from skincal.pipeline.synth_jobs import synth_cutouts
 
     synth_cutouts(
         tmp_path / "cuts", ["demo"], scenes_per_part=2, views=1, resolution=(640, 480), seed=3
     )
+
+    def later_stage(*args, **kwargs):
+        raise AssertionError("step 8 ran while training; the shipped weights were made without")
+
+    # the seeds' choice, the verifier's candidates and the threshold see the detector as it
+    # was when the shipped weights were made, or the recipe would not make them again
+    monkeypatch.setattr(glare, "clipped_pads", later_stage)
     summary = train_job(
         [tmp_path / "cuts"],
         tmp_path / "w.pt",

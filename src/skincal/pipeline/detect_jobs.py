@@ -328,6 +328,7 @@ def train_job(
                 threshold=CANDIDATE_THRESHOLD,
                 gate=gate,
                 neighbour_rule=False,
+                clipped_pads=False,
             )
             found, good = frame_scores(candidates, frames, [CANDIDATE_THRESHOLD])[0, :2]
             tried.append((found / max(good, 1), k, trial))
@@ -337,13 +338,17 @@ def train_job(
     else:
         result = train(train_set, val_set, config, progress=progress)
     for round_index in range(bootstrap_rounds):
-        # mining and the verifier's candidates see every detection of the dense pass
+        # mining and the verifier's candidates see every detection of the dense pass, and
+        # only those: the stages that came after the shipped weights (step 8 here, which
+        # would add clipped pads to what is mined) stay off, so that the recipe still makes
+        # them
         detector = TaxelDetector(
             result.network,
             config.network,
             threshold=mining_threshold,
             gate=mining_gate,
             neighbour_rule=False,
+            clipped_pads=False,
         )
         hard, missed = hard_examples(detector, config.seed + 1000 + round_index, bootstrap_scenes)
         summary["rounds"].append({"hard_negatives": len(hard), "missed_taxels": len(missed)})
@@ -365,6 +370,7 @@ def train_job(
             threshold=CANDIDATE_THRESHOLD,
             gate=gate,
             neighbour_rule=False,
+            clipped_pads=False,
         )
         context = verifier_cutouts(candidates, config.seed + 3000, verifier_scenes)
         wrong = context.subset(context.taxel < 0.5)
