@@ -4,6 +4,7 @@ bright strips and lone highlights are not, and the detector adds them on a twin 
 import cv2
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 from skincal.detect.glare import PAD_RADIUS_PITCHES, clipped_pads, roundness
 from skincal.pipeline.detect_jobs import match
@@ -23,9 +24,12 @@ def lattice(rows: int, columns: int, origin=(40.3, 40.7)) -> np.ndarray:
     return np.array(points)
 
 
-def draw(shape, discs=(), strip=None, seed=0) -> np.ndarray:
-    """(H, W, 3) uint8: ``SUBSTRATE`` with white discs of a pad's radius at ``discs`` (sub-pixel
-    centres, drawn 8x and shrunk) and optionally a white strip ``(y, width)``, plus noise."""
+def draw(
+    shape, discs=(), strip=None, seed=0, noise=2.0, substrate=SUBSTRATE, disc=(255, 255, 255)
+) -> np.ndarray:
+    """(H, W, 3) uint8: ``substrate`` with discs of a pad's radius and colour ``disc`` at
+    ``discs`` (sub-pixel centres, drawn 8x and shrunk) and optionally a strip of that colour
+    ``(y, width)``, plus Gaussian noise of ``noise`` DN after the clipping."""
     h, w = shape
     big = np.zeros((h * UPSAMPLE, w * UPSAMPLE), np.uint8)
     radius = PAD_RADIUS_PITCHES * PITCH * UPSAMPLE
@@ -40,8 +44,9 @@ def draw(shape, discs=(), strip=None, seed=0) -> np.ndarray:
         y, width = strip
         big[int((y - width / 2) * UPSAMPLE) : int((y + width / 2) * UPSAMPLE)] = 255
     cover = cv2.resize(big, (w, h), interpolation=cv2.INTER_AREA).astype(float) / 255
-    image = np.array(SUBSTRATE, float) * (1 - cover[..., None]) + 255 * cover[..., None]
-    image += np.random.default_rng(seed).normal(0, 2.0, image.shape)
+    image = np.array(substrate, float) * (1 - cover[..., None])
+    image += np.array(disc, float) * cover[..., None]
+    image += np.random.default_rng(seed).normal(0, noise, image.shape)
     return np.clip(np.round(image), 0, 255).astype(np.uint8)
 
 
@@ -117,3 +122,53 @@ def test_detector_adds_true_taxels_on_a_twin_glare_frame():
     visible = np.array([[t["u"], t["v"]] for t in seen["visible"]])
     assert len(added) >= 3
     assert len(match(added, visible)) >= 0.8 * len(added)
+
+
+def ring_and_inner(rows=5, columns=6):
+    """A lattice's border pads (what the network found) and its inner pads (clipped)."""
+    points = lattice(rows, columns)
+    inner = np.array(
+        [p for i, p in enumerate(points) if 0 < i // columns < rows - 1 and 0 < i % columns < 5]
+    )
+    ring = np.array([p for p in points if not any(np.allclose(p, q) for q in inner)])
+    return ring, inner
+
+
+def test_clipped_pads_are_found_where_the_sensor_clips_under_255(monkeypatch):
+    from skincal.detect import glare
+
+    ring, inner = ring_and_inner()
+    # white read as 249 +- noise: JPEG and processing after the clipping leave it under 255
+    image = draw((150, 180), inner, disc=(249, 249, 249))
+    uv, _ = clipped_pads(image, ring, ring, PITCH)
+    assert len(match(uv, inner, 1.0)) == len(uv) == len(inner)
+    # counting only pixels at 254 or more as saturated, none would be found
+    monkeypatch.setattr(glare, "SATURATED_DN", 254)
+    assert clipped_pads(image, ring, ring, PITCH)[0].shape == (0, 2)
+
+
+def test_a_disc_that_shows_its_colour_is_the_networks_to_judge(monkeypatch):
+    from skincal.detect import glare
+
+    ring, inner = ring_and_inner()
+    # green clipped, red and blue not: pale green discs brighter than the soldermask
+    image = draw((150, 180), inner, substrate=(110, 250, 100), disc=(175, 255, 170))
+    uv, _ = clipped_pads(image, ring, ring, PITCH)
+    assert uv.shape == (0, 2)
+    monkeypatch.setattr(glare, "MIN_CORE_LEAST_DN", 0.0)
+    assert len(match(clipped_pads(image, ring, ring, PITCH)[0], inner, 1.0)) == len(inner)
+
+
+def test_clipped_discs_with_no_detection_near_are_not_pads(monkeypatch):
+    from skincal.detect import glare
+
+    _, inner = ring_and_inner()
+    image = draw((150, 180), inner)
+    far = np.array([[170.0, 140.0], [170.0, 10.0], [10.0, 140.0]])  # 3+ pitches from all
+    uv, _ = clipped_pads(image, far, far, PITCH)
+    assert uv.shape == (0, 2)
+    # with the anchor anywhere, those with 3 clipped discs around them are found
+    around = cKDTree(inner).query_ball_point(inner, 1.5 * PITCH, return_length=True) - 1
+    monkeypatch.setattr(glare, "ANCHOR_PITCHES", 20.0)
+    uv, _ = clipped_pads(image, far, far, PITCH)
+    assert len(match(uv, inner[around >= 3], 1.0)) == len(uv) == (around >= 3).sum() > 0

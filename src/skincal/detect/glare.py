@@ -5,8 +5,10 @@ first. The network learnt pads that show their colour, and the colour gate keeps
 pixels, so both pass over a pad clipped to near white; yet such a pad still stands out as a
 disc a little brighter than the pale soldermask around it, in the channel that clips last
 (the least of R, G, B). A Laplacian of Gaussian at the pad's scale finds those discs; only
-where the image is saturated, and only among other pads: a clipped pad sits in a lattice of
-pads, a highlight on the shell or on clutter does not.
+where the image is saturated, only where the disc reads near white in every channel (one
+that still shows its colour is the network's to judge), and only among other pads, one of
+them the network's: a clipped pad sits in a lattice of pads, a highlight on the shell or on
+clutter does not.
 
 Written here rather than taken from OpenCV's ``SimpleBlobDetector`` or scikit-image's
 ``blob_log`` because the scale is known (the pad pitch at the skin's distance) and the
@@ -21,9 +23,12 @@ from skincal.detect.peaks import find_peaks
 
 # a pad's radius in pad pitches (Triangle_10pad: radius 2.2, pitch 6.43 GUI units)
 PAD_RADIUS_PITCHES = 2.2 / 6.43
-SATURATED_DN = 254  # a pixel is saturated when a channel reaches this
-# a clipped pad: at least half of the pad-sized square around it saturated
-MIN_SATURATED_SHARE = 0.5
+# a pixel is saturated when a channel reaches this: noise and JPEG after the clipping leave
+# clipped pixels anywhere from about 235 to 255 (254 found 9 fewer pads on the tuning frames)
+SATURATED_DN = 245
+# a clipped pad: at least this share of the pad-sized square around it saturated (0.2-0.3
+# found the same pads on the tuning frames, 0.5 found 8 fewer, once the core rule holds)
+MIN_SATURATED_SHARE = 0.3
 # the disc's contrast (the LoG response, scale-normalised, in 8-bit DN) over its surroundings;
 # with MIN_CONTEXT_PADS chosen on the tuning frames (12 glare-style, 16 training-style frames
 # of the training parts): 15 DN or 2 pads found a few more and twice the false detections
@@ -40,6 +45,13 @@ CONTEXT_PITCHES = 1.5
 MIN_CONTEXT_PADS = 3
 # no detection of the network's within this many pitches: that pad is already found
 CLEAR_PITCHES = 0.5
+# a clipped pad is near white: the least channel's mean over its core (half its radius) at
+# least this. A disc that still shows its colour is the network's to judge; on the tuning
+# frames the discs step 8 found wrongly read 111-164 there, the right ones 216-245
+MIN_CORE_LEAST_DN = 200.0
+# ... and a taxel detection of the network's lies within this many pitches: clipped discs
+# vouching only for each other were a white object's texture (7 in one fresh frame)
+ANCHOR_PITCHES = 2.0
 
 
 def clipped_pads(
@@ -100,6 +112,8 @@ def clipped_pads(
     uv = disc_centroid(least, vertex(response, peaks) + [bx0, by0], radius) + [x0, y0]
     round_ = roundness(smooth, peaks + [bx0, by0]) >= MIN_ROUNDNESS
     uv, contrast = uv[round_], contrast[round_]
+    white = core_mean(least, uv - [x0, y0], 0.5 * radius) >= MIN_CORE_LEAST_DN
+    uv, contrast = uv[white], contrast[white]
     detected_uv = np.asarray(detected_uv, float).reshape(-1, 2)
     if len(detected_uv):
         gap, _ = cKDTree(detected_uv).query(uv)
@@ -107,9 +121,11 @@ def clipped_pads(
         uv, contrast = uv[new], contrast[new]
     if not len(uv):
         return nothing
-    pads = np.r_[np.asarray(taxel_uv, float).reshape(-1, 2), uv]
+    taxel_uv = np.asarray(taxel_uv, float).reshape(-1, 2)
+    pads = np.r_[taxel_uv, uv]
     around = cKDTree(pads).query_ball_point(uv, CONTEXT_PITCHES * pitch_px, return_length=True)
-    keep = np.asarray(around) - 1 >= MIN_CONTEXT_PADS
+    anchored = cKDTree(taxel_uv).query(uv)[0] <= ANCHOR_PITCHES * pitch_px
+    keep = (np.asarray(around) - 1 >= MIN_CONTEXT_PADS) & anchored
     return uv[keep], contrast[keep]
 
 
@@ -183,4 +199,21 @@ def disc_centroid(least: np.ndarray, uv: np.ndarray, radius: float) -> np.ndarra
         weight = np.clip(patch - np.median(patch[~inside]), 0, None) * inside
         if weight.sum() > 0:
             out[k] = ((weight * xx).sum() / weight.sum(), (weight * yy).sum() / weight.sum())
+    return out
+
+
+def core_mean(image: np.ndarray, uv: np.ndarray, radius: float) -> np.ndarray:
+    """(N,) the mean of ``image`` (H, W) within ``radius`` px (at least 1, so that the nearest
+    pixel counts) of each of ``uv`` (N, 2) pixels inside the image, pixel centres at
+    integers."""
+    h, w = image.shape
+    radius = max(radius, 1.0)
+    reach = int(np.ceil(radius))
+    out = np.empty(len(uv))
+    for k, (u, v) in enumerate(np.asarray(uv, float).reshape(-1, 2)):
+        x, y = int(round(u)), int(round(v))
+        xa, xb = max(0, x - reach), min(w, x + reach + 1)
+        ya, yb = max(0, y - reach), min(h, y + reach + 1)
+        yy, xx = np.mgrid[ya:yb, xa:xb]
+        out[k] = image[ya:yb, xa:xb][(xx - u) ** 2 + (yy - v) ** 2 <= radius**2].mean()
     return out
