@@ -64,7 +64,8 @@ def clipped_pads(
 
     ``detected_uv`` (M, 2) pixels: every detection already made (taxels and thermal pads),
     none of which is found again; ``taxel_uv`` (T, 2): the taxel detections, which count as
-    pads around a candidate; ``pitch_px``: the pad pitch in pixels at the skin's distance.
+    pads around a candidate (one of them within ``ANCHOR_PITCHES``); ``pitch_px``: the pad
+    pitch in pixels at the skin's distance.
 
     Returns ``uv`` (N, 2) float64 pixels (OpenCV convention) and ``contrast`` (N,) float64,
     the disc's LoG response in 8-bit DN (at least ``MIN_CONTRAST_DN``). Nothing found (no
