@@ -172,3 +172,22 @@ def test_clipped_discs_with_no_detection_near_are_not_pads(monkeypatch):
     monkeypatch.setattr(glare, "ANCHOR_PITCHES", 20.0)
     uv, _ = clipped_pads(image, far, far, PITCH)
     assert len(match(uv, inner[around >= 3], 1.0)) == len(uv) == (around >= 3).sum() > 0
+
+
+def test_a_detection_off_a_clipped_pad_is_centred_on_it():
+    from skincal.detect.glare import CENTRE_MAX_PITCHES, centre_on_clipped
+
+    ring, inner = ring_and_inner()
+    image = draw((150, 180), inner)
+    truth = inner[3]
+    off = truth + [3.0, -2.0]  # 3.6 px off, as the network leaves it on a clipped pad
+    moved = centre_on_clipped(image, np.array([off]), PITCH)
+    assert np.linalg.norm(moved[0] - truth) < 1.5  # one step, within the match radius
+    # a pad that still shows its colour keeps the network's centre
+    green = draw((150, 180), inner, substrate=(110, 250, 100), disc=(175, 255, 170))
+    np.testing.assert_array_equal(centre_on_clipped(green, np.array([off]), PITCH), [off])
+    # and no detection moves farther than the cap
+    far = truth + [0.0, 0.3 * PITCH]
+    step = centre_on_clipped(image, np.array([far]), PITCH)[0] - far
+    assert np.linalg.norm(step) <= CENTRE_MAX_PITCHES * PITCH + 1e-9
+    assert centre_on_clipped(image, np.zeros((0, 2)), PITCH).shape == (0, 2)

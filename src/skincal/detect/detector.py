@@ -403,7 +403,11 @@ class TaxelDetector:
             keep = among_taxels(uv, kind, pitch, "taxel")
             uv, score, kind = uv[keep], score[keep], kind[keep]
         if self.clipped_pads:
-            found_uv, contrast = glare.clipped_pads(color, uv, uv[kind == "taxel"], pitch)
+            # the network's detections on clipped pads are centred as step 8's own are
+            taxel = kind == "taxel"
+            uv = uv.copy()
+            uv[taxel] = glare.centre_on_clipped(color, uv[taxel], pitch)
+            found_uv, contrast = glare.clipped_pads(color, uv, uv[taxel], pitch)
             uv = np.r_[uv, found_uv]
             rising = 1.0 - glare.MIN_CONTRAST_DN / contrast
             score = np.r_[score, self.threshold + (1.0 - self.threshold) * rising]

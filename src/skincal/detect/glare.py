@@ -52,6 +52,11 @@ MIN_CORE_LEAST_DN = 200.0
 # ... and a taxel detection of the network's lies within this many pitches: clipped discs
 # vouching only for each other were a white object's texture (7 in one fresh frame)
 ANCHOR_PITCHES = 2.0
+# a network detection on a clipped pad (its core near white) is moved onto the pad's
+# brightness centroid, at most this far: the network places it 3-6 px off such a pad, which
+# then counts as missed and the detection as false (on the tuning frames one move of up to
+# 0.25-0.4 pitches found 2 more taxels for 2 fewer false detections; 2 or 3 moves less)
+CENTRE_MAX_PITCHES = 0.4
 
 
 def clipped_pads(
@@ -128,6 +133,29 @@ def clipped_pads(
     anchored = cKDTree(taxel_uv).query(uv)[0] <= ANCHOR_PITCHES * pitch_px
     keep = (np.asarray(around) - 1 >= MIN_CONTEXT_PADS) & anchored
     return uv[keep], contrast[keep]
+
+
+def centre_on_clipped(color: np.ndarray, uv: np.ndarray, pitch_px: float) -> np.ndarray:
+    """Detections ``uv`` (N, 2) pixels of ``color`` (H, W, 3) uint8, those on a clipped pad
+    (the least channel's mean over the pad's core at least ``MIN_CORE_LEAST_DN``) moved to the
+    centroid of its brightness (``disc_centroid``, the centre step 8 gives its own pads), at
+    most ``CENTRE_MAX_PITCHES`` pad pitches; (N, 2) float64, the others unchanged."""
+    import cv2
+
+    uv = np.array(uv, float).reshape(-1, 2)
+    if not len(uv):
+        return uv
+    channels = cv2.split(np.ascontiguousarray(color))
+    least = cv2.min(cv2.min(channels[0], channels[1]), channels[2]).astype(np.float32)
+    radius = PAD_RADIUS_PITCHES * pitch_px
+    clipped = core_mean(least, uv, 0.5 * radius) >= MIN_CORE_LEAST_DN
+    if not clipped.any():
+        return uv
+    step = disc_centroid(least, uv[clipped], radius) - uv[clipped]
+    length = np.linalg.norm(step, axis=1, keepdims=True)
+    limit = CENTRE_MAX_PITCHES * pitch_px
+    uv[clipped] += step * np.minimum(1.0, limit / np.maximum(length, 1e-9))
+    return uv
 
 
 def roundness(smooth: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -208,13 +236,14 @@ def core_mean(image: np.ndarray, uv: np.ndarray, radius: float) -> np.ndarray:
     pixel counts) of each of ``uv`` (N, 2) pixels inside the image, pixel centres at
     integers."""
     h, w = image.shape
+    uv = np.asarray(uv, float).reshape(-1, 2)
     radius = max(radius, 1.0)
     reach = int(np.ceil(radius))
-    out = np.empty(len(uv))
-    for k, (u, v) in enumerate(np.asarray(uv, float).reshape(-1, 2)):
-        x, y = int(round(u)), int(round(v))
-        xa, xb = max(0, x - reach), min(w, x + reach + 1)
-        ya, yb = max(0, y - reach), min(h, y + reach + 1)
-        yy, xx = np.mgrid[ya:yb, xa:xb]
-        out[k] = image[ya:yb, xa:xb][(xx - u) ** 2 + (yy - v) ** 2 <= radius**2].mean()
-    return out
+    offsets = np.arange(-reach, reach + 1)
+    # every point's square of pixels at once: (N, side, side)
+    xx = np.round(uv[:, 0]).astype(int)[:, None, None] + offsets[None, None, :]
+    yy = np.round(uv[:, 1]).astype(int)[:, None, None] + offsets[None, :, None]
+    near = (xx - uv[:, 0, None, None]) ** 2 + (yy - uv[:, 1, None, None]) ** 2 <= radius**2
+    near &= (xx >= 0) & (xx < w) & (yy >= 0) & (yy < h)
+    values = image[np.clip(yy, 0, h - 1), np.clip(xx, 0, w - 1)]
+    return (values * near).sum(axis=(1, 2)) / near.sum(axis=(1, 2))
