@@ -86,13 +86,21 @@ def test_training_learns_and_weights_round_trip(tmp_path):
     assert torch.allclose(loaded.network(x), result.network(x))
 
 
-def test_mining_sees_the_dense_pass_as_the_shipped_weights_were_made(tmp_path, monkeypatch):
-    from skincal.pipeline import detect_jobs as jobs
+@pytest.fixture(scope="module")
+def demo_cutouts(tmp_path_factory):
+    """Twin cutouts of two demo scenes, rendered once for the training tests."""
     from skincal.pipeline.synth_jobs import synth_cutouts
 
-    synth_cutouts(
-        tmp_path / "cuts", ["demo"], scenes_per_part=2, views=1, resolution=(640, 480), seed=3
-    )
+    folder = tmp_path_factory.mktemp("demo") / "cuts"
+    synth_cutouts(folder, ["demo"], scenes_per_part=2, views=1, resolution=(640, 480), seed=3)
+    return folder
+
+
+def test_mining_sees_the_dense_pass_as_the_shipped_weights_were_made(
+    tmp_path, monkeypatch, demo_cutouts
+):
+    from skincal.pipeline import detect_jobs as jobs
+
     mined = []
     real_hard_examples = jobs.hard_examples
 
@@ -103,7 +111,7 @@ def test_mining_sees_the_dense_pass_as_the_shipped_weights_were_made(tmp_path, m
     monkeypatch.setattr(jobs, "hard_examples", hard_examples)
     monkeypatch.setattr(jobs, "THRESHOLD_SCENES", 1)
     jobs.train_job(
-        [tmp_path / "cuts"],
+        [demo_cutouts],
         tmp_path / "w.pt",
         TrainConfig(network="cnn2", epochs=1, optimizer="adam"),
         bootstrap_rounds=1,
@@ -115,14 +123,9 @@ def test_mining_sees_the_dense_pass_as_the_shipped_weights_were_made(tmp_path, m
     assert mined == [False]
 
 
-def test_training_with_a_verifier_saves_and_loads_the_cascade(tmp_path, monkeypatch):
+def test_training_with_a_verifier_saves_and_loads_the_cascade(tmp_path, monkeypatch, demo_cutouts):
     from skincal.detect import glare
     from skincal.pipeline.detect_jobs import DETECTION_CANDIDATE_THRESHOLD, train_job
-    from skincal.pipeline.synth_jobs import synth_cutouts
-
-    synth_cutouts(
-        tmp_path / "cuts", ["demo"], scenes_per_part=2, views=1, resolution=(640, 480), seed=3
-    )
 
     def later_stage(*args, **kwargs):
         raise AssertionError("step 8 ran while training; the shipped weights were made without")
@@ -131,7 +134,7 @@ def test_training_with_a_verifier_saves_and_loads_the_cascade(tmp_path, monkeypa
     # was when the shipped weights were made, or the recipe would not make them again
     monkeypatch.setattr(glare, "clipped_pads", later_stage)
     summary = train_job(
-        [tmp_path / "cuts"],
+        [demo_cutouts],
         tmp_path / "w.pt",
         TrainConfig(network="cnn2", epochs=2, optimizer="adam"),
         bootstrap_rounds=0,
@@ -145,7 +148,7 @@ def test_training_with_a_verifier_saves_and_loads_the_cascade(tmp_path, monkeypa
     # that seed, retrained here, gives the same network)
     recalls = summary["dense_seeds"]
     assert set(recalls) == {0, 1} and summary["dense_seed"] == max(recalls, key=recalls.get)
-    data = load_cutouts(tmp_path / "cuts")
+    data = load_cutouts(demo_cutouts)
     again = train(
         data.subset(data.split != "val"),
         None,
@@ -162,11 +165,9 @@ def test_training_with_a_verifier_saves_and_loads_the_cascade(tmp_path, monkeypa
     assert loaded.gate.space == "hsv"
     assert TaxelDetector.load(tmp_path / "w.pt", use_verifier=False).verifier is None
     with pytest.raises(SkincalError, match="unknown gate"):
-        train_job([tmp_path / "cuts"], tmp_path / "x.pt", TrainConfig(epochs=1), gate_name="lab")
+        train_job([demo_cutouts], tmp_path / "x.pt", TrainConfig(epochs=1), gate_name="lab")
     with pytest.raises(SkincalError, match="unknown gate") as err:
-        train_job(
-            [tmp_path / "cuts"], tmp_path / "x.pt", TrainConfig(epochs=1), mining_gate_name="x"
-        )
+        train_job([demo_cutouts], tmp_path / "x.pt", TrainConfig(epochs=1), mining_gate_name="x")
     assert err.value.field == "--mining-gate"
     assert not (tmp_path / "x.pt").exists()
 

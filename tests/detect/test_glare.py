@@ -50,10 +50,26 @@ def draw(
     return np.clip(np.round(image), 0, 255).astype(np.uint8)
 
 
-def test_clipped_pads_are_found_at_the_drawn_centres():
-    points = lattice(5, 6)
-    inner = np.array([p for i, p in enumerate(points) if 0 < i // 6 < 4 and 0 < i % 6 < 5])
+def ring_and_inner(rows=5, columns=6):
+    """A lattice's border pads (what the network found) and its inner pads (clipped)."""
+    points = lattice(rows, columns)
+    inner = np.array(
+        [
+            p
+            for i, p in enumerate(points)
+            if 0 < i // columns < rows - 1 and 0 < i % columns < columns - 1
+        ]
+    )
     ring = np.array([p for p in points if not any(np.allclose(p, q) for q in inner)])
+    return ring, inner
+
+
+# green clipped, red and blue not: pale green discs brighter than the soldermask
+COLOURED = {"substrate": (110, 250, 100), "disc": (175, 255, 170)}
+
+
+def test_clipped_pads_are_found_at_the_drawn_centres():
+    ring, inner = ring_and_inner()
     image = draw((150, 180), inner)
     # the ring is what the network found; the clipped inner pads are left to glare.py
     uv, contrast = clipped_pads(image, ring, ring, PITCH)
@@ -124,16 +140,6 @@ def test_detector_adds_true_taxels_on_a_twin_glare_frame():
     assert len(match(added, visible)) >= 0.8 * len(added)
 
 
-def ring_and_inner(rows=5, columns=6):
-    """A lattice's border pads (what the network found) and its inner pads (clipped)."""
-    points = lattice(rows, columns)
-    inner = np.array(
-        [p for i, p in enumerate(points) if 0 < i // columns < rows - 1 and 0 < i % columns < 5]
-    )
-    ring = np.array([p for p in points if not any(np.allclose(p, q) for q in inner)])
-    return ring, inner
-
-
 def test_clipped_pads_are_found_where_the_sensor_clips_under_255(monkeypatch):
     from skincal.detect import glare
 
@@ -151,8 +157,7 @@ def test_a_disc_that_shows_its_colour_is_the_networks_to_judge(monkeypatch):
     from skincal.detect import glare
 
     ring, inner = ring_and_inner()
-    # green clipped, red and blue not: pale green discs brighter than the soldermask
-    image = draw((150, 180), inner, substrate=(110, 250, 100), disc=(175, 255, 170))
+    image = draw((150, 180), inner, **COLOURED)
     uv, _ = clipped_pads(image, ring, ring, PITCH)
     assert uv.shape == (0, 2)
     monkeypatch.setattr(glare, "MIN_CORE_LEAST_DN", 0.0)
@@ -174,8 +179,9 @@ def test_clipped_discs_with_no_detection_near_are_not_pads(monkeypatch):
     assert len(match(uv, inner[around >= 3], 1.0)) == len(uv) == (around >= 3).sum() > 0
 
 
-def test_a_detection_off_a_clipped_pad_is_centred_on_it():
-    from skincal.detect.glare import CENTRE_MAX_PITCHES, centre_on_clipped
+def test_a_detection_off_a_clipped_pad_is_centred_on_it(monkeypatch):
+    from skincal.detect import glare
+    from skincal.detect.glare import centre_on_clipped
 
     ring, inner = ring_and_inner()
     image = draw((150, 180), inner)
@@ -184,10 +190,11 @@ def test_a_detection_off_a_clipped_pad_is_centred_on_it():
     moved = centre_on_clipped(image, np.array([off]), PITCH)
     assert np.linalg.norm(moved[0] - truth) < 1.5  # one step, within the match radius
     # a pad that still shows its colour keeps the network's centre
-    green = draw((150, 180), inner, substrate=(110, 250, 100), disc=(175, 255, 170))
+    green = draw((150, 180), inner, **COLOURED)
     np.testing.assert_array_equal(centre_on_clipped(green, np.array([off]), PITCH), [off])
-    # and no detection moves farther than the cap
-    far = truth + [0.0, 0.3 * PITCH]
-    step = centre_on_clipped(image, np.array([far]), PITCH)[0] - far
-    assert np.linalg.norm(step) <= CENTRE_MAX_PITCHES * PITCH + 1e-9
+    # and no detection moves farther than the cap: with a cap of 0.1 pitches, the 3.6 px
+    # move stops at 1.6 px
+    monkeypatch.setattr(glare, "CENTRE_MAX_PITCHES", 0.1)
+    step = centre_on_clipped(image, np.array([off]), PITCH)[0] - off
+    assert np.linalg.norm(step) == pytest.approx(0.1 * PITCH)
     assert centre_on_clipped(image, np.zeros((0, 2)), PITCH).shape == (0, 2)

@@ -405,7 +405,6 @@ class TaxelDetector:
         if self.clipped_pads:
             # the network's detections on clipped pads are centred as step 8's own are
             taxel = kind == "taxel"
-            uv = uv.copy()
             uv[taxel] = glare.centre_on_clipped(color, uv[taxel], pitch)
             found_uv, contrast = glare.clipped_pads(color, uv, uv[taxel], pitch)
             uv = np.r_[uv, found_uv]
