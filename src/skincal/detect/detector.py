@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from skincal.detect import glare
+from skincal.detect import glare, lattice
 from skincal.detect.filters import RGB_THESIS, ColorGate, candidate_mask, depth_range_auto
 from skincal.detect.peaks import find_peaks, subpixel, suppress_close
 from skincal.errors import SkincalError
@@ -184,7 +184,9 @@ class TaxelDetector:
     ``neighbour_rule``, a taxel needs other taxel detections around it. With ``clipped_pads``,
     pads a highlight clipped to near white, which the network passes over, are found as
     bright discs among the other pads (``detect.glare``); their score rises from
-    ``threshold`` at the least contrast accepted towards 1. Thermal pads are peaks above
+    ``threshold`` at the least contrast accepted towards 1; then taxels washed out past any
+    disc are inferred from the lattice of those found (``detect.lattice``), with the score
+    ``threshold``: they are predicted, not seen. Thermal pads are peaks above
     ``threshold`` with taxel detections around them (``among_taxels``, ``NEIGHBOUR_RULES``).
     """
 
@@ -411,5 +413,11 @@ class TaxelDetector:
             rising = 1.0 - glare.MIN_CONTRAST_DN / contrast
             score = np.r_[score, self.threshold + (1.0 - self.threshold) * rising]
             kind = np.r_[kind, np.full(len(found_uv), "taxel")]
+            # then the pads washed out past any disc, from the lattice of those found
+            taxel = kind == "taxel"
+            inferred = lattice.washed_out_taxels(color, uv[taxel], uv, pitch)
+            uv = np.r_[uv, inferred]
+            score = np.r_[score, np.full(len(inferred), self.threshold)]
+            kind = np.r_[kind, np.full(len(inferred), "taxel")]
         keep = among_taxels(uv, kind, pitch, "thermal")
         return Detections(uv[keep], score[keep], kind[keep])

@@ -1,0 +1,153 @@
+"""Taxels a highlight washes out entirely, inferred from the lattice of the pads found around.
+
+Under the strongest highlights a pad clips to the same white as the soldermask around it:
+no network sees it and no disc stands out for ``detect.glare`` to find. But a module's 10
+taxels lie on a triangular lattice (``Triangle_10pad``: rows of 4, 3, 2 and 1 pads, one pitch
+apart; the thermal pads sit in two of its triangles, off the lattice), and a lattice point
+can be predicted from the taxels found along a line through it: beyond two neighbours
+(``2 B - A``) or between two taxels two pitches apart (``(A + C) / 2``). Over a few pixels the
+image of the skin is close to affine, so such predictions agree where the point lies inside
+a module; one outside the module (the shell, the gap to the next module) is reached along one
+line at most. So a washed-out taxel is one that ``MIN_DIRECTIONS`` lines predict to the same
+spot, where the image is clipped and no detection lies.
+
+A lattice rather than the module's template (``model.module_geometry``): ``detect`` may
+import ``capture`` and ``geometry`` only (design.md), and the calibration fills pads from the
+template later, from every view (``identify.assemble``). Written here because no library
+completes a point lattice from a few of its points under perspective.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from skincal.detect.glare import CLEAR_PITCHES, MIN_CORE_LEAST_DN, PAD_RADIUS_PITCHES, SATURATED_DN
+
+# two taxel detections are neighbours on the lattice this far apart (pad pitches): a pitch,
+# foreshortened to half of it at 60 degrees, and a little more for the perspective
+NEIGHBOUR_PITCHES = (0.5, 1.25)
+# a pair of taxels is two steps apart when its half is at least this share of both ends'
+# nearest-neighbour distances: two neighbours one pitch apart would else put a point between
+# them (on the tuning frames every false one of the first trial came so), and so would two
+# taxels sqrt(3) pitches apart, across a rhombus of the lattice (half: 0.87 of a pitch)
+HALF_OF_NEAREST = 0.9
+# predictions within this many pitches of each other are one lattice point
+AGREE_PITCHES = 0.3
+# ... predicted along at least this many lines (at least ANGLE_DEG apart). With 2 lines, on
+# the tuning frames and the five 16-frame sets, 16 more taxels and 3 more false detections
+# (3 lines: 12 more taxels, 1 more false detection)
+MIN_DIRECTIONS = 3
+ANGLE_DEG = 25.0
+# the point is washed out: this share of the pad-sized square saturated, and its core near
+# white in every channel (as for step 8's discs)
+MIN_SATURATED_SHARE = 0.5
+
+
+def washed_out_taxels(
+    color: np.ndarray, taxel_uv: np.ndarray, detected_uv: np.ndarray, pitch_px: float
+) -> np.ndarray:
+    """Lattice points among the taxel detections ``taxel_uv`` (T, 2) pixels that ``color``
+    (H, W, 3) uint8 shows washed out to white and no detection of ``detected_uv`` (M, 2)
+    (taxels and thermal pads) lies within ``glare.CLEAR_PITCHES`` of; ``pitch_px`` the pad
+    pitch in pixels at the skin's distance.
+
+    Returns (N, 2) float64 pixels (OpenCV convention), each the mean of the predictions that
+    agree on it. Nothing found: an array of shape (0, 2)."""
+    import cv2
+    from scipy.spatial import cKDTree
+
+    from skincal.detect.glare import core_mean
+
+    nothing = np.zeros((0, 2))
+    if color.ndim != 3 or color.shape[2] != 3:
+        raise ValueError(f"color must be (H, W, 3), got {color.shape}")
+    if pitch_px <= 0:
+        raise ValueError(f"pitch_px must be positive, got {pitch_px}")
+    taxel_uv = np.asarray(taxel_uv, float).reshape(-1, 2)
+    if len(taxel_uv) < 3:
+        return nothing
+    predicted, direction = lattice_predictions(taxel_uv, pitch_px)
+    h, w = color.shape[:2]
+    keep = cKDTree(taxel_uv).query(predicted)[0] > CLEAR_PITCHES * pitch_px
+    keep &= (predicted[:, 0] >= 0) & (predicted[:, 1] >= 0)
+    keep &= (predicted[:, 0] <= w - 1) & (predicted[:, 1] <= h - 1)
+    predicted, direction = predicted[keep], direction[keep]
+    if not len(predicted):
+        return nothing
+    channels = cv2.split(np.ascontiguousarray(color))
+    saturated = cv2.max(cv2.max(channels[0], channels[1]), channels[2]) >= SATURATED_DN
+    radius = PAD_RADIUS_PITCHES * pitch_px
+    side = int(2 * radius) | 1
+    share = cv2.blur(saturated.astype(np.float32), (side, side))
+    x, y = np.round(predicted).astype(int).T
+    keep = share[y, x] >= MIN_SATURATED_SHARE
+    if keep.any():
+        least = cv2.min(cv2.min(channels[0], channels[1]), channels[2]).astype(np.float32)
+        keep[keep] = core_mean(least, predicted[keep], 0.5 * radius) >= MIN_CORE_LEAST_DN
+    predicted, direction = predicted[keep], direction[keep]
+    if not len(predicted):
+        return nothing
+    points = agreed_points(predicted, direction, pitch_px)
+    if len(points) > 1:
+        # two agreed points closer than the "already found" radius are one pad
+        order = np.arange(len(points))
+        drop = np.zeros(len(points), bool)
+        for i in order:
+            if not drop[i]:
+                near = np.linalg.norm(points - points[i], axis=1) < CLEAR_PITCHES * pitch_px
+                drop |= near & (order > i)
+        points = points[~drop]
+    detected_uv = np.asarray(detected_uv, float).reshape(-1, 2)
+    if len(points) and len(detected_uv):
+        points = points[cKDTree(detected_uv).query(points)[0] > CLEAR_PITCHES * pitch_px]
+    return points
+
+
+def lattice_predictions(taxel_uv: np.ndarray, pitch_px: float) -> tuple[np.ndarray, np.ndarray]:
+    """Every lattice point the taxels ``taxel_uv`` (T, 2) pixels predict: beyond each pair of
+    neighbours, both ways, and between each pair two steps apart. Returns (P, 2) predicted
+    pixels and (P, 2) the direction of the line each was predicted along."""
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(taxel_uv)
+    low, high = (f * pitch_px for f in NEIGHBOUR_PITCHES)
+    pairs = tree.query_pairs(high, output_type="ndarray").reshape(-1, 2)
+    a, b = taxel_uv[pairs[:, 0]], taxel_uv[pairs[:, 1]]
+    near = np.linalg.norm(b - a, axis=1) >= low
+    a, b = a[near], b[near]
+    wide = tree.query_pairs(2 * high, output_type="ndarray").reshape(-1, 2)
+    nearest = tree.query(taxel_uv, k=2)[0][:, 1]
+    c, e = taxel_uv[wide[:, 0]], taxel_uv[wide[:, 1]]
+    half = np.linalg.norm(e - c, axis=1) / 2
+    two_steps = (half >= low) & (
+        half >= HALF_OF_NEAREST * np.maximum(nearest[wide[:, 0]], nearest[wide[:, 1]])
+    )
+    c, e = c[two_steps], e[two_steps]
+    predicted = np.concatenate([2 * b - a, 2 * a - b, (c + e) / 2])
+    direction = np.concatenate([b - a, a - b, e - c])
+    return predicted, direction
+
+
+def agreed_points(predicted: np.ndarray, direction: np.ndarray, pitch_px: float) -> np.ndarray:
+    """(N, 2) means of the groups of ``predicted`` (P, 2) pixels within ``AGREE_PITCHES`` of
+    each other that come along at least ``MIN_DIRECTIONS`` lines (``direction`` (P, 2))
+    ``ANGLE_DEG`` apart; largest groups first, each prediction in one group."""
+    from scipy.spatial import cKDTree
+
+    angle = np.mod(np.arctan2(direction[:, 1], direction[:, 0]), np.pi)
+    groups = cKDTree(predicted).query_ball_point(predicted, AGREE_PITCHES * pitch_px)
+    used = np.zeros(len(predicted), bool)
+    points = []
+    apart = np.radians(ANGLE_DEG)
+    for i in np.argsort([-len(g) for g in groups], kind="stable"):
+        if used[i]:
+            continue
+        group = [j for j in groups[i] if not used[j]]
+        lines: list[float] = []
+        for t in np.sort(angle[group]):
+            if all(min(abs(t - s), np.pi - abs(t - s)) > apart for s in lines):
+                lines.append(t)
+        if len(lines) >= MIN_DIRECTIONS:
+            points.append(predicted[group].mean(axis=0))
+            used[group] = True
+    return np.array(points, float).reshape(-1, 2)
