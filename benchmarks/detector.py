@@ -321,8 +321,8 @@ def main() -> None:
     print("|---|---|---|---|")
     for method, r in results.items():
         label = {
-            "dense": f"{detector.name} dense + verifier + clipped pads (shipped)",
-            "unfilled": f"{detector.name} dense + verifier, without the clipped pads",
+            "dense": f"{detector.name} dense + verifier + clipped and washed-out pads (shipped)",
+            "unfilled": f"{detector.name} dense + verifier, without steps 8 and 9",
             "alone": f"{detector.name} dense pass alone",
             "log": "LoG blobs (baseline)",
         }[method]
