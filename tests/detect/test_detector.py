@@ -105,7 +105,7 @@ def test_mining_sees_the_dense_pass_as_the_shipped_weights_were_made(
     real_hard_examples = jobs.hard_examples
 
     def hard_examples(detector, *args, **kwargs):
-        mined.append(detector.clipped_pads)
+        mined.append((detector.clipped_pads, detector.lattice_rules))
         return real_hard_examples(detector, *args, **kwargs)
 
     monkeypatch.setattr(jobs, "hard_examples", hard_examples)
@@ -119,20 +119,24 @@ def test_mining_sees_the_dense_pass_as_the_shipped_weights_were_made(
         bootstrap_epochs=1,
         gate_name="hsv",
     )
-    # step 8 came after the shipped weights: mining with it would mine other examples
-    assert mined == [False]
+    # steps 8 and 9 came after the shipped weights: mining with them would mine other examples
+    assert mined == [(False, False)]
 
 
 def test_training_with_a_verifier_saves_and_loads_the_cascade(tmp_path, monkeypatch, demo_cutouts):
-    from skincal.detect import glare
+    from skincal.detect import glare, lattice
     from skincal.pipeline.detect_jobs import DETECTION_CANDIDATE_THRESHOLD, train_job
 
     def later_stage(*args, **kwargs):
-        raise AssertionError("step 8 ran while training; the shipped weights were made without")
+        raise AssertionError(
+            "a later step ran while training; the shipped weights were made without"
+        )
 
     # the seeds' choice, the verifier's candidates and the threshold see the detector as it
     # was when the shipped weights were made, or the recipe would not make them again
     monkeypatch.setattr(glare, "clipped_pads", later_stage)
+    monkeypatch.setattr(lattice, "lattice_points", later_stage)
+    monkeypatch.setattr(lattice, "on_lattice", later_stage)
     summary = train_job(
         [demo_cutouts],
         tmp_path / "w.pt",
@@ -377,6 +381,7 @@ def test_a_candidate_the_verifier_cannot_see_needs_the_dense_pass_alones_thresho
             verifier=constant_verifier(5.0),
             candidate_threshold=0.5,
             clipped_pads=False,
+            lattice_rules=False,
             unverified_threshold=alone,
         ).uv
         for alone in (None, 0.75)
@@ -400,6 +405,7 @@ def test_a_candidate_the_dense_pass_is_sure_of_survives_the_verifiers_veto(monke
             verifier=constant_verifier(-5.0),
             candidate_threshold=0.2,
             clipped_pads=False,
+            lattice_rules=False,
             sure_threshold=sure,
         )
         for sure in (SURE_DENSE_SCORE, None)

@@ -102,3 +102,77 @@ def test_nothing_to_complete_gives_an_empty_array():
         washed_out_taxels(image, two, two, 0.0)
     with pytest.raises(ValueError, match="color"):
         washed_out_taxels(image[..., 0], two, two, PITCH)
+
+
+def test_on_lattice_tells_pads_from_points_between_them():
+    points = triangle()
+    between = (points[0] + points[1]) / 2 + [0.0, 0.3 * PITCH]  # inside a triangle of pads
+    inside = lattice_module.on_lattice(np.r_[points, [between]], PITCH)
+    assert inside[:-1].all() and not inside[-1]
+    assert lattice_module.on_lattice(points[:2], PITCH).tolist() == [False, False]
+
+
+def test_lattice_points_along_two_lines_include_the_edges_points():
+    points = triangle()
+    # along two lines, the points just past the triangle's edges are predicted too; along
+    # three, none (every lattice point is found)
+    two = lattice_module.lattice_points(points, points, PITCH, SHAPE, 2)
+    three = lattice_module.lattice_points(points, points, PITCH, SHAPE, 3)
+    assert len(two) > 0 and len(three) == 0
+
+
+class _Detector:
+    """What ``TaxelDetector._lattice_step`` reads of its detector: a verifier (its scores are
+    stubbed below)."""
+
+    verifier = object()
+
+
+def lattice_step(monkeypatch, verifier_score, dense_score, uv, score):
+    from skincal.detect import verify
+    from skincal.detect.detector import TaxelDetector
+
+    monkeypatch.setattr(
+        verify,
+        "verifier_scores",
+        lambda network, color, points, pitch: np.full(len(points), verifier_score),
+    )
+    image = draw(SHAPE, substrate=(40, 120, 60), disc=(90, 170, 90))
+    taxel_scores = np.full(SHAPE, dense_score, np.float32)
+    kind = np.full(len(uv), "taxel")
+    return TaxelDetector._lattice_step(_Detector(), image, taxel_scores, uv, score, kind, PITCH)
+
+
+def test_a_lattice_point_the_networks_score_highly_enough_is_a_taxel(monkeypatch):
+    from skincal.detect.detector import LATTICE_THRESHOLD
+
+    found, holes = lattice_with_holes()
+    score = np.full(len(found), 0.95)
+    uv, new_score, _ = lattice_step(monkeypatch, 0.45, 0.6, found, score)
+    added = uv[len(found) :]
+    assert len(match(added, holes, 1.0)) == len(holes)
+    assert np.allclose(new_score[len(found) :][: len(holes)], 0.525)
+    # the mean of the two scores under the threshold: not a taxel
+    low = LATTICE_THRESHOLD - 0.05
+    uv, _, _ = lattice_step(monkeypatch, low, low, found, score)
+    assert len(match(uv[len(found) :], holes, 1.0)) == 0
+
+
+FAR = np.array([185.0, 155.0])  # well away from the triangle's points and predictions
+
+
+def test_a_weak_detection_off_the_lattice_is_dropped(monkeypatch):
+    from skincal.detect.detector import OFF_LATTICE_SCORE
+
+    points = triangle()
+    between = (points[0] + points[1]) / 2 + [0.0, 0.3 * PITCH]
+    uv = np.r_[points, [between], [FAR]]
+    score = np.r_[np.full(len(points), OFF_LATTICE_SCORE - 0.1), OFF_LATTICE_SCORE - 0.1, 0.99]
+    assert not lattice_module.on_lattice(uv, PITCH)[-2:].any()
+    # no lattice point may pass: the networks say no everywhere
+    kept, _, _ = lattice_step(monkeypatch, 0.0, 0.0, uv, score)
+    # the weak detection between pads goes, the sure one off the lattice and the weak pads
+    # on it stay
+    assert len(match(kept, [between], 1.0)) == 0
+    assert len(match(kept, points, 1.0)) == len(points)
+    assert len(match(kept, [FAR], 1.0)) == 1

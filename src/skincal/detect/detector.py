@@ -41,6 +41,16 @@ CANDIDATE_LOCAL_PX = 3
 # lit modules under `mixed`, a look it was not trained on; on the tuning frames 0.98 kept one
 # more taxel and no false detection, 0.95 two more and four false ones.
 SURE_DENSE_SCORE = 0.98
+# Step 9, the lattice (``detect.lattice``). A lattice point predicted along two lines, where
+# no detection is, is a taxel when the mean of the two networks' scores there reaches this:
+# the lattice is evidence a free candidate lacks (on the seven 16-frame benchmark sets: 0.6
+# found 9 more taxels, 0.5 40 more for 3 more false detections; 3 lines at 0.5: 21 more)
+LATTICE_THRESHOLD = 0.5
+# ... and a taxel detection scoring under this that no line through two others predicts lies
+# between pads: dropped (on the same sets, after the lattice points above: 0.7 removed 24
+# false detections for 10 taxels, 0.75 31 for 18, 0.8 38 for 26; on the tuning frames 0.75
+# removed 11 for none)
+OFF_LATTICE_SCORE = 0.75
 
 
 @dataclass(frozen=True)
@@ -203,6 +213,7 @@ class TaxelDetector:
         refine_steps: int = 2,
         neighbour_rule: bool = True,
         clipped_pads: bool = True,
+        lattice_rules: bool = True,
         unverified_threshold: float | None = None,
         sure_threshold: float | None = SURE_DENSE_SCORE,
     ):
@@ -221,6 +232,7 @@ class TaxelDetector:
         self.refine_steps = refine_steps
         self.neighbour_rule = neighbour_rule
         self.clipped_pads = clipped_pads
+        self.lattice_rules = lattice_rules
         self._unverified_threshold = unverified_threshold
         self.sure_threshold = sure_threshold
 
@@ -332,6 +344,39 @@ class TaxelDetector:
         """The pad pitch in pixels at the skin's distance (as the NMS radius sees it)."""
         return self.nms_radius(depth, fx, mask) / NMS_PITCH_FRACTION
 
+    def _lattice_step(self, color, taxel_scores, uv, score, kind, pitch):
+        """Step 9's two rules with the networks: lattice points along two lines scored by both
+        networks there (at least ``LATTICE_THRESHOLD``), then weak taxel detections off the
+        lattice dropped (under ``OFF_LATTICE_SCORE``). ``taxel_scores`` (H, W): the dense
+        pass's taxel map; the rest as in ``detect``."""
+        taxel = kind == "taxel"
+        points = lattice.lattice_points(
+            uv[taxel], uv, pitch, color.shape[:2], lattice.SCORED_DIRECTIONS
+        )
+        if len(points) and self.verifier is not None:
+            from skincal.detect.verify import verifier_scores
+
+            h, w = taxel_scores.shape
+            # the map's (x, y) is pixel (x - 0.5, y - 0.5) (``subpixel`` less 0.5): its 3 x 3
+            # maximum there, as a peak would read
+            x = np.clip(np.round(points[:, 0] + 0.5).astype(int), 1, w - 2)
+            y = np.clip(np.round(points[:, 1] + 0.5).astype(int), 1, h - 2)
+            dense = np.max(
+                [taxel_scores[y + dy, x + dx] for dy in (-1, 0, 1) for dx in (-1, 0, 1)], axis=0
+            )
+            # past the border the verifier has no say: such a point needs the dense pass alone
+            second = np.nan_to_num(verifier_scores(self.verifier, color, points, pitch))
+            combined = (dense + second) / 2
+            found = combined >= LATTICE_THRESHOLD
+            uv = np.r_[uv, points[found]]
+            score = np.r_[score, combined[found]]
+            kind = np.r_[kind, np.full(int(found.sum()), "taxel")]
+        taxel = np.flatnonzero(kind == "taxel")
+        off = ~lattice.on_lattice(uv[taxel], pitch) & (score[taxel] < OFF_LATTICE_SCORE)
+        keep = np.ones(len(uv), bool)
+        keep[taxel[off]] = False
+        return uv[keep], score[keep], kind[keep]
+
     def detect(
         self, color: np.ndarray, depth: np.ndarray | None = None, fx: float | None = None
     ) -> Detections:
@@ -419,5 +464,7 @@ class TaxelDetector:
             uv = np.r_[uv, inferred]
             score = np.r_[score, np.full(len(inferred), self.threshold)]
             kind = np.r_[kind, np.full(len(inferred), "taxel")]
+        if self.lattice_rules:
+            uv, score, kind = self._lattice_step(color, scores[0], uv, score, kind, pitch)
         keep = among_taxels(uv, kind, pitch, "thermal")
         return Detections(uv[keep], score[keep], kind[keep])

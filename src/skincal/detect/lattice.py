@@ -11,6 +11,11 @@ a module; one outside the module (the shell, the gap to the next module) is reac
 line at most. So a washed-out taxel is one that ``MIN_DIRECTIONS`` lines predict to the same
 spot, where the image is clipped and no detection lies.
 
+The lattice also serves the detector twice more (step 9, ``detect.detector``): a lattice
+point predicted along ``SCORED_DIRECTIONS`` lines where the pad still shows is a candidate
+the two networks score there, and a weak taxel detection that no line through two others
+predicts (``on_lattice``) lies between pads, where most false detections are.
+
 A lattice rather than the module's template (``model.module_geometry``): ``detect`` may
 import ``capture`` and ``geometry`` only (design.md), and the calibration fills pads from the
 template later, from every view (``identify.assemble``). Written here because no library
@@ -41,53 +46,78 @@ ANGLE_DEG = 25.0
 # the point is washed out: this share of the pad-sized square saturated, and its core near
 # white in every channel (as for step 8's discs)
 MIN_SATURATED_SHARE = 0.5
+# a lattice point where the pad still shows is the networks' to judge (the detector scores
+# it there, ``detector.LATTICE_THRESHOLD``): predicted along at least this many lines
+SCORED_DIRECTIONS = 2
+# a taxel detection lies on the lattice of the others when a line through two of them
+# predicts it to within this many pitches
+ON_LATTICE_PITCHES = 0.25
 
 
 def washed_out_taxels(
     color: np.ndarray, taxel_uv: np.ndarray, detected_uv: np.ndarray, pitch_px: float
 ) -> np.ndarray:
-    """Lattice points among the taxel detections ``taxel_uv`` (T, 2) pixels that ``color``
-    (H, W, 3) uint8 shows washed out to white and no detection of ``detected_uv`` (M, 2)
-    (taxels and thermal pads) lies within ``glare.CLEAR_PITCHES`` of; ``pitch_px`` the pad
-    pitch in pixels at the skin's distance.
+    """Lattice points among the taxel detections ``taxel_uv`` (T, 2) pixels, predicted along
+    ``MIN_DIRECTIONS`` lines, that ``color`` (H, W, 3) uint8 shows washed out to white and no
+    detection of ``detected_uv`` (M, 2) (taxels and thermal pads) lies within
+    ``glare.CLEAR_PITCHES`` of; ``pitch_px`` the pad pitch in pixels at the skin's distance.
 
     Returns (N, 2) float64 pixels (OpenCV convention), each the mean of the predictions that
     agree on it. Nothing found: an array of shape (0, 2)."""
     import cv2
-    from scipy.spatial import cKDTree
 
     from skincal.detect.glare import core_mean
 
-    nothing = np.zeros((0, 2))
-    if color.ndim != 3 or color.shape[2] != 3:
-        raise ValueError(f"color must be (H, W, 3), got {color.shape}")
-    if pitch_px <= 0:
-        raise ValueError(f"pitch_px must be positive, got {pitch_px}")
-    taxel_uv = np.asarray(taxel_uv, float).reshape(-1, 2)
-    if len(taxel_uv) < 3:
-        return nothing
-    predicted, direction = lattice_predictions(taxel_uv, pitch_px)
-    h, w = color.shape[:2]
-    keep = cKDTree(taxel_uv).query(predicted)[0] > CLEAR_PITCHES * pitch_px
-    keep &= (predicted[:, 0] >= 0) & (predicted[:, 1] >= 0)
-    keep &= (predicted[:, 0] <= w - 1) & (predicted[:, 1] <= h - 1)
-    predicted, direction = predicted[keep], direction[keep]
-    if not len(predicted):
-        return nothing
+    _check(color, pitch_px)
     channels = cv2.split(np.ascontiguousarray(color))
     saturated = cv2.max(cv2.max(channels[0], channels[1]), channels[2]) >= SATURATED_DN
     radius = PAD_RADIUS_PITCHES * pitch_px
     side = int(2 * radius) | 1
     share = cv2.blur(saturated.astype(np.float32), (side, side))
-    x, y = np.round(predicted).astype(int).T
-    keep = share[y, x] >= MIN_SATURATED_SHARE
-    if keep.any():
-        least = cv2.min(cv2.min(channels[0], channels[1]), channels[2]).astype(np.float32)
-        keep[keep] = core_mean(least, predicted[keep], 0.5 * radius) >= MIN_CORE_LEAST_DN
+    least = cv2.min(cv2.min(channels[0], channels[1]), channels[2]).astype(np.float32)
+
+    def washed_out(predicted: np.ndarray) -> np.ndarray:
+        x, y = np.round(predicted).astype(int).T
+        keep = share[y, x] >= MIN_SATURATED_SHARE
+        if keep.any():
+            keep[keep] = core_mean(least, predicted[keep], 0.5 * radius) >= MIN_CORE_LEAST_DN
+        return keep
+
+    return lattice_points(
+        taxel_uv, detected_uv, pitch_px, color.shape[:2], MIN_DIRECTIONS, washed_out
+    )
+
+
+def lattice_points(
+    taxel_uv: np.ndarray,
+    detected_uv: np.ndarray,
+    pitch_px: float,
+    shape: tuple[int, int],
+    min_directions: int,
+    accept=None,
+) -> np.ndarray:
+    """Lattice points among ``taxel_uv`` (T, 2) pixels predicted along ``min_directions``
+    lines, inside an image of ``shape`` (H, W), with no taxel (nor, after agreeing, any
+    detection of ``detected_uv`` (M, 2)) within ``glare.CLEAR_PITCHES``; ``accept``, if given,
+    keeps the predictions (P, 2) -> (P,) bool it returns True for. Returns (N, 2) float64."""
+    from scipy.spatial import cKDTree
+
+    nothing = np.zeros((0, 2))
+    taxel_uv = np.asarray(taxel_uv, float).reshape(-1, 2)
+    if len(taxel_uv) < 3:
+        return nothing
+    predicted, direction = lattice_predictions(taxel_uv, pitch_px)
+    h, w = shape
+    keep = cKDTree(taxel_uv).query(predicted)[0] > CLEAR_PITCHES * pitch_px
+    keep &= (predicted[:, 0] >= 0) & (predicted[:, 1] >= 0)
+    keep &= (predicted[:, 0] <= w - 1) & (predicted[:, 1] <= h - 1)
     predicted, direction = predicted[keep], direction[keep]
+    if len(predicted) and accept is not None:
+        keep = accept(predicted)
+        predicted, direction = predicted[keep], direction[keep]
     if not len(predicted):
         return nothing
-    points = agreed_points(predicted, direction, pitch_px)
+    points = agreed_points(predicted, direction, pitch_px, min_directions)
     if len(points) > 1:
         # two agreed points closer than the "already found" radius are one pad
         order = np.arange(len(points))
@@ -101,6 +131,28 @@ def washed_out_taxels(
     if len(points) and len(detected_uv):
         points = points[cKDTree(detected_uv).query(points)[0] > CLEAR_PITCHES * pitch_px]
     return points
+
+
+def on_lattice(taxel_uv: np.ndarray, pitch_px: float) -> np.ndarray:
+    """(T,) bool: which of ``taxel_uv`` (T, 2) pixels a line through two others predicts to
+    within ``ON_LATTICE_PITCHES`` (a prediction never comes from the point itself: ``2B - A``
+    and ``(A + C) / 2`` land away from A, B and C)."""
+    from scipy.spatial import cKDTree
+
+    taxel_uv = np.asarray(taxel_uv, float).reshape(-1, 2)
+    if len(taxel_uv) < 3:
+        return np.zeros(len(taxel_uv), bool)
+    predicted, _ = lattice_predictions(taxel_uv, pitch_px)
+    if not len(predicted):
+        return np.zeros(len(taxel_uv), bool)
+    return cKDTree(predicted).query(taxel_uv)[0] <= ON_LATTICE_PITCHES * pitch_px
+
+
+def _check(color: np.ndarray, pitch_px: float) -> None:
+    if color.ndim != 3 or color.shape[2] != 3:
+        raise ValueError(f"color must be (H, W, 3), got {color.shape}")
+    if pitch_px <= 0:
+        raise ValueError(f"pitch_px must be positive, got {pitch_px}")
 
 
 def lattice_predictions(taxel_uv: np.ndarray, pitch_px: float) -> tuple[np.ndarray, np.ndarray]:
@@ -128,9 +180,11 @@ def lattice_predictions(taxel_uv: np.ndarray, pitch_px: float) -> tuple[np.ndarr
     return predicted, direction
 
 
-def agreed_points(predicted: np.ndarray, direction: np.ndarray, pitch_px: float) -> np.ndarray:
+def agreed_points(
+    predicted: np.ndarray, direction: np.ndarray, pitch_px: float, min_directions: int
+) -> np.ndarray:
     """(N, 2) means of the groups of ``predicted`` (P, 2) pixels within ``AGREE_PITCHES`` of
-    each other that come along at least ``MIN_DIRECTIONS`` lines (``direction`` (P, 2))
+    each other that come along at least ``min_directions`` lines (``direction`` (P, 2))
     ``ANGLE_DEG`` apart; largest groups first, each prediction in one group."""
     from scipy.spatial import cKDTree
 
@@ -147,7 +201,7 @@ def agreed_points(predicted: np.ndarray, direction: np.ndarray, pitch_px: float)
         for t in np.sort(angle[group]):
             if all(min(abs(t - s), np.pi - abs(t - s)) > apart for s in lines):
                 lines.append(t)
-        if len(lines) >= MIN_DIRECTIONS:
+        if len(lines) >= min_directions:
             points.append(predicted[group].mean(axis=0))
             used[group] = True
     return np.array(points, float).reshape(-1, 2)
