@@ -142,7 +142,7 @@ def main() -> None:
     torch.set_num_threads(os.cpu_count() or 1)
     detector = TaxelDetector.load()
     alone = TaxelDetector.load(use_verifier=False, clipped_pads=False)
-    unfilled = TaxelDetector.load(clipped_pads=False)
+    unfilled = TaxelDetector.load(clipped_pads=False, lattice_rules=False)
     warm = np.zeros((720, 1280, 3), np.uint8)
     warm[300:420, 500:700] = (40, 120, 60)
     detector.detect(warm)  # the first call pays torch's one-off start-up
@@ -348,7 +348,7 @@ def main() -> None:
     )
     print("\n| per 1280x720 frame | seconds |\n|---|---|")
     print(
-        "| shipped detector (gates + dense pass + peaks + verifier + clipped pads) | "
+        "| shipped detector (gates + dense pass + peaks + verifier + clipped pads + lattice) | "
         f"{speed['dense']:.3f} |"
     )
     print(f"| dense pass alone (gates + network + peaks) | {speed['dense_alone']:.3f} |")
