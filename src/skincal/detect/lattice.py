@@ -7,8 +7,8 @@ apart; the thermal pads sit in two of its triangles, off the lattice), and a lat
 can be predicted from the taxels found along a line through it: beyond two neighbours
 (``2 B - A``) or between two taxels two pitches apart (``(A + C) / 2``). Over a few pixels the
 image of the skin is close to affine, so such predictions agree where the point lies inside
-a module; one outside the module (the shell, the gap to the next module) is reached along one
-line at most. So a washed-out taxel is one that ``MIN_DIRECTIONS`` lines predict to the same
+a module; one outside the module (the shell, the gap to the next module) is reached along two
+lines at most. So a washed-out taxel is one that ``MIN_DIRECTIONS`` lines predict to the same
 spot, where the image is clipped and no detection lies.
 
 The lattice also serves the detector twice more (step 9, ``detect.detector``): a lattice
@@ -39,7 +39,7 @@ HALF_OF_NEAREST = 0.9
 # predictions within this many pitches of each other are one lattice point
 AGREE_PITCHES = 0.3
 # ... predicted along at least this many lines (at least ANGLE_DEG apart). With 2 lines, on
-# the tuning frames and the five 16-frame sets, 16 more taxels and 3 more false detections
+# the tuning frames and five 16-frame sets, 14 more taxels and 7 more false detections
 # (3 lines: 12 more taxels, 1 more false detection)
 MIN_DIRECTIONS = 3
 ANGLE_DEG = 25.0
