@@ -321,7 +321,7 @@ def main() -> None:
     print("|---|---|---|---|")
     for method, r in results.items():
         label = {
-            "dense": f"{detector.name} dense + verifier + clipped and washed-out pads (shipped)",
+            "dense": f"{detector.name} dense + verifier + clipped pads + lattice (shipped)",
             "unfilled": f"{detector.name} dense + verifier, without steps 8 and 9",
             "alone": f"{detector.name} dense pass alone",
             "log": "LoG blobs (baseline)",

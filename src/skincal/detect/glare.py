@@ -84,8 +84,8 @@ def clipped_pads(
         raise ValueError(f"color must be (H, W, 3), got {color.shape}")
     if pitch_px <= 0:
         raise ValueError(f"pitch_px must be positive, got {pitch_px}")
-    channels = cv2.split(np.ascontiguousarray(color))  # cv2's per-pixel max: numpy's is slow
-    saturated = cv2.max(cv2.max(channels[0], channels[1]), channels[2]) >= SATURATED_DN
+    least_full, brightest = least_and_brightest(color)
+    saturated = brightest >= SATURATED_DN
     # no taxel found at all: no skin in view, or none the network can read to vouch for it
     if not saturated.any() or not len(taxel_uv):
         return nothing
@@ -97,12 +97,10 @@ def clipped_pads(
     h, w = saturated.shape
     x0, y0 = max(0, xs.min() - margin), max(0, ys.min() - margin)
     x1, y1 = min(w, xs.max() + margin + 1), min(h, ys.max() + margin + 1)
-    least = cv2.min(cv2.min(channels[0], channels[1]), channels[2])[y0:y1, x0:x1]
-    least = least.astype(np.float32)
+    least = least_full[y0:y1, x0:x1].astype(np.float32)
     smooth = cv2.GaussianBlur(least, (0, 0), sigma)
     response = -(sigma**2) * cv2.Laplacian(smooth, cv2.CV_32F)
-    side = int(2 * radius) | 1
-    share = cv2.blur(saturated[y0:y1, x0:x1].astype(np.float32), (side, side))
+    share = pad_square_share(saturated[y0:y1, x0:x1], radius)
     response[share < MIN_SATURATED_SHARE] = 0
     ys, xs = np.nonzero(response > MIN_CONTRAST_DN)
     if not len(xs):
@@ -140,13 +138,11 @@ def centre_on_clipped(color: np.ndarray, uv: np.ndarray, pitch_px: float) -> np.
     (the least channel's mean over the pad's core at least ``MIN_CORE_LEAST_DN``) moved to the
     centroid of its brightness (``disc_centroid``, the centre step 8 gives its own pads), at
     most ``CENTRE_MAX_PITCHES`` pad pitches; (N, 2) float64, the others unchanged."""
-    import cv2
 
     uv = np.array(uv, float).reshape(-1, 2)
     if not len(uv):
         return uv
-    channels = cv2.split(np.ascontiguousarray(color))
-    least = cv2.min(cv2.min(channels[0], channels[1]), channels[2]).astype(np.float32)
+    least = least_and_brightest(color)[0].astype(np.float32)
     radius = PAD_RADIUS_PITCHES * pitch_px
     clipped = core_mean(least, uv, 0.5 * radius) >= MIN_CORE_LEAST_DN
     if not clipped.any():
@@ -156,6 +152,26 @@ def centre_on_clipped(color: np.ndarray, uv: np.ndarray, pitch_px: float) -> np.
     limit = CENTRE_MAX_PITCHES * pitch_px
     uv[clipped] += step * np.minimum(1.0, limit / np.maximum(length, 1e-9))
     return uv
+
+
+def least_and_brightest(color: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(H, W) uint8 each: the least and the greatest of the three channels of ``color``
+    (H, W, 3) uint8, per pixel (OpenCV's per-pixel min and max: numpy's are slow)."""
+    import cv2
+
+    channels = cv2.split(np.ascontiguousarray(color))
+    least = cv2.min(cv2.min(channels[0], channels[1]), channels[2])
+    brightest = cv2.max(cv2.max(channels[0], channels[1]), channels[2])
+    return least, brightest
+
+
+def pad_square_share(mask: np.ndarray, radius: float) -> np.ndarray:
+    """(H, W) float32: the share of ``mask`` (H, W) bool set in the pad-sized square (side
+    ``2 radius`` px, odd) around each pixel."""
+    import cv2
+
+    side = int(2 * radius) | 1
+    return cv2.blur(mask.astype(np.float32), (side, side))
 
 
 def roundness(smooth: np.ndarray, points: np.ndarray) -> np.ndarray:

@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from skincal.detect.glare import CLEAR_PITCHES, MIN_CORE_LEAST_DN, PAD_RADIUS_PITCHES, SATURATED_DN
+from skincal.detect.peaks import suppress_close
 
 # two taxel detections are neighbours on the lattice this far apart (pad pitches): a pitch,
 # foreshortened to half of it at 60 degrees, and a little more for the perspective
@@ -64,23 +65,22 @@ def washed_out_taxels(
 
     Returns (N, 2) float64 pixels (OpenCV convention), each the mean of the predictions that
     agree on it. Nothing found: an array of shape (0, 2)."""
-    import cv2
-
-    from skincal.detect.glare import core_mean
+    from skincal.detect.glare import core_mean, least_and_brightest, pad_square_share
 
     _check(color, pitch_px)
-    channels = cv2.split(np.ascontiguousarray(color))
-    saturated = cv2.max(cv2.max(channels[0], channels[1]), channels[2]) >= SATURATED_DN
     radius = PAD_RADIUS_PITCHES * pitch_px
-    side = int(2 * radius) | 1
-    share = cv2.blur(saturated.astype(np.float32), (side, side))
-    least = cv2.min(cv2.min(channels[0], channels[1]), channels[2]).astype(np.float32)
 
     def washed_out(predicted: np.ndarray) -> np.ndarray:
+        # the image's maps only when there are predictions to test (most frames have few)
+        least, brightest = least_and_brightest(color)
+        share = pad_square_share(brightest >= SATURATED_DN, radius)
         x, y = np.round(predicted).astype(int).T
         keep = share[y, x] >= MIN_SATURATED_SHARE
         if keep.any():
-            keep[keep] = core_mean(least, predicted[keep], 0.5 * radius) >= MIN_CORE_LEAST_DN
+            keep[keep] = (
+                core_mean(least.astype(np.float32), predicted[keep], 0.5 * radius)
+                >= MIN_CORE_LEAST_DN
+            )
         return keep
 
     return lattice_points(
@@ -118,15 +118,9 @@ def lattice_points(
     if not len(predicted):
         return nothing
     points = agreed_points(predicted, direction, pitch_px, min_directions)
-    if len(points) > 1:
-        # two agreed points closer than the "already found" radius are one pad
-        order = np.arange(len(points))
-        drop = np.zeros(len(points), bool)
-        for i in order:
-            if not drop[i]:
-                near = np.linalg.norm(points - points[i], axis=1) < CLEAR_PITCHES * pitch_px
-                drop |= near & (order > i)
-        points = points[~drop]
+    # two agreed points closer than the "already found" radius are one pad: the first (from
+    # the larger group) stays
+    points = points[suppress_close(points, np.zeros(len(points)), CLEAR_PITCHES * pitch_px)]
     detected_uv = np.asarray(detected_uv, float).reshape(-1, 2)
     if len(points) and len(detected_uv):
         points = points[cKDTree(detected_uv).query(points)[0] > CLEAR_PITCHES * pitch_px]
