@@ -176,3 +176,36 @@ def test_a_weak_detection_off_the_lattice_is_dropped(monkeypatch):
     assert len(match(kept, [between], 1.0)) == 0
     assert len(match(kept, points, 1.0)) == len(points)
     assert len(match(kept, [FAR], 1.0)) == 1
+
+
+def displaced_inner_point():
+    """The triangle's points with one inner point moved 3.6 px off its lattice point:
+    (points, index of the moved one, its lattice point)."""
+    points = triangle()
+    moved = int(np.argmin(np.linalg.norm(points - points.mean(axis=0), axis=1)))
+    truth = points[moved].copy()
+    points[moved] += [3.0, -2.0]
+    return points, moved, truth
+
+
+def test_a_detection_under_glare_moves_halfway_onto_the_lattice_of_its_neighbours():
+    points, moved, truth = displaced_inner_point()
+    pulled = lattice_module.pulled_onto_lattice(draw(SHAPE, **WHITE), points, PITCH)
+    # its neighbours' lines all predict its lattice point: the detection goes halfway there
+    assert np.allclose(pulled[moved], (points[moved] + truth) / 2, atol=1e-9)
+    # the others are on the lattice already; the moved point shifts a few of their
+    # predictions, never their median by more than a fraction of a pixel
+    others = np.arange(len(points)) != moved
+    assert np.max(np.linalg.norm(pulled[others] - points[others], axis=1)) < 0.5
+
+
+def test_a_detection_without_glare_or_lattice_support_stays_where_it_is():
+    points, moved, _ = displaced_inner_point()
+    # the pads show: no channel saturated near any detection
+    unclipped = draw(SHAPE, points, substrate=(40, 120, 60), disc=(90, 170, 90))
+    assert np.array_equal(lattice_module.pulled_onto_lattice(unclipped, points, PITCH), points)
+    # under glare, but fewer than two lattice predictions near it: a lone row of three
+    row = triangle()[:3]
+    row[1] += [2.0, 2.0]
+    assert np.array_equal(lattice_module.pulled_onto_lattice(draw(SHAPE, **WHITE), row, PITCH), row)
+    assert lattice_module.pulled_onto_lattice(draw(SHAPE, **WHITE), row[:2], PITCH).shape == (2, 2)

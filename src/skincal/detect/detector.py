@@ -349,7 +349,8 @@ class TaxelDetector:
     def _lattice_step(self, color, taxel_scores, uv, score, kind, pitch):
         """Step 9's two rules with the networks: lattice points along two lines scored by both
         networks there (at least ``LATTICE_THRESHOLD``), then weak taxel detections off the
-        lattice dropped (under ``OFF_LATTICE_SCORE``). ``taxel_scores`` (H, W): the dense
+        lattice dropped (under ``OFF_LATTICE_SCORE``), then the taxels under glare moved halfway
+        onto the lattice (``lattice.pulled_onto_lattice``). ``taxel_scores`` (H, W): the dense
         pass's taxel map; the rest as in ``detect``."""
         taxel = kind == "taxel"
         points = lattice.lattice_points(
@@ -377,7 +378,10 @@ class TaxelDetector:
         off = ~lattice.on_lattice(uv[taxel], pitch) & (score[taxel] < OFF_LATTICE_SCORE)
         keep = np.ones(len(uv), bool)
         keep[taxel[off]] = False
-        return uv[keep], score[keep], kind[keep]
+        uv, score, kind = uv[keep].copy(), score[keep], kind[keep]
+        taxel = kind == "taxel"
+        uv[taxel] = lattice.pulled_onto_lattice(color, uv[taxel], pitch)
+        return uv, score, kind
 
     def detect(
         self, color: np.ndarray, depth: np.ndarray | None = None, fx: float | None = None

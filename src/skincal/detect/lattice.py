@@ -26,7 +26,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from skincal.detect.glare import CLEAR_PITCHES, MIN_CORE_LEAST_DN, PAD_RADIUS_PITCHES, SATURATED_DN
+from skincal.detect.glare import (
+    CLEAR_PITCHES,
+    MIN_CORE_LEAST_DN,
+    PAD_RADIUS_PITCHES,
+    SATURATED_DN,
+    least_and_brightest,
+)
 from skincal.detect.peaks import suppress_close
 
 # two taxel detections are neighbours on the lattice this far apart (pad pitches): a pitch,
@@ -53,6 +59,16 @@ SCORED_DIRECTIONS = 2
 # a taxel detection lies on the lattice of the others when a line through two of them
 # predicts it to within this many pitches
 ON_LATTICE_PITCHES = 0.25
+# a taxel detection under glare (a channel saturated within GLARE_NEAR_PX) is moved
+# PULL_SHARE of the way to the median of the lattice predictions within PULL_PITCHES of it,
+# when at least PULL_MIN_PREDICTIONS come: a highlight clips part of the pad, and the networks'
+# centre leans off it, while the lattice comes from the neighbours. On the tuning frames and six
+# 16-frame sets, 0.5 of the way: 9 fewer misses and 10 fewer false detections of 396 each;
+# 0.75 or all the way, or from 0.5 pitches: worse; outside glare it helps nothing
+GLARE_NEAR_PX = 3
+PULL_PITCHES = 0.35
+PULL_MIN_PREDICTIONS = 2
+PULL_SHARE = 0.5
 
 
 def washed_out_taxels(
@@ -140,6 +156,39 @@ def on_lattice(taxel_uv: np.ndarray, pitch_px: float) -> np.ndarray:
     if not len(predicted):
         return np.zeros(len(taxel_uv), bool)
     return cKDTree(predicted).query(taxel_uv)[0] <= ON_LATTICE_PITCHES * pitch_px
+
+
+def pulled_onto_lattice(color: np.ndarray, taxel_uv: np.ndarray, pitch_px: float) -> np.ndarray:
+    """(T, 2) float64 pixels: ``taxel_uv`` (T, 2) with each detection under glare (a
+    channel of ``color`` (H, W, 3) uint8 at ``SATURATED_DN`` within ``GLARE_NEAR_PX``) moved
+    ``PULL_SHARE`` of the way to the median of the lattice predictions near it (at least
+    ``PULL_MIN_PREDICTIONS`` within ``PULL_PITCHES``, all from the detections as given)."""
+    import cv2
+    from scipy.spatial import cKDTree
+
+    _check(color, pitch_px)
+    taxel_uv = np.asarray(taxel_uv, float).reshape(-1, 2)
+    if len(taxel_uv) < 3:
+        return taxel_uv.copy()
+    _, brightest = least_and_brightest(color)
+    side = 2 * GLARE_NEAR_PX + 1
+    glare = cv2.dilate(
+        (brightest >= SATURATED_DN).astype(np.uint8), np.ones((side, side), np.uint8)
+    )
+    h, w = glare.shape
+    x = np.clip(np.round(taxel_uv[:, 0]).astype(int), 0, w - 1)
+    y = np.clip(np.round(taxel_uv[:, 1]).astype(int), 0, h - 1)
+    under_glare = np.flatnonzero(glare[y, x] > 0)
+    predicted, _ = lattice_predictions(taxel_uv, pitch_px)
+    pulled = taxel_uv.copy()
+    if not len(under_glare) or not len(predicted):
+        return pulled
+    near = cKDTree(predicted).query_ball_point(taxel_uv[under_glare], PULL_PITCHES * pitch_px)
+    for i, group in zip(under_glare, near, strict=True):
+        if len(group) >= PULL_MIN_PREDICTIONS:
+            target = np.median(predicted[group], axis=0)
+            pulled[i] += PULL_SHARE * (target - taxel_uv[i])
+    return pulled
 
 
 def _check(color: np.ndarray, pitch_px: float) -> None:
