@@ -28,7 +28,9 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--out", default=str(RESULTS / "detector_pooled.json"))
     args = parser.parse_args()
-    files = [RESULTS / "detector.json", *sorted(RESULTS.glob("detector_fresh_seeds_*.json"))]
+    fresh = RESULTS.glob("detector_fresh_seeds_*.json")
+    # by first seed, as numbers: 1 050 000 after 950 000
+    files = [RESULTS / "detector.json", *sorted(fresh, key=lambda f: int(f.stem.rsplit("_", 1)[1]))]
     files = [f for f in files if f.is_file()]
     if not files:
         raise SystemExit(f"no detector benchmark results in {RESULTS}: run benchmarks/detector.py")

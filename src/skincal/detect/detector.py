@@ -197,8 +197,9 @@ class TaxelDetector:
     ``threshold`` at the least contrast accepted towards 1; then taxels washed out past any
     disc are inferred from the lattice of those found (``detect.lattice``), with the score
     ``threshold``: they are predicted, not seen. With ``lattice_rules``, lattice points along
-    two lines that both networks score well enough there are taxels too, and weak taxel
-    detections off the lattice are dropped (``_lattice_step``). Thermal pads are peaks above
+    two lines that both networks score well enough there are taxels too, weak taxel
+    detections off the lattice are dropped, and taxel detections under glare move halfway
+    onto the lattice (``_lattice_step``). Thermal pads are peaks above
     ``threshold`` with taxel detections around them (``among_taxels``, ``NEIGHBOUR_RULES``).
     """
 
