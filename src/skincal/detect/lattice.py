@@ -11,10 +11,12 @@ a module; one outside the module (the shell, the gap to the next module) is reac
 lines at most. So a washed-out taxel is one that ``MIN_DIRECTIONS`` lines predict to the same
 spot, where the image is clipped and no detection lies.
 
-The lattice also serves the detector twice more (step 9, ``detect.detector``): a lattice
-point predicted along ``SCORED_DIRECTIONS`` lines where the pad still shows is a candidate
-the two networks score there, and a weak taxel detection that no line through two others
-predicts (``on_lattice``) lies between pads, where most false detections are.
+The lattice also serves the detector three times more (step 9, ``detect.detector``): a
+lattice point predicted along ``SCORED_DIRECTIONS`` lines where the pad still shows is a
+candidate the two networks score there, a weak taxel detection that no line through two
+others predicts (``on_lattice``) lies between pads, where most false detections are, and a
+detection under glare, whose pad a highlight partly clipped, is moved halfway onto the
+lattice of its neighbours (``pulled_onto_lattice``).
 
 A lattice rather than the module's template (``model.module_geometry``): ``detect`` may
 import ``capture`` and ``geometry`` only (design.md), and the calibration fills pads from the
@@ -62,9 +64,9 @@ ON_LATTICE_PITCHES = 0.25
 # a taxel detection under glare (a channel saturated within GLARE_NEAR_PX) is moved
 # PULL_SHARE of the way to the median of the lattice predictions within PULL_PITCHES of it,
 # when at least PULL_MIN_PREDICTIONS come: a highlight clips part of the pad, and the networks'
-# centre leans off it, while the lattice comes from the neighbours. On the tuning frames and six
-# 16-frame sets, 0.5 of the way: 9 fewer misses and 10 fewer false detections of 396 each;
-# 0.75 or all the way, or from 0.5 pitches: worse; outside glare it helps nothing
+# centre leans off it, while the lattice comes from the neighbours. 0.5 of the way: misses /
+# false detections 61 / 36 to 56 / 31 on the tuning frames, 198 / 201 to 189 / 191 on six
+# 16-frame sets; 0.75 or all the way, or from 0.5 pitches: worse; outside glare it helps nothing
 GLARE_NEAR_PX = 3
 PULL_PITCHES = 0.35
 PULL_MIN_PREDICTIONS = 2
