@@ -137,6 +137,7 @@ def test_training_with_a_verifier_saves_and_loads_the_cascade(tmp_path, monkeypa
     monkeypatch.setattr(glare, "clipped_pads", later_stage)
     monkeypatch.setattr(lattice, "lattice_points", later_stage)
     monkeypatch.setattr(lattice, "on_lattice", later_stage)
+    monkeypatch.setattr(lattice, "pulled_onto_lattice", later_stage)
     summary = train_job(
         [demo_cutouts],
         tmp_path / "w.pt",

@@ -33,7 +33,9 @@ from skincal.detect.glare import (
     MIN_CORE_LEAST_DN,
     PAD_RADIUS_PITCHES,
     SATURATED_DN,
+    core_mean,
     least_and_brightest,
+    pad_square_share,
 )
 from skincal.detect.peaks import suppress_close
 
@@ -83,8 +85,6 @@ def washed_out_taxels(
 
     Returns (N, 2) float64 pixels (OpenCV convention), each the mean of the predictions that
     agree on it. Nothing found: an array of shape (0, 2)."""
-    from skincal.detect.glare import core_mean, least_and_brightest, pad_square_share
-
     _check(color, pitch_px)
     radius = PAD_RADIUS_PITCHES * pitch_px
 
