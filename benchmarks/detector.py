@@ -142,7 +142,7 @@ def main() -> None:
     torch.set_num_threads(os.cpu_count() or 1)
     detector = TaxelDetector.load()
     alone = TaxelDetector.load(use_verifier=False, clipped_pads=False)
-    unfilled = TaxelDetector.load(clipped_pads=False, lattice_rules=False)
+    unfilled = TaxelDetector.load(clipped_pads=False, lattice_rules=False, peak_centring=False)
     warm = np.zeros((720, 1280, 3), np.uint8)
     warm[300:420, 500:700] = (40, 120, 60)
     detector.detect(warm)  # the first call pays torch's one-off start-up
@@ -322,7 +322,7 @@ def main() -> None:
     for method, r in results.items():
         label = {
             "dense": f"{detector.name} dense + verifier + clipped pads + lattice (shipped)",
-            "unfilled": f"{detector.name} dense + verifier, without steps 8 and 9",
+            "unfilled": f"{detector.name} dense + verifier, without steps 8 to 10",
             "alone": f"{detector.name} dense pass alone",
             "log": "LoG blobs (baseline)",
         }[method]

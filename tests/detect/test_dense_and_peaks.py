@@ -193,3 +193,35 @@ def test_a_weaker_peak_on_the_diagonal_is_a_3x3_maximum():
     assert len(find_peaks(score, 0.3, 4.0)) == 1
     peaks = find_peaks(score, 0.3, 4.0, local_px=3)
     assert sorted(map(tuple, peaks)) == [(20, 20), (24, 24)]
+
+
+def test_points_move_a_share_of_the_way_to_the_nearest_peak_above_the_floor():
+    from skincal.detect.peaks import toward_nearest_peak
+
+    # three pads the map reads plainly, one it reads weakly (under the floor)
+    strong = np.array([[12.0, 15.0], [22.0, 15.0], [50.4, 30.7]])
+    weak = np.array([[70.0, 45.0]])
+    score = blob_image(strong) + 0.4 * blob_image(weak)
+    uv = np.array(
+        [
+            [13.5, 16.0],  # 1.8 px off the first pad, 8.6 from the second: goes to the first
+            [20.0, 14.0],  # 2.2 px off the second
+            [49.0, 32.0],  # off the sub-pixel pad
+            [69.0, 44.0],  # near the weak pad only: stays
+            [36.0, 40.0],  # near nothing: stays
+        ]
+    )
+    moved = toward_nearest_peak(score, uv, radius_px=4.0, share=0.3, min_score=0.5)
+    expected = uv.copy()
+    expected[:3] += 0.3 * (strong - uv[:3])
+    np.testing.assert_allclose(moved, expected, atol=0.05)
+    np.testing.assert_array_equal(moved[3:], uv[3:])
+    # the whole way lands on the pads' centres; a radius too small for any leaves all
+    np.testing.assert_allclose(toward_nearest_peak(score, uv, 4.0, 1.0, 0.5)[:3], strong, atol=0.12)
+    np.testing.assert_array_equal(toward_nearest_peak(score, uv, 1.0, 0.3, 0.5), uv)
+    assert toward_nearest_peak(score, np.zeros((0, 2)), 4.0, 0.3, 0.5).shape == (0, 2)
+    np.testing.assert_array_equal(toward_nearest_peak(np.zeros((20, 20)), uv, 4.0, 0.3, 0.5), uv)
+    with pytest.raises(ValueError, match="share"):
+        toward_nearest_peak(score, uv, 4.0, 1.5, 0.5)
+    with pytest.raises(ValueError, match="radius_px"):
+        toward_nearest_peak(score, uv, 0.0, 0.3, 0.5)

@@ -105,7 +105,7 @@ def test_mining_sees_the_dense_pass_as_the_shipped_weights_were_made(
     real_hard_examples = jobs.hard_examples
 
     def hard_examples(detector, *args, **kwargs):
-        mined.append((detector.clipped_pads, detector.lattice_rules))
+        mined.append((detector.clipped_pads, detector.lattice_rules, detector.peak_centring))
         return real_hard_examples(detector, *args, **kwargs)
 
     monkeypatch.setattr(jobs, "hard_examples", hard_examples)
@@ -119,8 +119,8 @@ def test_mining_sees_the_dense_pass_as_the_shipped_weights_were_made(
         bootstrap_epochs=1,
         gate_name="hsv",
     )
-    # steps 8 and 9 came after the shipped weights: mining with them would mine other examples
-    assert mined == [(False, False)]
+    # steps 8-10 came after the shipped weights: mining with them would mine other examples
+    assert mined == [(False, False, False)]
 
 
 def test_training_with_a_verifier_saves_and_loads_the_cascade(tmp_path, monkeypatch, demo_cutouts):

@@ -15,7 +15,7 @@ import numpy as np
 
 from skincal.detect import glare, lattice
 from skincal.detect.filters import RGB_THESIS, ColorGate, candidate_mask, depth_range_auto
-from skincal.detect.peaks import find_peaks, subpixel, suppress_close
+from skincal.detect.peaks import find_peaks, subpixel, suppress_close, toward_nearest_peak
 from skincal.errors import SkincalError
 
 PAD_PITCH_M = 6.533e-3
@@ -51,6 +51,15 @@ LATTICE_THRESHOLD = 0.5
 # false detections for 10 taxels, 0.75 31 for 18, 0.8 38 for 26; on the tuning frames 0.75
 # removed 11 for none)
 OFF_LATTICE_SCORE = 0.75
+# Step 10, the centre: a taxel detection's place comes from the verifier's offsets (or step 8's
+# disc, step 9's lattice); the dense pass's own sub-pixel peak is a second estimate of the same
+# centre, with errors of its own. Each taxel detection moves this share of the way to the
+# nearest 3 x 3 maximum of the dense pass's taxel map scoring above the floor within the
+# radius (on the tuning frames and six 16-frame sets, misses + false detections: 467 without;
+# shares 0.2-0.5 from a floor of 0.1-0.5, 433-446; floors of 0.7 and 0.9, 452 and 459)
+PEAK_SHARE = 0.3
+PEAK_MIN_SCORE = 0.5
+PEAK_PITCHES = 0.4
 
 
 @dataclass(frozen=True)
@@ -199,7 +208,9 @@ class TaxelDetector:
     ``threshold``: they are predicted, not seen. With ``lattice_rules``, lattice points along
     two lines that both networks score well enough there are taxels too, weak taxel
     detections off the lattice are dropped, and taxel detections under glare move halfway
-    onto the lattice (``_lattice_step``). Thermal pads are peaks above
+    onto the lattice (``_lattice_step``). With ``peak_centring`` and a verifier, every taxel
+    detection then moves ``PEAK_SHARE`` of the way to the dense pass's nearest peak
+    (``peaks.toward_nearest_peak``). Thermal pads are peaks above
     ``threshold`` with taxel detections around them (``among_taxels``, ``NEIGHBOUR_RULES``).
     """
 
@@ -217,6 +228,7 @@ class TaxelDetector:
         neighbour_rule: bool = True,
         clipped_pads: bool = True,
         lattice_rules: bool = True,
+        peak_centring: bool = True,
         unverified_threshold: float | None = None,
         sure_threshold: float | None = SURE_DENSE_SCORE,
     ):
@@ -236,6 +248,7 @@ class TaxelDetector:
         self.neighbour_rule = neighbour_rule
         self.clipped_pads = clipped_pads
         self.lattice_rules = lattice_rules
+        self.peak_centring = peak_centring
         self._unverified_threshold = unverified_threshold
         self.sure_threshold = sure_threshold
 
@@ -473,5 +486,16 @@ class TaxelDetector:
             kind = np.r_[kind, np.full(len(inferred), "taxel")]
         if self.lattice_rules:
             uv, score, kind = self._lattice_step(color, scores[0], uv, score, kind, pitch)
+        if self.peak_centring and self.verifier is not None:
+            # without a verifier the detections are the dense pass's peaks already
+            taxel = kind == "taxel"
+            uv = uv.copy()
+            # the map's (x, y) is pixel (x - 0.5, y - 0.5), as in ``_lattice_step``
+            uv[taxel] = (
+                toward_nearest_peak(
+                    scores[0], uv[taxel] + 0.5, PEAK_PITCHES * pitch, PEAK_SHARE, PEAK_MIN_SCORE
+                )
+                - 0.5
+            )
         keep = among_taxels(uv, kind, pitch, "thermal")
         return Detections(uv[keep], score[keep], kind[keep])

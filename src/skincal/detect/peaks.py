@@ -79,3 +79,34 @@ def subpixel(score: np.ndarray, peaks: np.ndarray, half: int = 2) -> np.ndarray:
     u = (weights * xx).sum(axis=(1, 2)) / safe
     v = (weights * yy).sum(axis=(1, 2)) / safe
     return np.where((total > 0)[:, None], np.c_[u, v], peaks.astype(float))
+
+
+def toward_nearest_peak(
+    score: np.ndarray, uv: np.ndarray, radius_px: float, share: float, min_score: float
+) -> np.ndarray:
+    """(N, 2) float64, in the map's pixels: the points ``uv`` (N, 2) each moved ``share`` of
+    the way to the sub-pixel centre (``subpixel``) of the nearest 3 x 3 maximum of ``score``
+    (H, W) above ``min_score`` within ``radius_px``; a point with no such maximum there stays.
+    "Nothing given" is an empty (0, 2) array."""
+    from scipy.spatial import cKDTree
+
+    if score.ndim != 2:
+        raise ValueError(f"score must be (H, W), got {score.shape}")
+    if radius_px <= 0:
+        raise ValueError(f"radius_px must be positive, got {radius_px}")
+    if not 0.0 <= share <= 1.0:
+        raise ValueError(f"share must be in [0, 1], got {share}")
+    uv = np.asarray(uv, float).reshape(-1, 2).copy()
+    ys, xs = np.nonzero(score > min_score)
+    if not len(uv) or not len(xs):
+        return uv
+    # only the box around the pixels above the floor, as in ``find_peaks``
+    x0, y0 = xs.min(), ys.min()
+    box = score[y0 : ys.max() + 1, x0 : xs.max() + 1]
+    local = (box == ndimage.maximum_filter(box, size=3, mode="constant")) & (box > min_score)
+    ys, xs = np.nonzero(local)
+    centres = subpixel(score, np.c_[xs + x0, ys + y0])
+    distance, nearest = cKDTree(centres).query(uv, distance_upper_bound=radius_px)
+    near = np.isfinite(distance)
+    uv[near] += share * (centres[nearest[near]] - uv[near])
+    return uv

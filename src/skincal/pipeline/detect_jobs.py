@@ -245,13 +245,15 @@ def choose_threshold(detector, frames) -> float:
     """The score threshold with the best F1 on ``frames`` (from ``threshold_frames``), on the
     scores alone: the stages with their own settings are off while choosing, as they were
     when the shipped weights were made: the neighbour rule (``detect.detector.among_taxels``),
-    the clipped pads (``detect.glare``), the lattice's rules (``detect.lattice``) and the dense
-    pass's sure candidates (``SURE_DENSE_SCORE``). (With the neighbour rule on, F1 on these
-    frames was flat from 0.45 to 0.6 for the weights before the `gloss` ones, and 0.45
-    turned a module in the calibration benchmark; docs/detector.md.)"""
+    the clipped pads (``detect.glare``), the lattice's rules (``detect.lattice``), the centring
+    on the dense pass's peaks (step 10) and the dense pass's sure candidates
+    (``SURE_DENSE_SCORE``). (With the neighbour rule on, F1 on these frames was flat from 0.45
+    to 0.6 for the weights before the `gloss` ones, and 0.45 turned a module in the
+    calibration benchmark; docs/detector.md.)"""
     detector.neighbour_rule = False
     detector.clipped_pads = False
     detector.lattice_rules = False
+    detector.peak_centring = False
     detector.sure_threshold = None
     detector.threshold = min(THRESHOLDS)
     totals = frame_scores(detector, frames)
@@ -331,6 +333,7 @@ def train_job(
                 neighbour_rule=False,
                 clipped_pads=False,
                 lattice_rules=False,
+                peak_centring=False,
             )
             found, good = frame_scores(candidates, frames, [CANDIDATE_THRESHOLD])[0, :2]
             tried.append((found / max(good, 1), k, trial))
@@ -341,7 +344,7 @@ def train_job(
         result = train(train_set, val_set, config, progress=progress)
     for round_index in range(bootstrap_rounds):
         # mining and the verifier's candidates see every detection of the dense pass, and
-        # only those: the stages that came after the shipped weights (steps 8 and 9, which
+        # only those: the stages that came after the shipped weights (steps 8 to 10: 8 and 9
         # would add clipped pads and lattice points to what is mined) stay off, so that the
         # recipe still makes them
         detector = TaxelDetector(
@@ -352,6 +355,7 @@ def train_job(
             neighbour_rule=False,
             clipped_pads=False,
             lattice_rules=False,
+            peak_centring=False,
         )
         hard, missed = hard_examples(detector, config.seed + 1000 + round_index, bootstrap_scenes)
         summary["rounds"].append({"hard_negatives": len(hard), "missed_taxels": len(missed)})
@@ -375,6 +379,7 @@ def train_job(
             neighbour_rule=False,
             clipped_pads=False,
             lattice_rules=False,
+            peak_centring=False,
         )
         context = verifier_cutouts(candidates, config.seed + 3000, verifier_scenes)
         wrong = context.subset(context.taxel < 0.5)
