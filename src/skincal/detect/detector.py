@@ -489,7 +489,6 @@ class TaxelDetector:
         if self.peak_centring and self.verifier is not None:
             # without a verifier the detections are the dense pass's peaks already
             taxel = kind == "taxel"
-            uv = uv.copy()
             # the map's (x, y) is pixel (x - 0.5, y - 0.5), as in ``_lattice_step``
             uv[taxel] = (
                 toward_nearest_peak(

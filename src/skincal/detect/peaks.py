@@ -15,6 +15,17 @@ def find_peaks(
     weaker peak on a stronger one's slope inside that square is not one). "Nothing found" is
     an empty (0, 2) array."""
     size = int(2 * np.ceil(radius_px) + 1) if local_px is None else int(local_px)
+    points = local_maxima(score, threshold, size)
+    if not len(points):
+        return points
+    order = np.argsort(-score[points[:, 1], points[:, 0]])
+    points = points[order]
+    return points[_greedy_suppression(points, radius_px)]
+
+
+def local_maxima(score: np.ndarray, threshold: float, size: int) -> np.ndarray:
+    """(N, 2) integer (x, y) of the pixels above ``threshold`` that are the highest of the
+    ``size`` square around them, in row order; an empty (0, 2) array where there are none."""
     # only the box around the pixels above the threshold: a pixel outside it cannot be higher
     # than one inside, so the maxima are the same as over the whole map (which is mostly 0)
     ys, xs = np.nonzero(score > threshold)
@@ -24,10 +35,7 @@ def find_peaks(
     box = score[y0 : ys.max() + 1, x0 : xs.max() + 1]
     local = (box == ndimage.maximum_filter(box, size=size, mode="constant")) & (box > threshold)
     ys, xs = np.nonzero(local)
-    ys, xs = ys + y0, xs + x0
-    order = np.argsort(-score[ys, xs])
-    points = np.c_[xs, ys][order]
-    return points[_greedy_suppression(points, radius_px)]
+    return np.c_[xs + x0, ys + y0]
 
 
 def _greedy_suppression(points: np.ndarray, radius_px: float) -> list[int]:
@@ -97,15 +105,10 @@ def toward_nearest_peak(
     if not 0.0 <= share <= 1.0:
         raise ValueError(f"share must be in [0, 1], got {share}")
     uv = np.asarray(uv, float).reshape(-1, 2).copy()
-    ys, xs = np.nonzero(score > min_score)
-    if not len(uv) or not len(xs):
+    peaks = local_maxima(score, min_score, 3)
+    if not len(uv) or not len(peaks):
         return uv
-    # only the box around the pixels above the floor, as in ``find_peaks``
-    x0, y0 = xs.min(), ys.min()
-    box = score[y0 : ys.max() + 1, x0 : xs.max() + 1]
-    local = (box == ndimage.maximum_filter(box, size=3, mode="constant")) & (box > min_score)
-    ys, xs = np.nonzero(local)
-    centres = subpixel(score, np.c_[xs + x0, ys + y0])
+    centres = subpixel(score, peaks)
     distance, nearest = cKDTree(centres).query(uv, distance_upper_bound=radius_px)
     near = np.isfinite(distance)
     uv[near] += share * (centres[nearest[near]] - uv[near])
