@@ -331,6 +331,17 @@ def detect_command(
     ),
     weights: Optional[Path] = typer.Option(None, "--weights", help="default: shipped weights"),
     out: Path = typer.Option(..., "--out", help="folder for NNNNNN.csv and NNNNNN.png"),
+    method: str = typer.Option(
+        "network",
+        "--method",
+        help="network (trained weights) or geometry (round pads on a lattice, any look)",
+    ),
+    pad_px: Optional[float] = typer.Option(
+        None, "--pad-px", help="geometry: a pad's diameter in pixels (default: depth or search)"
+    ),
+    ini: Optional[Path] = typer.Option(
+        None, "--ini", help="geometry: the part's skinGui layout, for its pad pattern"
+    ),
 ) -> None:
     """Detect taxels (and thermal pads) in every frame: CSV u,v,score,kind + overlay PNG."""
     from skincal.pipeline.detect_jobs import detect_job
@@ -338,7 +349,7 @@ def detect_command(
 
     try:
         with bars() as progress:
-            report = detect_job(inputs, out, weights, progress)
+            report = detect_job(inputs, out, weights, progress, method, pad_px, ini)
     except SkincalError as exc:
         _fail(exc)
     taxels = sum(r["taxels"] for r in report)

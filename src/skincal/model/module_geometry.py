@@ -53,6 +53,19 @@ class ModuleGeometry:
         return np.array([i for i, k in enumerate(self.kinds) if k is PadKind.THERMAL], dtype=int)
 
     @property
+    def pitch_m(self) -> float:
+        """The distance between neighbouring taxel centres, metres: the shortest distance
+        between two taxels of the module."""
+        taxels = self.offsets_m[self.taxel_pads]
+        gaps = np.linalg.norm(taxels[:, None] - taxels[None], axis=2)
+        return float(gaps[gaps > 0].min())
+
+    @property
+    def taxel_radius_m(self) -> float:
+        """A taxel pad's radius, metres (the largest of the module's taxels)."""
+        return float(self.radii_gui[self.taxel_pads].max() * self.gui_unit_m)
+
+    @property
     def offsets_m(self) -> np.ndarray:
         """(12, 2) pad offsets in metres on the robot, from the module's reference point."""
         return self.offsets_gui * self.gui_unit_m

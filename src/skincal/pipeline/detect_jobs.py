@@ -465,22 +465,83 @@ def overlay(color: np.ndarray, detections) -> np.ndarray:
     return image
 
 
+def pad_pattern_of(ini: Path | None = None):
+    """The ``detect.pattern.PadPattern`` of the modules of the layout ``ini`` (the most
+    common known sensor type), or of the iCub triangle of 10 taxels without one."""
+    from collections import Counter
+
+    from skincal.detect.pattern import PadPattern
+    from skincal.model.layout import read_layout
+    from skincal.model.module_geometry import TRIANGLE_10PAD
+
+    geometry = TRIANGLE_10PAD
+    if ini is not None:
+        modules = read_layout(ini).modules
+        if not modules:
+            raise SkincalError("the layout has no module of a known type", path=ini, field="type")
+        name = Counter(m.sensor_type for m in modules).most_common(1)[0][0]
+        geometry = next(m.geometry for m in modules if m.sensor_type == name)
+    return PadPattern(geometry.pitch_m, geometry.taxel_radius_m)
+
+
+def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
+    """``Detections`` from geometry alone (``detect.pattern.find_pads``): the pad radius in
+    pixels from ``pad_px`` (a pad's diameter given by the user), else from the depth and
+    focal length, else searched over ``PHOTO_RADIUS_RANGE_PX``."""
+    from skincal.detect.detector import Detections
+    from skincal.detect.pattern import find_pads
+
+    radius_px = None
+    mask = None
+    if pad_px is not None:
+        radius_px = pad_px / 2
+    elif depth is not None and fx is not None and np.any(depth > 0):
+        z = float(np.median(depth[depth > 0]))
+        # the skin's distance varies over the part: search around the median's radius
+        radius_px = (0.7 * fx * pattern.radius_m / z, 1.4 * fx * pattern.radius_m / z)
+        mask = depth > 0
+    found = find_pads(color, pattern, radius_px, mask)
+    return Detections(
+        found.uv, np.clip(found.likeness, 0.0, 1.0), np.full(len(found.uv), "taxel", dtype="<U7")
+    )
+
+
 def detect_job(
-    inputs: list[Path], out: Path, weights: Path | None = None, progress=None
+    inputs: list[Path],
+    out: Path,
+    weights: Path | None = None,
+    progress=None,
+    method: str = "network",
+    pad_px: float | None = None,
+    ini: Path | None = None,
 ) -> list[dict]:
-    """``out/NNNNNN.csv`` (u,v,score,kind) and ``out/NNNNNN.png`` overlays per frame."""
+    """``out/NNNNNN.csv`` (u,v,score,kind) and ``out/NNNNNN.png`` overlays per frame.
+
+    ``method``: ``network`` (the trained detector, ``weights``) or ``geometry`` (pads as
+    round blobs alike and on a lattice, ``detect.pattern``: no training, any look; the pad
+    pattern from ``ini``'s modules, the pad size from ``pad_px``, the depth, or a search)."""
     import cv2
 
     from skincal.detect.detector import TaxelDetector
 
-    detector = TaxelDetector.load(weights)
+    if method not in ("network", "geometry"):
+        raise SkincalError(f"unknown method '{method}' (network or geometry)", field="--method")
+    if pad_px is not None and not (np.isfinite(pad_px) and 2 <= pad_px <= 200):
+        raise SkincalError(f"pad size must be 2-200 px, got {pad_px}", field="--pad-px")
+    if method == "network":
+        detector = TaxelDetector.load(weights)
+    else:
+        pattern = pad_pattern_of(ini)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     report = []
     for index, (name, color, depth, fx) in enumerate(_frames_of(inputs)):
         if progress is not None:
             progress("detect taxels", index, index + 1)
-        found = detector.detect(color, depth, fx)
+        if method == "network":
+            found = detector.detect(color, depth, fx)
+        else:
+            found = pattern_detections(color, depth, fx, pattern, pad_px)
         buffer = io.StringIO()
         writer = csv.writer(buffer, lineterminator="\n")
         writer.writerow(["u", "v", "score", "kind"])

@@ -1,0 +1,295 @@
+"""Pads found from geometry alone: round pads of any look, alike, on a lattice.
+
+A look-free first stage. The networks learnt what pads look like on the twin; a user's skin
+may look like none of it (gold flexible triangles with outlined pads, copper discs on green,
+a dielectric over the pads). What every look shares is geometry, and that the pads of one
+capture look like one another. So, at each searched pad radius:
+
+1. ``radial_votes``: every edge votes for the points one radius away along its gradient, on
+   both sides; a round pad's outline, filled or outlined, lighter or darker, gives its centre
+   the votes of its whole circumference;
+2. ``profile_likeness``: the candidates' radial profiles (rings of brightness around them)
+   are compared with one another, and those like the capture's typical pad are kept;
+3. ``lattice_triangles``: a pad has neighbours one pitch away that close triangles with it
+   (the pitch measured between the candidates, checked against the pattern's).
+
+The radius comes from the caller (a user's hint, or depth and focal length); in a plain photo
+a range is searched and the radius whose pads cover the most area wins. Nothing here knows a
+colour or a robot: the caller passes the part's ``PadPattern`` (from ``skincal.model``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from skincal.errors import SkincalError
+
+# Pad radii searched in a photo without depth or a hint, in pixels (the shared photos of real
+# skin span about 3 to 22 px; the twin's 1280x720 frames about 3 to 9)
+PHOTO_RADIUS_RANGE_PX = (2.0, 24.0)
+# Steps between searched radii: 2^(1/6), so a radius is never more than 6 % from one searched
+RADIUS_STEP = 2 ** (1 / 6)
+# Neighbours of a pad on the lattice lie one pitch away; foreshortening at 60 degrees shortens
+# that to half a pitch, a tilted skin stretches it a little
+NEIGHBOUR_PITCHES = (0.5, 1.6)
+# A lattice triangle's sides, seen obliquely on a curved part, differ: at most by this ratio
+# (the palm's pads in the shared photo: 54-80 px between neighbours)
+TRIANGLE_SIDE_RATIO = 1.6
+# A pad's radius varies by look (+-25 % of the pattern's), and a blob's scale follows what is
+# drawn (an outlined pad answers at a smaller scale than a filled one): the pitch measured
+# between the blobs may be this far from the pattern's pitch for the blob's radius
+PITCH_TOLERANCE = 1.6
+# Two pads of one capture have radial profiles this alike or more (``radial_profiles``)
+TWIN_CORRELATION = 0.9
+# ... and a candidate is a pad when its profile is this alike to the typical pad's
+MIN_LIKENESS = 0.8
+
+
+@dataclass(frozen=True)
+class PadPattern:
+    """A skin part's pads, as the detector needs them: ``pitch_m`` the distance between
+    neighbouring pad centres (metres), ``radius_m`` a taxel pad's radius (metres)."""
+
+    pitch_m: float
+    radius_m: float
+
+    def __post_init__(self):
+        if not (np.isfinite(self.pitch_m) and self.pitch_m > 0):
+            raise SkincalError(f"pitch must be positive, got {self.pitch_m}", field="pitch_m")
+        if not (np.isfinite(self.radius_m) and 0 < self.radius_m < self.pitch_m):
+            raise SkincalError(
+                f"radius must be in (0, pitch), got {self.radius_m}", field="radius_m"
+            )
+
+    @property
+    def radius_pitches(self) -> float:
+        return self.radius_m / self.pitch_m
+
+
+@dataclass(frozen=True)
+class PadCandidates:
+    """Blobs found at one scale: ``uv`` (N, 2) float64 pixels, ``response`` (N,) the
+    share of their outline voting for them (``radial_votes``), ``likeness`` (N,) how much
+    each looks like the capture's typical pad (``profile_likeness``), ``triangles``
+    (N,) how many lattice triangles each closes, ``radius_px`` the pad radius searched,
+    ``pitch_px`` the pitch measured between the blobs (0 where none was), ``polarity`` +1
+    (pads brighter than around them) or -1 (darker)."""
+
+    uv: np.ndarray
+    response: np.ndarray
+    likeness: np.ndarray
+    triangles: np.ndarray
+    radius_px: float
+    pitch_px: float
+    polarity: int
+
+    @classmethod
+    def empty(cls, radius_px: float = 0.0, polarity: int = 1) -> PadCandidates:
+        none = np.zeros(0)
+        return cls(np.zeros((0, 2)), none, none, np.zeros(0, int), radius_px, 0.0, polarity)
+
+    def select(self, keep: np.ndarray) -> PadCandidates:
+        return PadCandidates(
+            self.uv[keep],
+            self.response[keep],
+            self.likeness[keep],
+            self.triangles[keep],
+            self.radius_px,
+            self.pitch_px,
+            self.polarity,
+        )
+
+    @property
+    def on_lattice(self) -> np.ndarray:
+        return self.triangles > 0
+
+
+def searched_radii(low_px: float, high_px: float) -> np.ndarray:
+    """(K,) pad radii in pixels from ``low_px`` to ``high_px``, ``RADIUS_STEP`` apart."""
+    if not (0 < low_px <= high_px):
+        raise SkincalError(f"bad pad radius range {low_px}-{high_px} px", field="radius_px")
+    count = int(np.floor(np.log(high_px / low_px) / np.log(RADIUS_STEP))) + 1
+    return low_px * RADIUS_STEP ** np.arange(count)
+
+
+def radial_profiles(gray: np.ndarray, uv: np.ndarray, radius_px: float) -> np.ndarray:
+    """(N, 12) float64: the mean of ``gray`` (H, W) float32 over rings from 0 to 1.6 pad radii
+    around each point ``uv`` (N, 2) pixels, less its mean and scaled to unit length: a
+    description of what a pad looks like that turning it does not change (rows of zeros for
+    flat spots)."""
+    from scipy.ndimage import map_coordinates
+
+    if not len(uv):
+        return np.zeros((0, 12))
+    radii = np.linspace(0.0, 1.6 * radius_px, 12)
+    angles = np.linspace(0.0, 2 * np.pi, 24, endpoint=False)
+    u = uv[:, 0, None, None] + radii[None, :, None] * np.cos(angles)[None, None, :]
+    v = uv[:, 1, None, None] + radii[None, :, None] * np.sin(angles)[None, None, :]
+    samples = map_coordinates(gray, [v.ravel(), u.ravel()], order=1, mode="nearest")
+    profile = samples.reshape(u.shape).mean(axis=2)
+    profile -= profile.mean(axis=1, keepdims=True)
+    norm = np.linalg.norm(profile, axis=1, keepdims=True)
+    return np.where(norm > 1e-6, profile / np.maximum(norm, 1e-6), 0.0)
+
+
+def profile_likeness(profiles: np.ndarray) -> np.ndarray:
+    """(N,) in [-1, 1]: how much each of ``profiles`` (N, K) unit rows (``radial_profiles``)
+    looks like the capture's typical pad. Pads on a skin look alike, clutter does not: the
+    typical pad is the mean of the tenth of the rows with the most near twins (correlation
+    ``TWIN_CORRELATION`` or more), and each row's likeness is its correlation with that mean."""
+    if not len(profiles):
+        return np.zeros(0)
+    twins = (profiles @ profiles.T >= TWIN_CORRELATION).sum(axis=1)
+    typical = profiles[np.argsort(-twins, kind="stable")[: max(5, len(profiles) // 10)]].mean(0)
+    norm = np.linalg.norm(typical)
+    return profiles @ (typical / norm) if norm > 1e-9 else np.zeros(len(profiles))
+
+
+def lattice_triangles(uv: np.ndarray, pitch_px: float) -> np.ndarray:
+    """(N,) int: for each point of ``uv`` (N, 2) pixels, how many triangles of mutual
+    neighbours (sides ``NEIGHBOUR_PITCHES`` of ``pitch_px``, longest at most
+    ``TRIANGLE_SIDE_RATIO`` times the shortest) it is a corner of."""
+    count = np.zeros(len(uv), int)
+    if len(uv) < 3:
+        return count
+    from scipy.spatial import cKDTree
+
+    low, high = NEIGHBOUR_PITCHES[0] * pitch_px, NEIGHBOUR_PITCHES[1] * pitch_px
+    tree = cKDTree(uv)
+    pairs = tree.query_pairs(high, output_type="ndarray")
+    if not len(pairs):
+        return count
+    length = np.linalg.norm(uv[pairs[:, 0]] - uv[pairs[:, 1]], axis=1)
+    pairs, length = pairs[length >= low], length[length >= low]
+    neighbours: list[dict[int, float]] = [{} for _ in range(len(uv))]
+    for (i, j), d in zip(pairs, length, strict=True):
+        neighbours[i][j] = d
+        neighbours[j][i] = d
+    for i in range(len(uv)):
+        near = [j for j in neighbours[i] if j > i]
+        for a in range(len(near)):
+            j = near[a]
+            for k in near[a + 1 :]:
+                side = neighbours[j].get(k)
+                if side is None:
+                    continue
+                sides = (neighbours[i][j], neighbours[i][k], side)
+                if max(sides) <= TRIANGLE_SIDE_RATIO * min(sides):
+                    count[[i, j, k]] += 1
+    return count
+
+
+def measured_pitch(uv: np.ndarray, expected_px: float) -> float:
+    """The median of the distances from each point of ``uv`` (N, 2) pixels to its nearest
+    other point that lie within ``PITCH_TOLERANCE`` of ``expected_px``; 0 where fewer than 3
+    do."""
+    if len(uv) < 3:
+        return 0.0
+    from scipy.spatial import cKDTree
+
+    distance = cKDTree(uv).query(uv, k=2)[0][:, 1]
+    fits = (distance >= expected_px / PITCH_TOLERANCE) & (distance <= expected_px * PITCH_TOLERANCE)
+    return float(np.median(distance[fits])) if fits.sum() >= 3 else 0.0
+
+
+def radial_votes(gray: np.ndarray, radius_px: float) -> np.ndarray:
+    """(H, W) float32: the share of a circle of ``radius_px`` around each pixel whose edges
+    point at it (a radial symmetry transform in its orientation form: each strong edge pixel
+    of ``gray`` (H, W) float32 votes for the points ``radius_px`` away along its gradient,
+    on both sides). A pad's outline gives its centre votes whatever the pad's colour,
+    polarity or fill: a filled disc's edge once, an outlined pad's thin ring twice."""
+    import cv2
+
+    # little smoothing: an outlined pad's ring is a line a pixel or two wide
+    smooth = cv2.GaussianBlur(gray, (0, 0), 0.8)
+    gx = cv2.Sobel(smooth, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(smooth, cv2.CV_32F, 0, 1, ksize=3)
+    magnitude = np.hypot(gx, gy)
+    # every edge above the noise votes once, however strong: a faint ring counts as much as
+    # a shell's bright border
+    strong = magnitude > max(4.0 / 255, 2.0 * float(np.median(magnitude)))
+    ys, xs = np.nonzero(strong)
+    h, w = gray.shape
+    votes = np.zeros((h, w), np.float32)
+    if not len(xs):
+        return votes
+    nx, ny = gx[ys, xs] / magnitude[ys, xs], gy[ys, xs] / magnitude[ys, xs]
+    for sign in (1.0, -1.0):
+        u = np.round(xs + sign * radius_px * nx).astype(int)
+        v = np.round(ys + sign * radius_px * ny).astype(int)
+        inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)
+        np.add.at(votes, (v[inside], u[inside]), 1.0)
+    # a vote lands within a pixel or two of the centre: spread it, then count per circle
+    spread = max(0.7, 0.15 * radius_px)
+    votes = cv2.GaussianBlur(votes, (0, 0), spread) * (2 * np.pi * spread**2)
+    return votes / (2 * np.pi * radius_px)
+
+
+def candidates_at(
+    gray: np.ndarray,
+    radius_px: float,
+    pattern: PadPattern,
+    min_votes: float = 0.5,
+    mask: np.ndarray | None = None,
+) -> PadCandidates:
+    """Round blobs of ``radius_px`` in ``gray`` (H, W) float32 (``radial_votes`` at least
+    ``min_votes``) that look like the capture's typical pad (``profile_likeness`` at least
+    ``MIN_LIKENESS``), and their lattice triangles at the pitch measured between them;
+    ``mask`` (H, W) bool confines the search."""
+    from skincal.detect.peaks import local_maxima, subpixel
+
+    votes = radial_votes(gray, radius_px)
+    if mask is not None:
+        votes = np.where(mask, votes, 0.0).astype(np.float32)
+    size = max(3, int(2 * round(radius_px) + 1))
+    peaks = local_maxima(votes, min_votes, size)
+    if not len(peaks):
+        return PadCandidates.empty(radius_px)
+    uv = subpixel(votes, peaks, half=1)
+    strength = votes[peaks[:, 1], peaks[:, 0]].astype(float)
+    # what this capture's pads look like: the appearance most candidates share
+    alike = profile_likeness(radial_profiles(gray, uv, radius_px))
+    keep = alike >= MIN_LIKENESS
+    uv, strength, alike = uv[keep], strength[keep], alike[keep]
+    pitch = measured_pitch(uv, radius_px / pattern.radius_pitches)
+    triangles = lattice_triangles(uv, pitch) if pitch else np.zeros(len(uv), int)
+    return PadCandidates(uv, strength, alike, triangles, radius_px, pitch, 0)
+
+
+def _lattice_area(found: PadCandidates) -> float:
+    return float(found.on_lattice.sum()) * found.pitch_px**2
+
+
+def find_pads(
+    color: np.ndarray,
+    pattern: PadPattern,
+    radius_px: float | tuple[float, float] | None = None,
+    mask: np.ndarray | None = None,
+) -> PadCandidates:
+    """Pads in one colour image (H, W, 3) uint8 RGB, from geometry alone.
+
+    ``radius_px``: the pad radius in pixels (a number, searched within 20 % of it), a
+    (low, high) range, or None for ``PHOTO_RADIUS_RANGE_PX``. The searched radius whose pads
+    on the lattice cover the most area (their count times the pitch squared: small blobs are
+    many) wins, and its pads on the lattice are returned. Nothing found: empty arrays of the
+    right shape.
+    """
+    if color.ndim != 3 or color.shape[2] != 3 or color.dtype != np.uint8:
+        raise SkincalError(f"colour must be (H, W, 3) uint8, got {color.shape} {color.dtype}")
+    import cv2
+
+    if radius_px is None:
+        low, high = PHOTO_RADIUS_RANGE_PX
+    elif np.ndim(radius_px) == 0:
+        low, high = 0.85 * float(radius_px), 1.2 * float(radius_px)
+    else:
+        low, high = (float(v) for v in radius_px)
+    gray = cv2.cvtColor(np.ascontiguousarray(color), cv2.COLOR_RGB2GRAY).astype(np.float32) / 255
+    best = PadCandidates.empty()
+    for radius in searched_radii(low, high):
+        found = candidates_at(gray, radius, pattern, mask=mask)
+        if _lattice_area(found) > _lattice_area(best):
+            best = found
+    return best.select(best.on_lattice)
