@@ -115,7 +115,7 @@ def searched_radii(low_px: float, high_px: float) -> np.ndarray:
 
 
 def radial_profiles(gray: np.ndarray, uv: np.ndarray, radius_px: float) -> np.ndarray:
-    """(N, 12) float64: the mean of ``gray`` (H, W) float32 over rings from 0 to 1.6 pad radii
+    """(N, 12) float64: the mean of ``gray`` (H, W) float32 over rings from 0 to 1.15 pad radii
     around each point ``uv`` (N, 2) pixels, less its mean and scaled to unit length: a
     description of what a pad looks like that turning it does not change (rows of zeros for
     flat spots)."""
@@ -123,7 +123,7 @@ def radial_profiles(gray: np.ndarray, uv: np.ndarray, radius_px: float) -> np.nd
 
     if not len(uv):
         return np.zeros((0, 12))
-    radii = np.linspace(0.0, 1.6 * radius_px, 12)
+    radii = np.linspace(0.0, 1.15 * radius_px, 12)
     angles = np.linspace(0.0, 2 * np.pi, 24, endpoint=False)
     u = uv[:, 0, None, None] + radii[None, :, None] * np.cos(angles)[None, None, :]
     v = uv[:, 1, None, None] + radii[None, :, None] * np.sin(angles)[None, None, :]
