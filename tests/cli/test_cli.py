@@ -216,3 +216,28 @@ def test_demo(tmp_path):
     # the numbers it prints are the comparison with the truth, and they meet the targets
     summary = json.loads((out / "compare" / "comparison.json").read_text())
     assert summary["coverage"] >= 0.98 and summary["absolute"]["mean_mm"] < 1.0
+
+
+def test_detect_geometry_on_a_plain_photo(tmp_path):
+    """``detect --method geometry`` on a colour photo with no depth and no intrinsics."""
+    import cv2
+
+    from drawn_pads import drawn_skin, matched
+
+    image, centres, radius = drawn_skin("outlined", 24.0, seed=11)
+    photo = tmp_path / "photo.jpg"
+    cv2.imwrite(str(photo), image[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, 95])
+    result = run(
+        "detect", photo, "--method", "geometry", "--pad-px", 2 * radius, "--out", tmp_path / "out"
+    )
+    assert result.exit_code == 0, result.output
+    found = np.loadtxt(tmp_path / "out" / "000000.csv", delimiter=",", skiprows=1, usecols=(0, 1))
+    recall, precision, _ = matched(found, centres, 24.0)
+    assert recall >= 0.95 and precision >= 0.95
+
+
+def test_detect_geometry_bad_pad_size_is_a_user_error(tmp_path):
+    result = run(
+        "detect", tmp_path, "--method", "geometry", "--pad-px", "0.5", "--out", tmp_path / "o"
+    )
+    assert result.exit_code == 2 and "--pad-px" in result.output

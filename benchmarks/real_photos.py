@@ -1,0 +1,89 @@
+"""Detectors on real photos of iCub skin with hand-checked pad labels, side by side.
+
+The photos are ../shared/data/photos (public iCub documentation photos, BSD-3); the labels
+are tests/data/photos/NAME.csv (u,v of every pad centre, checked by eye). Each detector is run
+as the command runs it: the shipped network (``skincal detect``), and the geometry stage
+(``skincal detect --method geometry``) with the pad size given (``--pad-px``, from the
+photos' README) and searched (no hint). A detection matches a labelled pad within a third of
+the labels' pitch (the median distance between neighbouring labels).
+
+    .venv/bin/python benchmarks/real_photos.py --out benchmarks/results/real_photos.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+from scipy.spatial import cKDTree
+
+REPO = Path(__file__).resolve().parents[1]
+PHOTOS = REPO.parent / "shared" / "data" / "photos"
+LABELS = REPO / "tests" / "data" / "photos"
+# a pad's diameter in pixels, as the photos' README gives it (the user's --pad-px hint)
+PAD_PX = {"palm_board": 45.0}
+
+
+def scores(found: np.ndarray, labels: np.ndarray) -> dict:
+    pitch = float(np.median(cKDTree(labels).query(labels, k=2)[0][:, 1]))
+    if not len(found):
+        return {"recall": 0.0, "precision": 0.0, "detections": 0, "pads": len(labels)}
+    to_found, _ = cKDTree(found).query(labels)
+    to_label, _ = cKDTree(labels).query(found)
+    return {
+        "recall": float((to_found < pitch / 3).mean()),
+        "precision": float((to_label < pitch / 3).mean()),
+        "detections": int(len(found)),
+        "pads": int(len(labels)),
+        "median_error_px": float(np.median(to_found[to_found < pitch / 3]))
+        if (to_found < pitch / 3).any()
+        else None,
+    }
+
+
+def main() -> None:
+    from skincal.detect.detector import TaxelDetector
+    from skincal.pipeline.detect_jobs import pad_pattern_of, pattern_detections
+
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--out", default=str(REPO / "benchmarks" / "results" / "real_photos.json"))
+    args = parser.parse_args()
+    network = TaxelDetector.load()
+    pattern = pad_pattern_of(None)
+    rows = []
+    for label_file in sorted(LABELS.glob("*.csv")):
+        name = label_file.stem
+        labels = np.loadtxt(label_file, delimiter=",", skiprows=1).reshape(-1, 2)
+        color = cv2.imread(str(PHOTOS / f"{name}.png"))[:, :, ::-1].copy()
+        methods = {
+            "network (shipped weights)": lambda c: network.detect(c).of_kind("taxel").uv,
+            f"geometry, --pad-px {PAD_PX[name]:g}": lambda c, pad=PAD_PX[name]: (
+                pattern_detections(c, None, None, pattern, pad).uv
+            ),
+            "geometry, size searched": lambda c: pattern_detections(c, None, None, pattern).uv,
+        }
+        for method, run in methods.items():
+            start = time.perf_counter()
+            found = run(color)
+            seconds = time.perf_counter() - start
+            rows.append(
+                {"photo": name, "method": method, "seconds": seconds, **scores(found, labels)}
+            )
+    print("| photo | method | pads | detections | recall | precision | median error px | s |")
+    print("|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        error = "-" if r.get("median_error_px") is None else f"{r['median_error_px']:.2f}"
+        print(
+            f"| {r['photo']} | {r['method']} | {r['pads']} | {r['detections']} | "
+            f"{100 * r['recall']:.1f} % | {100 * r['precision']:.1f} % | {error} | "
+            f"{r['seconds']:.2f} |"
+        )
+    Path(args.out).write_text(json.dumps({"rows": rows}, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()

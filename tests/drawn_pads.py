@@ -1,0 +1,65 @@
+"""Drawn skin for the detector's tests: lattices of pads in several looks, with their known
+centres (tests/ is on the path through its conftest.py)."""
+
+import cv2
+import numpy as np
+from scipy.spatial import cKDTree
+
+from skincal.detect.pattern import PadPattern
+from skincal.model.module_geometry import TRIANGLE_10PAD
+
+PATTERN = PadPattern(TRIANGLE_10PAD.pitch_m, TRIANGLE_10PAD.taxel_radius_m)
+
+
+def hex_lattice(pitch_px, origin, rows, cols, angle_deg):
+    """(N, 2) pixel centres of a triangular lattice, turned by ``angle_deg``."""
+    a = np.radians(angle_deg)
+    e1 = pitch_px * np.array([np.cos(a), np.sin(a)])
+    e2 = pitch_px * np.array([np.cos(a + np.pi / 3), np.sin(a + np.pi / 3)])
+    return np.array(
+        [origin + i * e1 + j * e2 - (j // 2) * e1 for j in range(rows) for i in range(cols)]
+    )
+
+
+def drawn_skin(look, pitch_px, seed, shape=(300, 320)):
+    """An RGB image with a lattice of pads of ``look`` and clutter; and the pad centres."""
+    rng = np.random.default_rng(seed)
+    board = rng.integers(0, 256, 3)
+    image = np.empty((*shape, 3), np.uint8)
+    image[:] = rng.integers(0, 256, 3)  # the background: some other hue
+    centres = hex_lattice(pitch_px, np.array([60.0, 50.0]), 5, 6, rng.uniform(-20, 20))
+    x0, y0 = centres.min(0) - pitch_px * 0.7
+    x1, y1 = centres.max(0) + pitch_px * 0.7
+    cv2.rectangle(image, (int(x0), int(y0)), (int(x1), int(y1)), [int(c) for c in board], -1)
+    radius = PATTERN.radius_pitches * pitch_px * rng.uniform(0.85, 1.15)
+    darker = np.clip(board.astype(int) - 70, 0, 255)
+    lighter = np.clip(board.astype(int) + 70, 0, 255)
+    for u, v in centres:
+        centre = (int(round(u * 16)), int(round(v * 16)))
+        r = int(round(radius * 16))
+        if look == "lighter":
+            cv2.circle(image, centre, r, [int(c) for c in lighter], -1, cv2.LINE_AA, 4)
+        elif look == "darker":
+            cv2.circle(image, centre, r, [int(c) for c in darker], -1, cv2.LINE_AA, 4)
+        else:  # outlined: a thin dark ring on the board's own colour
+            cv2.circle(image, centre, r, [int(c) for c in darker], 1, cv2.LINE_AA, 4)
+    # clutter beside the skin: bright lines and a few lone discs of the pads' size
+    for _ in range(4):
+        p, q = rng.integers(0, [shape[1], shape[0]], (2, 2))
+        p[1], q[1] = rng.integers(int(y1) + 4, shape[0], 2)
+        cv2.line(image, tuple(int(c) for c in p), tuple(int(c) for c in q), (240, 240, 240), 2)
+    for u in rng.uniform(10, shape[1] - 10, 3):
+        cv2.circle(image, (int(u), int(y1 + 2 * pitch_px)), int(radius), (20, 20, 20), -1)
+    noisy = image.astype(float) + rng.normal(0, 3, image.shape)
+    image = cv2.GaussianBlur(np.clip(noisy, 0, 255).astype(np.uint8), (0, 0), 0.7)
+    return image, centres, radius
+
+
+def matched(found_uv, centres, pitch_px):
+    """(recall, precision, median error px) at a third of a pitch."""
+    if not len(found_uv):
+        return 0.0, 0.0, np.inf
+    distance, _ = cKDTree(found_uv).query(centres)
+    back, _ = cKDTree(centres).query(found_uv)
+    near = distance < pitch_px / 3
+    return near.mean(), (back < pitch_px / 3).mean(), float(np.median(distance[near]))
