@@ -25,7 +25,18 @@ REPO = Path(__file__).resolve().parents[1]
 PHOTOS = REPO.parent / "shared" / "data" / "photos"
 LABELS = REPO / "tests" / "data" / "photos"
 # a pad's diameter in pixels, as the photos' README gives it (the user's --pad-px hint)
-PAD_PX = {"palm_board": 45.0}
+PAD_PX = {"palm_board": 45.0, "upperarm_lateral": 20.0}
+
+
+def ignored(uv: np.ndarray, name: str) -> np.ndarray:
+    """(N,) bool: points inside the photo's boxes of unlabelled skin (``NAME.ignore.csv``,
+    x0,y0,x1,y1: skin too foreshortened or dark to label), counted neither right nor wrong."""
+    path = LABELS / f"{name}.ignore.csv"
+    out = np.zeros(len(uv), bool)
+    if path.is_file():
+        for x0, y0, x1, y1 in np.loadtxt(path, delimiter=",", skiprows=1).reshape(-1, 4):
+            out |= (uv[:, 0] >= x0) & (uv[:, 0] < x1) & (uv[:, 1] >= y0) & (uv[:, 1] < y1)
+    return out
 
 
 def scores(found: np.ndarray, labels: np.ndarray) -> dict:
@@ -57,6 +68,8 @@ def main() -> None:
     rows = []
     for label_file in sorted(LABELS.glob("*.csv")):
         name = label_file.stem
+        if name.endswith(".ignore"):
+            continue
         labels = np.loadtxt(label_file, delimiter=",", skiprows=1).reshape(-1, 2)
         color = cv2.imread(str(PHOTOS / f"{name}.png"))[:, :, ::-1].copy()
         methods = {
@@ -70,6 +83,7 @@ def main() -> None:
             start = time.perf_counter()
             found = run(color)
             seconds = time.perf_counter() - start
+            found = found[~ignored(found, name)]
             rows.append(
                 {"photo": name, "method": method, "seconds": seconds, **scores(found, labels)}
             )

@@ -45,6 +45,13 @@ PITCH_TOLERANCE = 1.6
 TWIN_CORRELATION = 0.9
 # ... and a candidate is a pad when its profile is this alike to the typical pad's
 MIN_LIKENESS = 0.8
+# A pad's colour lies within this many robust deviations of the median pad colour of the
+# capture (``colour_like_most``); the deviation is at least the floor (chromaticity units):
+# the light across one capture shifts a pad's chromaticity (the palm photo's pads in a
+# finger's shade: 0.07 in r), where clutter that passes the geometry differs by 0.15 or more
+# (a metal bracket beside gold skin, red shell, copper-coloured parts off the board)
+COLOUR_SPREAD = 4.0
+COLOUR_FLOOR = 0.02
 
 
 @dataclass(frozen=True)
@@ -132,6 +139,72 @@ def radial_profiles(gray: np.ndarray, uv: np.ndarray, radius_px: float) -> np.nd
     profile -= profile.mean(axis=1, keepdims=True)
     norm = np.linalg.norm(profile, axis=1, keepdims=True)
     return np.where(norm > 1e-6, profile / np.maximum(norm, 1e-6), 0.0)
+
+
+def centred_on_rings(
+    gray: np.ndarray, uv: np.ndarray, radius_px: float, steps: int = 2
+) -> np.ndarray:
+    """(N, 2) float64: each point of ``uv`` (N, 2) pixels moved to where the rings of
+    ``gray`` (H, W) float32 around it, out to 1.15 pad radii, are most even (the least
+    variance around each ring): the centre of a pad's rings, filled or outlined. Searched on
+    a 5 x 5 grid of shifts, up to a third of a radius, then on a grid a fifth as wide."""
+    from scipy.ndimage import map_coordinates
+
+    uv = np.asarray(uv, float).reshape(-1, 2).copy()
+    if not len(uv):
+        return uv
+    radii = np.linspace(0.25 * radius_px, 1.15 * radius_px, 10)
+    angles = np.linspace(0.0, 2 * np.pi, 24, endpoint=False)
+    ring_u = (radii[:, None] * np.cos(angles)[None]).ravel()
+    ring_v = (radii[:, None] * np.sin(angles)[None]).ravel()
+    span = radius_px / 3
+    for _ in range(steps):
+        shifts = np.linspace(-span, span, 5)
+        du, dv = (a.ravel() for a in np.meshgrid(shifts, shifts))
+        u = uv[:, 0, None, None] + du[None, :, None] + ring_u[None, None, :]
+        v = uv[:, 1, None, None] + dv[None, :, None] + ring_v[None, None, :]
+        samples = map_coordinates(gray, [v.ravel(), u.ravel()], order=1, mode="nearest")
+        samples = samples.reshape(len(uv), len(du), len(radii), len(angles))
+        uneven = samples.var(axis=3).mean(axis=2)  # (N, shifts)
+        best = np.argmin(uneven, axis=1)
+        uv += np.c_[du[best], dv[best]]
+        span /= 5
+    return uv
+
+
+def pad_chroma(color: np.ndarray, uv: np.ndarray, radius_px: float) -> np.ndarray:
+    """(N, 3) float64: the mean chromaticity (r, g, b over their sum) of ``color`` (H, W, 3)
+    uint8 inside 0.8 pad radii of each point ``uv`` (N, 2) pixels: a pad's colour, whatever
+    the light's strength."""
+    from scipy.ndimage import map_coordinates
+
+    if not len(uv):
+        return np.zeros((0, 3))
+    radii = np.linspace(0.0, 0.8 * radius_px, 4)
+    angles = np.linspace(0.0, 2 * np.pi, 12, endpoint=False)
+    u = (uv[:, 0, None, None] + radii[None, :, None] * np.cos(angles)[None, None, :]).ravel()
+    v = (uv[:, 1, None, None] + radii[None, :, None] * np.sin(angles)[None, None, :]).ravel()
+    rgb = np.stack(
+        [
+            map_coordinates(color[:, :, c].astype(np.float32), [v, u], order=1, mode="nearest")
+            for c in range(3)
+        ],
+        axis=-1,
+    ).reshape(len(uv), -1, 3)
+    rgb = rgb.mean(axis=1) + 1.0
+    return rgb / rgb.sum(axis=1, keepdims=True)
+
+
+def colour_like_most(chroma: np.ndarray) -> np.ndarray:
+    """(N,) bool: the rows of ``chroma`` (N, 3) within ``COLOUR_SPREAD`` robust deviations
+    (1.4826 times the median absolute deviation, at least ``COLOUR_FLOOR``) of the median
+    in every channel: the capture's own pad colour, learnt from the pads found on the
+    lattice, most of which are pads."""
+    if len(chroma) < 5:
+        return np.ones(len(chroma), bool)
+    centre = np.median(chroma, axis=0)
+    spread = np.maximum(1.4826 * np.median(np.abs(chroma - centre), axis=0), COLOUR_FLOOR)
+    return np.all(np.abs(chroma - centre) <= COLOUR_SPREAD * spread, axis=1)
 
 
 def profile_likeness(profiles: np.ndarray) -> np.ndarray:
@@ -267,29 +340,97 @@ def find_pads(
     pattern: PadPattern,
     radius_px: float | tuple[float, float] | None = None,
     mask: np.ndarray | None = None,
+    radius_map: np.ndarray | None = None,
 ) -> PadCandidates:
     """Pads in one colour image (H, W, 3) uint8 RGB, from geometry alone.
 
-    ``radius_px``: the pad radius in pixels (a number, searched within 20 % of it), a
-    (low, high) range, or None for ``PHOTO_RADIUS_RANGE_PX``. The searched radius whose pads
-    on the lattice cover the most area (their count times the pitch squared: small blobs are
-    many) wins, and its pads on the lattice are returned. Nothing found: empty arrays of the
-    right shape.
+    ``radius_map`` (H, W) float: the pad radius in pixels expected at each pixel (from depth
+    and the focal length; 0 off the skin). Each searched radius then looks only where the
+    map is within ``RADIUS_STEP`` squared of it, and the pads of every radius are kept
+    (``radius_px`` of the result: their median). Without a map, ``radius_px`` is the pad
+    radius in pixels (a number, searched within 20 % of it), a (low, high) range, or None
+    for ``PHOTO_RADIUS_RANGE_PX``; the searched radius whose pads on the lattice cover the
+    most area (their count times the pitch squared: small blobs are many) wins, and its pads
+    on the lattice are returned. ``mask`` (H, W) bool confines the search. Nothing found:
+    empty arrays of the right shape.
     """
     if color.ndim != 3 or color.shape[2] != 3 or color.dtype != np.uint8:
         raise SkincalError(f"colour must be (H, W, 3) uint8, got {color.shape} {color.dtype}")
     import cv2
 
-    if radius_px is None:
-        low, high = PHOTO_RADIUS_RANGE_PX
-    elif np.ndim(radius_px) == 0:
-        low, high = 0.85 * float(radius_px), 1.2 * float(radius_px)
-    else:
-        low, high = (float(v) for v in radius_px)
     gray = cv2.cvtColor(np.ascontiguousarray(color), cv2.COLOR_RGB2GRAY).astype(np.float32) / 255
-    best = PadCandidates.empty()
-    for radius in searched_radii(low, high):
-        found = candidates_at(gray, radius, pattern, mask=mask)
-        if _lattice_area(found) > _lattice_area(best):
-            best = found
-    return best.select(best.on_lattice)
+    if radius_map is None and radius_px is not None and np.ndim(radius_px) == 0:
+        # a size given: searched within a step or two of it, every radius's pads kept
+        radius_map = np.full(gray.shape, float(radius_px), np.float32)
+    if radius_map is not None:
+        found, radii = _pads_by_depth(gray, pattern, radius_map, mask)
+    else:
+        if radius_px is None:
+            low, high = PHOTO_RADIUS_RANGE_PX
+        else:
+            low, high = (float(v) for v in radius_px)
+        best = PadCandidates.empty()
+        for radius in searched_radii(low, high):
+            candidates = candidates_at(gray, radius, pattern, mask=mask)
+            if _lattice_area(candidates) > _lattice_area(best):
+                best = candidates
+        found = best.select(best.on_lattice)
+        radii = np.full(len(found.uv), best.radius_px)
+    if not len(found.uv):
+        return found
+    # each pad centred on its rings, then only those of the capture's own pad colour kept
+    uv = found.uv.copy()
+    for radius in np.unique(radii):
+        uv[radii == radius] = centred_on_rings(gray, uv[radii == radius], radius)
+    keep = colour_like_most(pad_chroma(color, uv, float(np.median(radii))))
+    found = PadCandidates(
+        uv,
+        found.response,
+        found.likeness,
+        found.triangles,
+        found.radius_px,
+        found.pitch_px,
+        found.polarity,
+    )
+    return found.select(keep)
+
+
+def _pads_by_depth(gray, pattern, radius_map, mask) -> tuple[PadCandidates, np.ndarray]:
+    """``find_pads``'s pads on the lattice with the expected radius known at every pixel,
+    and the radius (N,) each was found at."""
+    from skincal.detect.peaks import suppress_close
+
+    if radius_map.shape != gray.shape:
+        raise SkincalError(
+            f"radius map {radius_map.shape} is not the image's {gray.shape}", field="radius_map"
+        )
+    valid = np.isfinite(radius_map) & (radius_map > 0)
+    if mask is not None:
+        valid &= mask
+    if valid.sum() < 16:
+        return PadCandidates.empty(), np.zeros(0)
+    low, high = np.percentile(radius_map[valid], [0.5, 99.5])
+    band = RADIUS_STEP**2
+    parts = []
+    for radius in searched_radii(max(low / RADIUS_STEP, 1.0), max(high * RADIUS_STEP, 1.0)):
+        near = valid & (radius_map > radius / band) & (radius_map < radius * band)
+        found = candidates_at(gray, radius, pattern, mask=near)
+        parts.append(found.select(found.on_lattice))
+    uv = np.concatenate([p.uv for p in parts])
+    if not len(uv):
+        return PadCandidates.empty(), np.zeros(0)
+    radii = np.concatenate([np.full(len(p.uv), p.radius_px) for p in parts])
+    pitches = np.concatenate([np.full(len(p.uv), p.pitch_px) for p in parts])
+    likeness = np.concatenate([p.likeness for p in parts])
+    # neighbouring radii find the same pad: the one it is most alike at stays
+    keep = suppress_close(uv, likeness, 0.5 * float(np.median(pitches)))
+    found = PadCandidates(
+        uv[keep],
+        np.concatenate([p.response for p in parts])[keep],
+        likeness[keep],
+        np.concatenate([p.triangles for p in parts])[keep],
+        float(np.median(radii[keep])),
+        float(np.median(pitches[keep])),
+        0,
+    )
+    return found, radii[keep]

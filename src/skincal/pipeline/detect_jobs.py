@@ -489,18 +489,18 @@ def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
     pixels from ``pad_px`` (a pad's diameter given by the user), else from the depth and
     focal length, else searched over ``PHOTO_RADIUS_RANGE_PX``."""
     from skincal.detect.detector import Detections
+    from skincal.detect.filters import depth_gate
     from skincal.detect.pattern import find_pads
 
     radius_px = None
-    mask = None
+    radius_map = None
     if pad_px is not None:
         radius_px = pad_px / 2
     elif depth is not None and fx is not None and np.any(depth > 0):
-        z = float(np.median(depth[depth > 0]))
-        # the skin's distance varies over the part: search around the median's radius
-        radius_px = (0.7 * fx * pattern.radius_m / z, 1.4 * fx * pattern.radius_m / z)
-        mask = depth > 0
-    found = find_pads(color, pattern, radius_px, mask)
+        # the skin is the nearest strong surface; there, a pad's radius in pixels is known
+        skin = depth_gate(depth)
+        radius_map = np.where(skin, fx * pattern.radius_m / np.where(skin, depth, 1.0), 0.0)
+    found = find_pads(color, pattern, radius_px, radius_map=radius_map)
     return Detections(
         found.uv, np.clip(found.likeness, 0.0, 1.0), np.full(len(found.uv), "taxel", dtype="<U7")
     )
