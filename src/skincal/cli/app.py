@@ -255,6 +255,9 @@ def synth_capture_command(
     markers: int = typer.Option(
         0, "--markers", help="ArUco markers on the link beside the skin (writes markers.csv)"
     ),
+    skin_look: str = typer.Option(
+        "twin", "--skin-look", help="the skin's look: twin, plain, gold, copper, dark"
+    ),
     out: Path = typer.Option(..., "--out", help="capture folder to write"),
 ) -> None:
     """Render a twin capture (capture folder + truth.json)."""
@@ -281,6 +284,7 @@ def synth_capture_command(
                 poses,
                 markers,
                 progress,
+                skin_look,
             )
     except SkincalError as exc:
         _fail(exc)
@@ -342,6 +346,9 @@ def detect_command(
     ini: Optional[Path] = typer.Option(
         None, "--ini", help="geometry: the part's skinGui layout, for its pad pattern"
     ),
+    adapt: bool = typer.Option(
+        False, "--adapt", help="fine-tune the network on the method's pads, then detect with it"
+    ),
 ) -> None:
     """Detect taxels (and thermal pads) in every frame: CSV u,v,score,kind + overlay PNG."""
     from skincal.pipeline.detect_jobs import detect_job
@@ -349,7 +356,7 @@ def detect_command(
 
     try:
         with bars() as progress:
-            report = detect_job(inputs, out, weights, progress, method, pad_px, ini)
+            report = detect_job(inputs, out, weights, progress, method, pad_px, ini, adapt)
     except SkincalError as exc:
         _fail(exc)
     taxels = sum(r["taxels"] for r in report)

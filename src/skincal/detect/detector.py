@@ -398,13 +398,22 @@ class TaxelDetector:
         return uv, score, kind
 
     def detect(
-        self, color: np.ndarray, depth: np.ndarray | None = None, fx: float | None = None
+        self,
+        color: np.ndarray,
+        depth: np.ndarray | None = None,
+        fx: float | None = None,
+        pitch_px: float | None = None,
     ) -> Detections:
-        """Taxels and thermal pads in one colour image (with aligned depth when given)."""
+        """Taxels and thermal pads in one colour image (with aligned depth when given).
+        ``pitch_px``: the pad pitch in pixels where it is known otherwise (it then sets the
+        NMS radius in place of the depth's)."""
         if color.ndim != 3 or color.shape[2] != 3 or color.dtype != np.uint8:
             raise SkincalError(f"colour must be (H, W, 3) uint8, got {color.shape} {color.dtype}")
         scores, mask = self.score_maps(color, depth)
-        radius = self.nms_radius(depth, fx, mask)
+        if pitch_px is not None:
+            radius = float(np.clip(NMS_PITCH_FRACTION * pitch_px, 2.0, 12.0))
+        else:
+            radius = self.nms_radius(depth, fx, mask)
         pitch = radius / NMS_PITCH_FRACTION
         found = []
         for channel, kind in ((0, "taxel"), (1, "thermal")):

@@ -41,6 +41,9 @@ TRIANGLE_SIDE_RATIO = 1.6
 # drawn (an outlined pad answers at a smaller scale than a filled one): the pitch measured
 # between the blobs may be this far from the pattern's pitch for the blob's radius
 PITCH_TOLERANCE = 1.6
+# Skin is sheets of modules of 10 pads: pads come in linked groups of at least this many
+# (``in_large_clusters``); clutter passing the other tests comes a few blobs together
+MIN_CLUSTER = 6
 # Two pads of one capture have radial profiles this alike or more (``radial_profiles``)
 TWIN_CORRELATION = 0.9
 # ... and a candidate is a pad when its profile is this alike to the typical pad's
@@ -202,8 +205,16 @@ def colour_like_most(chroma: np.ndarray) -> np.ndarray:
     lattice, most of which are pads."""
     if len(chroma) < 5:
         return np.ones(len(chroma), bool)
-    centre = np.median(chroma, axis=0)
-    spread = np.maximum(1.4826 * np.median(np.abs(chroma - centre), axis=0), COLOUR_FLOOR)
+    return colour_like_reference(chroma, chroma)
+
+
+def colour_like_reference(chroma: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """(N,) bool: the rows of ``chroma`` (N, 3) within ``COLOUR_SPREAD`` robust deviations of
+    the median of ``reference`` (M, 3) in every channel (``colour_like_most``)."""
+    if not len(reference):
+        return np.ones(len(chroma), bool)
+    centre = np.median(reference, axis=0)
+    spread = np.maximum(1.4826 * np.median(np.abs(reference - centre), axis=0), COLOUR_FLOOR)
     return np.all(np.abs(chroma - centre) <= COLOUR_SPREAD * spread, axis=1)
 
 
@@ -331,6 +342,23 @@ def candidates_at(
     return PadCandidates(uv, strength, alike, triangles, radius_px, pitch, 0)
 
 
+def in_large_clusters(uv: np.ndarray, pitch_px: float, min_pads: int = MIN_CLUSTER) -> np.ndarray:
+    """(N,) bool: points of ``uv`` (N, 2) pixels in groups of at least ``min_pads`` linked by
+    steps of at most ``NEIGHBOUR_PITCHES[1]`` pitches: skin is sheets of modules of 10
+    pads; blobs on clutter that pass the other tests come a few together."""
+    keep = np.zeros(len(uv), bool)
+    if len(uv) < min_pads or pitch_px <= 0:
+        return keep
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(uv).query_pairs(NEIGHBOUR_PITCHES[1] * pitch_px, output_type="ndarray")
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), (len(uv), len(uv)))
+    _, labels = connected_components(graph, directed=False)
+    return np.bincount(labels)[labels] >= min_pads
+
+
 def _lattice_area(found: PadCandidates) -> float:
     return float(found.on_lattice.sum()) * found.pitch_px**2
 
@@ -383,6 +411,7 @@ def find_pads(
     for radius in np.unique(radii):
         uv[radii == radius] = centred_on_rings(gray, uv[radii == radius], radius)
     keep = colour_like_most(pad_chroma(color, uv, float(np.median(radii))))
+    keep[keep] = in_large_clusters(uv[keep], found.pitch_px)
     found = PadCandidates(
         uv,
         found.response,

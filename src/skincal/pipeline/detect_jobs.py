@@ -514,12 +514,15 @@ def detect_job(
     method: str = "network",
     pad_px: float | None = None,
     ini: Path | None = None,
+    adapt: bool = False,
 ) -> list[dict]:
     """``out/NNNNNN.csv`` (u,v,score,kind) and ``out/NNNNNN.png`` overlays per frame.
 
     ``method``: ``network`` (the trained detector, ``weights``) or ``geometry`` (pads as
     round blobs alike and on a lattice, ``detect.pattern``: no training, any look; the pad
-    pattern from ``ini``'s modules, the pad size from ``pad_px``, the depth, or a search)."""
+    pattern from ``ini``'s modules, the pad size from ``pad_px``, the depth, or a search).
+    ``adapt``: the method's pads are seeds on which the network (``weights``, dense pass) is
+    fine-tuned to these frames' look (``detect.adapt``), and the adapted network detects."""
     import cv2
 
     from skincal.detect.detector import TaxelDetector
@@ -533,15 +536,22 @@ def detect_job(
     else:
         pattern = pad_pattern_of(ini)
     out = Path(out)
+    frames = list(_frames_of(inputs))
+    if not frames:
+        raise SkincalError("no frames to detect in", field="CAPTURE")
+    found_per_frame = []
+    for index, (_, color, depth, fx) in enumerate(frames):
+        if progress is not None:
+            progress("detect taxels", index, len(frames))
+        if method == "network":
+            found_per_frame.append(detector.detect(color, depth, fx))
+        else:
+            found_per_frame.append(pattern_detections(color, depth, fx, pattern, pad_px))
+    if adapt:
+        found_per_frame = _adapted(frames, found_per_frame, weights, progress)
     out.mkdir(parents=True, exist_ok=True)
     report = []
-    for index, (name, color, depth, fx) in enumerate(_frames_of(inputs)):
-        if progress is not None:
-            progress("detect taxels", index, index + 1)
-        if method == "network":
-            found = detector.detect(color, depth, fx)
-        else:
-            found = pattern_detections(color, depth, fx, pattern, pad_px)
+    for index, ((name, color, _, _), found) in enumerate(zip(frames, found_per_frame, strict=True)):
         buffer = io.StringIO()
         writer = csv.writer(buffer, lineterminator="\n")
         writer.writerow(["u", "v", "score", "kind"])
@@ -557,10 +567,37 @@ def detect_job(
                 "thermal": int((found.kind == "thermal").sum()),
             }
         )
-    if not report:
-        raise SkincalError("no frames to detect in", field="CAPTURE")
     atomic_write_text(out / "summary.json", json.dumps(report, indent=1))
     return report
+
+
+def _adapted(frames, found_per_frame, weights, progress=None) -> list:
+    """Detections of the network fine-tuned on ``found_per_frame``'s taxels as seeds."""
+    from scipy.spatial import cKDTree
+
+    from skincal.detect.adapt import AdaptFrame, adapt_network, adapted_detector, detect_adapted
+    from skincal.detect.detector import TaxelDetector
+
+    seeds = []
+    for (_, color, _, _), found in zip(frames, found_per_frame, strict=True):
+        uv = found.of_kind("taxel").uv
+        if len(uv) >= 3:
+            pitch = float(np.median(cKDTree(uv).query(uv, k=2)[0][:, 1]))
+            seeds.append(AdaptFrame(color, uv, pitch))
+        else:
+            seeds.append(None)
+    usable = [s for s in seeds if s is not None]
+    if not usable:
+        raise SkincalError("too few pads found in any frame to adapt on", field="--adapt")
+    if progress is not None:
+        progress("adapt the detector", 0, 1)
+    base = TaxelDetector.load(weights, use_verifier=False)
+    network, _ = adapt_network(base.network, usable)
+    detector = adapted_detector(network)
+    out = []
+    for frame, found in zip(seeds, found_per_frame, strict=True):
+        out.append(found if frame is None else detect_adapted(detector, frame))
+    return out
 
 
 def label_job(images: list[Path], out: Path, clicks: Path | None = None, size: int = 16) -> int:

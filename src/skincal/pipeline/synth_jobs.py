@@ -42,8 +42,10 @@ def synth_capture(
     write_poses: bool = False,
     markers: int = 0,
     progress=None,
+    skin_look: str = "twin",
 ) -> dict:
-    """Render a capture folder (design.md) plus ``truth.json`` into ``out``; returns truth."""
+    """Render a capture folder (design.md) plus ``truth.json`` into ``out``; returns truth.
+    ``skin_look``: the skin's own look (``synth.skin_looks``)."""
     from skincal.model.urdf import RobotDescription
 
     if model_source not in (None, "urdf"):
@@ -54,7 +56,15 @@ def synth_capture(
         part, description, ini=ini, positions=positions, link=link, model_source=model_source
     )
     capture, truth, rendered = render_capture(
-        twin_part, views, resolution, seed, style, variant, markers=markers, progress=progress
+        twin_part,
+        views,
+        resolution,
+        seed,
+        style,
+        variant,
+        markers=markers,
+        progress=progress,
+        skin_look=skin_look,
     )
     jpeg = truth["look"]["jpeg_quality"]
     extra = {"truth.json": json.dumps(truth, indent=1).encode()}

@@ -77,6 +77,8 @@ def _skin_albedo(scene: TwinScene, face: np.ndarray, bary: np.ndarray):
     radius = scene.radius_table[module, nearest]
     thermal = scene.thermal_table[module, nearest]
     pcb = scene.rgb_table[module]
+    if scene.skin_look is not None:
+        return _look_albedo(scene.skin_look, q, module, pads, d, nearest, radius, thermal, pcb)
     albedo = pcb.copy()
     specular = np.zeros(len(q))
     a = pads[:, [i for i, _ in TRACE_PAIRS]]
@@ -92,6 +94,39 @@ def _skin_albedo(scene: TwinScene, face: np.ndarray, bary: np.ndarray):
     albedo[rim] = pcb[rim] * 0.5
     specular[on_pad] = 1.0
     pad_id = np.where(taxel_pad & (d < radius - RIM_M), module * 12 + nearest, -1)
+    return albedo, specular, pad_id
+
+
+def _look_albedo(look, q, module, pads, d, nearest, radius, thermal, pcb):
+    """``_skin_albedo`` for a ``synth.skin_looks.SkinLook`` other than the twin's own."""
+    from skincal.synth.styles import linear_albedo
+
+    radius = radius * look.radius_scale
+    albedo = pcb.copy()
+    specular = np.zeros(len(q))
+    if look.traces:
+        a = pads[:, [i for i, _ in TRACE_PAIRS]]
+        b = pads[:, [j for _, j in TRACE_PAIRS]]
+        on_trace = _segment_distance(q, a, b).min(axis=1) < TRACE_HALF_WIDTH_M
+        albedo[on_trace] = pcb[on_trace] * 1.25
+    on_pad = d < radius
+    if look.pads == "lighter":
+        albedo[on_pad] = np.clip(pcb[on_pad] * look.pad_gain, 0, 1)
+    elif look.pads == "darker":
+        albedo[on_pad] = pcb[on_pad] * look.pad_gain
+    elif look.pads == "solid":
+        albedo[on_pad] = linear_albedo(look.pad_rgb8)
+    # outlined: a thin dark ring on the board's own colour, the inside as the board
+    ring = on_pad & (d >= radius - look.ring_m) if look.pads == "outlined" else on_pad & False
+    albedo[ring] = pcb[ring] * 0.35
+    if look.rim:
+        rim = (d >= radius - RIM_M) & (d < radius + 0.15e-3)
+        albedo[rim] = pcb[rim] * 0.5
+    # a gold board is metal all over; elsewhere the pads are the glossy part
+    specular[:] = 0.6 if look.pads == "outlined" else 0.0
+    specular[on_pad & ~ring] = 1.0
+    inside = radius - max(RIM_M, look.ring_m)
+    pad_id = np.where(on_pad & ~thermal & (d < inside), module * 12 + nearest, -1)
     return albedo, specular, pad_id
 
 

@@ -49,6 +49,8 @@ class TwinScene:
     radius_table: np.ndarray = field(default=None, repr=False)
     rgb_table: np.ndarray = field(default=None, repr=False)
     markers: list = field(default_factory=list)
+    # a synth.skin_looks.SkinLook, or None for the twin's own look
+    skin_look: object = None
 
     def build(self) -> TwinScene:
         import open3d as o3d

@@ -11,6 +11,7 @@ from skincal.errors import SkincalError
 from skincal.model.builders import model_from_module_poses
 from skincal.synth.render import render_view, visible_taxels
 from skincal.synth.scene import build_scene
+from skincal.synth.skin_looks import draw_skin_look, look_rng
 from skincal.synth.skin_sheet import build_skin_sheet
 from skincal.synth.styles import STYLES, draw_look
 from skincal.synth.views import arc_views
@@ -76,8 +77,12 @@ def render_capture(
     poses=None,
     markers: int = 0,
     progress=None,
+    skin_look: str = "twin",
 ):
     """Render ``part``; returns (Capture with T_link_cam per frame, truth dict, views).
+
+    ``skin_look``: the skin's own look (``synth.skin_looks``): the twin's, or one of real
+    skin's that the detector never trained on.
 
     ``markers``: fiducial markers fixed on the shell beside the skin (truth ``markers``);
     ``progress(description, done, total)`` is told of each view rendered.
@@ -91,8 +96,14 @@ def render_capture(
     rng = np.random.default_rng(seed)
     model, dead, missing = apply_variant(part.model, part.layout, variant, rng)
     look = draw_look(style, rng)
-    sheet = build_skin_sheet(model, part.layout, part.shell, rng)
+    skin = draw_skin_look(skin_look, look_rng(seed))
+    boards = None
+    if skin is not None:
+        board_rng = look_rng(seed + 1)
+        boards = {int(m): skin.board_albedo(board_rng) for m in model.modules}
+    sheet = build_skin_sheet(model, part.layout, part.shell, rng, boards)
     scene = build_scene(part, sheet, look, rng, markers)
+    scene.skin_look = skin
     intrinsics = CameraIntrinsics.from_fov(resolution[0], resolution[1], HFOV_DEG)
     if poses is None:
         poses = arc_views(
@@ -132,6 +143,7 @@ def render_capture(
         "part": part.name,
         "seed": seed,
         "style": style,
+        "skin_look": skin_look,
         "look": {k: v for k, v in look.__dict__.items()},
         "variant": variant.__dict__,
         "dead_modules": dead,
