@@ -242,8 +242,9 @@ def grown_on_lattice(
 
 def detect_adapted(detector, frame: AdaptFrame, grow: bool = False):
     """``detector.detect`` on ``frame.color`` resampled to the network's pitch, mapped back,
-    kept on the skin the seeds show (``near_seeds``) and of the seeds' colour (as
-    ``detect.pattern.colour_like_most`` judges it, with the seeds as the reference); with
+    kept on the skin the seeds show (``near_seeds``), of the seeds' colour (as
+    ``detect.pattern.colour_like_most`` judges it, with the seeds as the reference), centred
+    on their rings and with rings like the seeds' (``detect.pattern.radial_profiles``); with
     ``grow``, only where the seeds' lattice has room (``grown_on_lattice``), else all of
     them with the seeds no detection lies near."""
     from skincal.detect.detector import Detections
@@ -260,10 +261,17 @@ def detect_adapted(detector, frame: AdaptFrame, grow: bool = False):
     keep &= found.kind == "taxel"
     import cv2
 
-    from skincal.detect.pattern import centred_on_rings
+    from skincal.detect.pattern import MIN_LIKENESS, centred_on_rings, radial_profiles
 
     gray = cv2.cvtColor(np.ascontiguousarray(frame.color), cv2.COLOR_RGB2GRAY)
-    uv[keep] = centred_on_rings(gray.astype(np.float32) / 255, uv[keep], radius)
+    gray = gray.astype(np.float32) / 255
+    uv[keep] = centred_on_rings(gray, uv[keep], radius)
+    # and shaped like the seeds: their rings as the seeds' typical pad's (a plain stretch of
+    # board, or a spot half a pitch off a pad, is not)
+    typical = radial_profiles(gray, np.asarray(frame.seed_uv, float), radius).mean(axis=0)
+    if np.linalg.norm(typical) > 1e-9:
+        typical /= np.linalg.norm(typical)
+        keep[keep] = radial_profiles(gray, uv[keep], radius) @ typical >= MIN_LIKENESS
     if grow:
         pads = grown_on_lattice(frame.seed_uv, uv[keep], frame.pitch_px)
     else:
