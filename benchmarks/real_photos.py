@@ -56,6 +56,13 @@ def scores(found: np.ndarray, labels: np.ndarray) -> dict:
     }
 
 
+def adapted_on(color: np.ndarray, seeds) -> np.ndarray:
+    """The network adapted to ``color`` on the ``seeds`` detections (``detect --adapt``)."""
+    from skincal.pipeline.detect_jobs import adapted_detections
+
+    return adapted_detections([("photo", color, None, None)], [seeds], None)[0].of_kind("taxel").uv
+
+
 def main() -> None:
     from skincal.detect.detector import TaxelDetector
     from skincal.pipeline.detect_jobs import pad_pattern_of, pattern_detections
@@ -78,6 +85,9 @@ def main() -> None:
                 pattern_detections(c, None, None, pattern, pad).uv
             ),
             "geometry, size searched": lambda c: pattern_detections(c, None, None, pattern).uv,
+            f"geometry --pad-px {PAD_PX[name]:g}, --adapt": lambda c, pad=PAD_PX[name]: adapted_on(
+                c, pattern_detections(c, None, None, pattern, pad)
+            ),
         }
         for method, run in methods.items():
             start = time.perf_counter()

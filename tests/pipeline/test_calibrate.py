@@ -332,3 +332,34 @@ def test_rerun_recording_of_a_calibration(demo_capture, tmp_path):
         tmp_path / "run.txt",
     )
     assert bad.exit_code == 2 and ".rrd" in bad.output
+
+
+def test_a_look_the_network_never_saw_calibrated_by_geometry(tmp_path):
+    """Copper discs on green soldermask (the palm's look): the shipped network finds too few
+    pads to calibrate; ``--method geometry`` calibrates it against the truth."""
+    capture = tmp_path / "copper"
+    synth_capture(
+        capture,
+        "demo",
+        views=3,
+        resolution=(848, 480),
+        seed=23,
+        style="lab",
+        write_poses=True,
+        skin_look="copper",
+    )
+    network = calibrate_demo(capture, "--out", tmp_path / "network.txt")
+    out = tmp_path / "geometry.txt"
+    result = calibrate_demo(capture, "--method", "geometry", "--out", out)
+    assert result.exit_code == 0, result.output
+    summary = compared_with_truth(out, capture)
+    assert summary["coverage"] >= 0.98 and summary["wrong_ids"] == 0, summary
+    assert summary["absolute"]["mean_mm"] < 1.0
+    if network.exit_code == 0:
+        assert compared_with_truth(tmp_path / "network.txt", capture)["coverage"] < 0.5
+
+
+def test_unknown_detector_method_is_a_user_error(demo_capture, tmp_path):
+    result = calibrate_demo(demo_capture, "--method", "magic", "--out", tmp_path / "x.txt")
+    assert result.exit_code == 2 and "--method" in result.output
+    assert not (tmp_path / "x.txt").exists()

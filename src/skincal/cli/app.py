@@ -578,6 +578,14 @@ def calibrate_command(
         None, "--skin-thickness-mm", help="skin above the link's CAD surface (default 0.6)"
     ),
     weights: Optional[Path] = typer.Option(None, "--weights", help="detector weights"),
+    method: str = typer.Option(
+        "network",
+        "--method",
+        help="detector: network (trained weights) or geometry (round pads on a lattice)",
+    ),
+    adapt: bool = typer.Option(
+        False, "--adapt", help="fine-tune the network on the detector's pads first"
+    ),
 ) -> None:
     """Calibrate a skin part: taxel positions, normals and ids in the link frame."""
     from skincal.pipeline.calibrate_jobs import calibrate_job
@@ -603,6 +611,8 @@ def calibrate_command(
                 pick_origin,
                 progress,
                 rerun,
+                method,
+                adapt,
             )
     except SkincalError as exc:
         _fail(exc)

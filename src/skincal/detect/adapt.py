@@ -33,6 +33,8 @@ SKIN_PITCHES = 2.0
 LATTICE_SLACK = 0.25
 # ... by this many lines at least (one line reaches past a module's edge into the gap)
 LATTICE_LINES = 2
+# At most this many cutouts are tuned on: 6 epochs of 8000 take about 8 s on 2 cores
+MAX_CUTOUTS = 8000
 WINDOW = 16
 HALF = WINDOW // 2
 
@@ -116,6 +118,10 @@ def adaptation_cutouts(frames: list[AdaptFrame], seed: int = 0):
         raise SkincalError("too few pads found to adapt the detector on", field="seeds")
     stacked = np.concatenate(images)
     taxel = np.concatenate(labels)
+    if len(stacked) > MAX_CUTOUTS:
+        # the time to adapt stays bounded however many frames or pads there are
+        pick = np.sort(rng.choice(len(stacked), MAX_CUTOUTS, replace=False))
+        stacked, taxel = stacked[pick], taxel[pick]
     n = len(stacked)
     return Cutouts(
         stacked,

@@ -356,9 +356,13 @@ def calibrate_job(
     pick_origin: bool = False,
     progress=None,
     rerun: Path | None = None,
+    method: str = "network",
+    adapt: bool = False,
 ) -> Calibration:
     """Calibrate ``capture_path`` and write ``out`` (positions file), its sidecar and, with
-    ``report``, the report folder. Inputs are never overwritten; outputs are atomic."""
+    ``report``, the report folder. Inputs are never overwritten; outputs are atomic.
+    ``method``: the detector (``network``, or ``geometry`` for a look the network never saw);
+    ``adapt``: the network fine-tuned on that detector's pads first (``detect.adapt``)."""
     from skincal.capture.realsense import read_any
     from skincal.detect.detector import TaxelDetector
     from skincal.model.layout import read_layout
@@ -366,6 +370,8 @@ def calibrate_job(
     from skincal.pipeline.model_jobs import export_model
 
     out = Path(out)
+    if method not in ("network", "geometry"):
+        raise SkincalError(f"unknown method '{method}' (network or geometry)", field="--method")
     if out.suffix.lower() != ".txt":
         raise SkincalError("the positions file must end in .txt", path=out, field="--out")
     if rerun is not None and Path(rerun).suffix != ".rrd":
@@ -416,7 +422,16 @@ def calibrate_job(
         from skincal.anchor.markers import read_markers
 
         known_markers = read_markers(markers)
-    detector = TaxelDetector.load(weights)
+    if method == "geometry":
+        from skincal.pipeline.detect_jobs import PatternDetector, pad_pattern_of
+
+        detector = PatternDetector(pad_pattern_of(ini))
+    else:
+        detector = TaxelDetector.load(weights)
+    if adapt:
+        from skincal.pipeline.detect_jobs import AdaptedDetections
+
+        detector = AdaptedDetections(detector, capture, weights, progress)
     calibration = calibrate(
         capture,
         layout,

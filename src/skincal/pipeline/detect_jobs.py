@@ -506,6 +506,36 @@ def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
     )
 
 
+class PatternDetector:
+    """The geometry stage with a detector's call shape (``detect(color, depth, fx)``), for
+    ``calibrate``: pads of ``pattern`` sized by ``pad_px``, the depth, or a search."""
+
+    def __init__(self, pattern, pad_px: float | None = None):
+        self.pattern = pattern
+        self.pad_px = pad_px
+
+    def detect(self, color, depth=None, fx=None):
+        return pattern_detections(color, depth, fx, self.pattern, self.pad_px)
+
+
+class AdaptedDetections:
+    """``seeding``'s detections of every frame of ``capture``, then those of the network
+    fine-tuned on them (``detect.adapt``), served in a detector's call shape: ``detect``
+    answers for each of the capture's frames (the same colour array) what was found there."""
+
+    def __init__(self, seeding, capture, weights: Path | None = None, progress=None):
+        frames = [(f.name, f.color, f.depth, capture.intrinsics.fx) for f in capture.frames]
+        found = [seeding.detect(color, depth, fx) for _, color, depth, fx in frames]
+        self._colors = [f.color for f in capture.frames]
+        self._found = adapted_detections(frames, found, weights, progress)
+
+    def detect(self, color, depth=None, fx=None):
+        for known, found in zip(self._colors, self._found, strict=True):
+            if known is color:
+                return found
+        raise SkincalError("adapted detections asked for a frame not in the capture")
+
+
 def detect_job(
     inputs: list[Path],
     out: Path,
@@ -548,7 +578,7 @@ def detect_job(
         else:
             found_per_frame.append(pattern_detections(color, depth, fx, pattern, pad_px))
     if adapt:
-        found_per_frame = _adapted(frames, found_per_frame, weights, progress)
+        found_per_frame = adapted_detections(frames, found_per_frame, weights, progress)
     out.mkdir(parents=True, exist_ok=True)
     report = []
     for index, ((name, color, _, _), found) in enumerate(zip(frames, found_per_frame, strict=True)):
@@ -571,7 +601,7 @@ def detect_job(
     return report
 
 
-def _adapted(frames, found_per_frame, weights, progress=None) -> list:
+def adapted_detections(frames, found_per_frame, weights, progress=None) -> list:
     """Detections of the network fine-tuned on ``found_per_frame``'s taxels as seeds."""
     from scipy.spatial import cKDTree
 

@@ -1,0 +1,144 @@
+"""Calibrations of skin looks the shipped network never trained on, whole commands, side by side.
+
+For each part and skin look (``synth.skin_looks``) a 3-view twin capture (style ``mixed``)
+is calibrated with ``--prior urdf`` three ways: the shipped network, ``--method geometry``,
+and ``--method geometry --adapt``; each result is compared with the twin's truth
+(``skincal compare --json``). The commands are run as a user runs them (their wall time
+includes starting Python).
+
+    .venv/bin/python benchmarks/calibrate_looks.py [--seed-base 960000]
+        [--out benchmarks/results/calibrate_looks.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+ICUB = Path(os.environ.get("SKINCAL_ICUB_DATA", REPO.parent / "shared" / "data" / "icub"))
+SKINCAL = str(Path(sys.executable).with_name("skincal"))
+# parts whose module frames the URDF carries (the prior)
+PARTS = {"right_leg_lower": "r_lower_leg", "right_forearm": "r_forearm"}
+LOOKS = ("twin", "plain", "gold", "copper", "dark")
+METHODS = {
+    "network": [],
+    "geometry": ["--method", "geometry"],
+    "geometry + adapt": ["--method", "geometry", "--adapt"],
+}
+
+
+def run(args: list[str]) -> tuple[int, str, float]:
+    start = time.perf_counter()
+    done = subprocess.run([SKINCAL, *args], capture_output=True, text=True)
+    return done.returncode, done.stdout + done.stderr, time.perf_counter() - start
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--seed-base", type=int, default=960_000)
+    parser.add_argument(
+        "--out", default=str(REPO / "benchmarks" / "results" / "calibrate_looks.json")
+    )
+    args = parser.parse_args()
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="skincal-looks-") as scratch:
+        for pi, (part, link) in enumerate(PARTS.items()):
+            for li, look in enumerate(LOOKS):
+                seed = args.seed_base + 10 * pi + li
+                capture = Path(scratch) / f"{part}-{look}"
+                code, text, _ = run(
+                    [
+                        "synth",
+                        "capture",
+                        "--part",
+                        part,
+                        "--views",
+                        "3",
+                        "--seed",
+                        str(seed),
+                        "--style",
+                        "mixed",
+                        "--skin-look",
+                        look,
+                        "--out",
+                        str(capture),
+                    ]
+                )
+                if code:
+                    raise SystemExit(text)
+                for method, extra in METHODS.items():
+                    out = capture.with_name(f"{capture.name}-{method.replace(' ', '')}.txt")
+                    code, text, seconds = run(
+                        [
+                            "calibrate",
+                            str(capture),
+                            "--ini",
+                            str(ICUB / "skinGui" / f"{part}.ini"),
+                            "--link",
+                            link,
+                            "--prior",
+                            "urdf",
+                            *extra,
+                            "--out",
+                            str(out),
+                        ]
+                    )
+                    row = {
+                        "part": part,
+                        "skin_look": look,
+                        "seed": seed,
+                        "method": method,
+                        "wall_s": seconds,
+                        "exit": code,
+                    }
+                    if code == 0:
+                        _, report, _ = run(
+                            [
+                                "compare",
+                                str(out),
+                                str(capture / "truth.json"),
+                                "--ids-from",
+                                str(capture / "truth.json"),
+                                "--json",
+                            ]
+                        )
+                        row.update(json.loads(report))
+                    else:
+                        row["error"] = text.strip().splitlines()[-1] if text.strip() else ""
+                    rows.append(row)
+                    print(
+                        json.dumps(
+                            {
+                                k: row.get(k)
+                                for k in ("part", "skin_look", "method", "exit", "wall_s")
+                            }
+                        ),
+                        flush=True,
+                    )
+    print("\n| part | skin look | method | coverage | wrong ids | mean mm | wall s |")
+    print("|---|---|---|---|---|---|---|")
+    for r in rows:
+        if r["exit"]:
+            print(
+                f"| {r['part']} | {r['skin_look']} | {r['method']} | failed: "
+                f"{r['error'][:60]} | | | {r['wall_s']:.1f} |"
+            )
+            continue
+        print(
+            f"| {r['part']} | {r['skin_look']} | {r['method']} | {100 * r['coverage']:.1f} % | "
+            f"{r['wrong_ids']} | {r['absolute']['mean_mm']:.2f} | {r['wall_s']:.1f} |"
+        )
+    Path(args.out).write_text(
+        json.dumps({"seed_base": args.seed_base, "rows": rows}, indent=1) + "\n"
+    )
+
+
+if __name__ == "__main__":
+    main()
