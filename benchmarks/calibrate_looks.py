@@ -46,7 +46,11 @@ def main() -> None:
     parser.add_argument(
         "--out", default=str(REPO / "benchmarks" / "results" / "calibrate_looks.json")
     )
+    parser.add_argument("--table", action="store_true", help="print --out's table, run nothing")
     args = parser.parse_args()
+    if args.table:
+        print_table(json.loads(Path(args.out).read_text())["rows"])
+        return
     rows = []
     with tempfile.TemporaryDirectory(prefix="skincal-looks-") as scratch:
         for pi, (part, link) in enumerate(PARTS.items()):
@@ -122,22 +126,31 @@ def main() -> None:
                         ),
                         flush=True,
                     )
+    Path(args.out).write_text(
+        json.dumps({"seed_base": args.seed_base, "rows": rows}, indent=1) + "\n"
+    )
+    print_table(rows)
+
+
+def reason(error: str) -> str:
+    """The message of a one-line error, without its 'error: PATH:' prefix."""
+    return error.split(": ", 2)[-1] if error.count(": ") >= 2 else error
+
+
+def print_table(rows: list[dict]) -> None:
     print("\n| part | skin look | method | coverage | wrong ids | mean mm | wall s |")
     print("|---|---|---|---|---|---|---|")
     for r in rows:
         if r["exit"]:
             print(
-                f"| {r['part']} | {r['skin_look']} | {r['method']} | failed: "
-                f"{r['error'][:60]} | | | {r['wall_s']:.1f} |"
+                f"| {r['part']} | {r['skin_look']} | {r['method']} | stops: "
+                f"{reason(r['error'])} | | | {r['wall_s']:.1f} |"
             )
             continue
         print(
             f"| {r['part']} | {r['skin_look']} | {r['method']} | {100 * r['coverage']:.1f} % | "
             f"{r['wrong_ids']} | {r['absolute']['mean_mm']:.2f} | {r['wall_s']:.1f} |"
         )
-    Path(args.out).write_text(
-        json.dumps({"seed_base": args.seed_base, "rows": rows}, indent=1) + "\n"
-    )
 
 
 if __name__ == "__main__":
