@@ -72,7 +72,7 @@ def main() -> None:
                 seeds = AdaptFrame(frame.color, pads.uv, pitch)
                 adapted, _ = adapt_network(base.network, [seeds], seed=seed)
                 detector = adapted_detector(adapted)
-                found["geometry + adapt"] = detect_adapted(detector, seeds, grow=False).uv
+                found["geometry + adapt"] = detect_adapted(detector, seeds).uv
             else:
                 found["geometry + adapt"] = np.zeros((0, 2))
             seconds["geometry + adapt"] = time.perf_counter() - start + seconds["geometry"]

@@ -1,10 +1,9 @@
 """Adapting the network to a capture's own pads (``detect.adapt``): lattice growth on a
 constructed lattice, the cutouts, and a drawn look the network never saw."""
 
-import numpy as np
 import pytest
 
-from drawn_pads import drawn_skin, hex_lattice, matched
+from drawn_pads import drawn_skin, matched
 from skincal.detect.adapt import (
     NETWORK_PITCH_PX,
     AdaptFrame,
@@ -12,24 +11,8 @@ from skincal.detect.adapt import (
     adaptation_cutouts,
     adapted_detector,
     detect_adapted,
-    grown_on_lattice,
 )
 from skincal.errors import SkincalError
-
-
-def test_lattice_growth_takes_lattice_points_only():
-    pitch = 10.0
-    lattice = hex_lattice(pitch, np.array([50.0, 50.0]), 6, 8, 10.0)
-    seeds = lattice[:20]
-    # off the lattice, even where it would go on past its edge: its triangles' centres
-    a, b, c = lattice[:-9], lattice[1:-8], lattice[8:-1]
-    off = (a + b + c) / 3
-    off = off[np.min(np.linalg.norm(off[:, None] - lattice[None], axis=2), axis=1) > 0.3 * pitch]
-    assert len(off) > 10
-    grown = grown_on_lattice(seeds, np.r_[lattice[20:], off], pitch, rounds=10)
-    on = np.min(np.linalg.norm(grown[:, None] - lattice[None], axis=2), axis=1) < 1e-6
-    assert on.all()
-    assert len(grown) > 30  # grew well past the seeds
 
 
 def test_cutouts_have_positives_on_seeds_and_negatives_between():

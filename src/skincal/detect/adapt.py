@@ -7,7 +7,9 @@ noise). The cutouts it is tuned on:
 
 - positives: windows centred on the seed pads (jittered by a tenth of a pitch);
 - negatives: windows half-way between neighbouring seed pads (between pads of the lattice),
-  windows half a pitch off seed pads, and windows at least two pitches from every seed.
+  windows half a pitch off seed pads, and windows at least two pitches from every seed
+  that do not look like a seed (``like_the_seeds``); then the network's own detections
+  that do not look like a seed (hard negatives).
 
 Images are resampled so that the pitch is ``NETWORK_PITCH_PX``, the scale the shipped
 network was trained at; detections are mapped back. Labels projected from a finished
@@ -28,11 +30,9 @@ NETWORK_PITCH_PX = 15.0
 # Adapted detections count only this many pitches or less from a seed pad: the skin region
 # the seeds show (a module is about 4 pitches across)
 SKIN_PITCHES = 2.0
-# ... and a pad the adapted network finds beyond the seeds is kept where the lattice predicts
-# one, to within this many pitches (the lattice bends over a curved part)
-LATTICE_SLACK = 0.25
-# ... by this many lines at least (one line reaches past a module's edge into the gap)
-LATTICE_LINES = 2
+# ... or of the pads kept so, this many times over: the skin grows from the seeds onto
+# modules the seeds missed, through pads the adapted network finds
+GROWTH_ROUNDS = 4
 # At most this many cutouts are tuned on: 6 epochs of 8000 take about 8 s on 2 cores
 MAX_CUTOUTS = 8000
 WINDOW = 16
@@ -110,6 +110,10 @@ def adaptation_cutouts(frames: list[AdaptFrame], seed: int = 0):
         h, w = image.shape[:2]
         far = rng.uniform([0, 0], [w, h], (6 * len(seeds), 2))
         far = far[tree.query(far)[0] > 2 * pitch]
+        # a far window that looks like a seed may be a pad of a module the seeds missed
+        if len(far):
+            far_frame = (far + 0.5) / frame.scale - 0.5
+            far = far[~like_the_seeds(frame, far_frame)[1]]
         for points, label in ((positives, 1.0), (between, 0.0), (off, 0.0), (far, 0.0)):
             crops, _ = _windows(image, points)
             images.append(crops)
@@ -137,8 +141,8 @@ def adapt_network(
     network, frames: list[AdaptFrame], epochs: int = 6, seed: int = 0, mining_rounds: int = 1
 ):
     """A copy of ``network`` (the dense pass's classifier) fine-tuned on ``frames``, then
-    ``mining_rounds`` times more with its own detections off the skin the seeds show as
-    further negatives; and the last ``detect.training.TrainResult``."""
+    ``mining_rounds`` times more with its own detections unlike the seeds
+    (``like_the_seeds``) as further negatives; and the last ``detect.training.TrainResult``."""
     import copy
 
     from skincal.detect.dataset import Cutouts
@@ -155,9 +159,10 @@ def adapt_network(
         for frame in frames:
             image = resampled(frame.color, frame.scale)
             found = detector.detect(np.ascontiguousarray(image), pitch_px=NETWORK_PITCH_PX)
-            seeds = to_resampled(np.asarray(frame.seed_uv, float), frame.scale)
-            off = ~near_seeds(found.uv, seeds, NETWORK_PITCH_PX)
-            crops, _ = _windows(image, found.uv[off])
+            # unlike the seeds in colour or rings: not pads, wherever they are (a detection
+            # far from the seeds may be a pad of a module the seeds missed)
+            _, alike = like_the_seeds(frame, (found.uv + 0.5) / frame.scale - 0.5)
+            crops, _ = _windows(image, found.uv[~alike])
             hard.append(crops)
         hard = np.concatenate(hard) if hard else np.zeros((0, WINDOW, WINDOW, 3), np.uint8)
         if not len(hard):
@@ -209,94 +214,63 @@ def near_seeds(uv: np.ndarray, seed_uv: np.ndarray, pitch_px: float) -> np.ndarr
     return cKDTree(seed_uv).query(uv)[0] <= SKIN_PITCHES * pitch_px
 
 
-def grown_on_lattice(
-    seed_uv: np.ndarray, found_uv: np.ndarray, pitch_px: float, rounds: int = 3
-) -> np.ndarray:
-    """(M, 2): ``seed_uv`` (N, 2) and the points of ``found_uv`` that lie where the lattice of
-    the pads kept so far predicts a pad (one step on from two neighbours along their line,
-    ``2 b - a``, within ``LATTICE_SLACK`` pitches, by ``LATTICE_LINES`` lines), grown
-    ``rounds`` times: a pad the network found counts only where the lattice has room for
-    it."""
+def like_the_seeds(frame: AdaptFrame, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``uv`` (N, 2) pixels of ``frame`` centred on their rings (``detect.pattern``), and
+    (N,) bool: which are of the seeds' colour (``colour_like_reference``) and have rings like
+    the seeds' typical pad (``radial_profiles``, ``MIN_LIKENESS``): a plain stretch of board,
+    a spot half a pitch off a pad, or clutter of another colour is not."""
+    import cv2
+
+    from skincal.detect.pattern import (
+        MIN_LIKENESS,
+        centred_on_rings,
+        colour_like_reference,
+        pad_chroma,
+        radial_profiles,
+    )
+
+    seeds = np.asarray(frame.seed_uv, float).reshape(-1, 2)
+    radius = 0.342 * frame.pitch_px
+    gray = cv2.cvtColor(np.ascontiguousarray(frame.color), cv2.COLOR_RGB2GRAY)
+    gray = gray.astype(np.float32) / 255
+    uv = centred_on_rings(gray, np.asarray(uv, float).reshape(-1, 2), radius)
+    reference = pad_chroma(frame.color, seeds, radius)
+    alike = colour_like_reference(pad_chroma(frame.color, uv, radius), reference)
+    typical = radial_profiles(gray, seeds, radius).mean(axis=0)
+    if np.linalg.norm(typical) > 1e-9:
+        typical /= np.linalg.norm(typical)
+        alike &= radial_profiles(gray, uv, radius) @ typical >= MIN_LIKENESS
+    return uv, alike
+
+
+def detect_adapted(detector, frame: AdaptFrame):
+    """(``detect.detector.Detections``) ``detector.detect`` on ``frame.color`` resampled to
+    the network's pitch, mapped back, each centred on its rings; kept where it is of the
+    seeds' colour (``detect.pattern.colour_like_reference``), has rings like the seeds'
+    (``detect.pattern.radial_profiles``) and lies on the skin: within ``SKIN_PITCHES`` of a
+    seed, or of a pad kept so before it (the skin grows from the seeds, ``GROWTH_ROUNDS``
+    times). Seeds no detection lies near are kept too."""
     from scipy.spatial import cKDTree
 
-    kept = np.asarray(seed_uv, float).reshape(-1, 2)
-    left = np.asarray(found_uv, float).reshape(-1, 2)
-    if len(kept):
-        left = left[cKDTree(kept).query(left)[0] > 0.5 * pitch_px] if len(left) else left
-    for _ in range(rounds):
-        if len(kept) < 2 or not len(left):
-            break
-        pairs = cKDTree(kept).query_pairs(1.4 * pitch_px, output_type="ndarray")
-        if not len(pairs):
-            break
-        a, b = kept[pairs[:, 0]], kept[pairs[:, 1]]
-        predicted = np.r_[2 * b - a, 2 * a - b]
-        lines = cKDTree(predicted).query_ball_point(
-            left, LATTICE_SLACK * pitch_px, return_length=True
-        )
-        near = np.asarray(lines) >= LATTICE_LINES
-        if not near.any():
-            break
-        from skincal.detect.peaks import suppress_close
-
-        new = left[near]
-        new = new[suppress_close(new, np.ones(len(new)), 0.5 * pitch_px)]
-        kept = np.r_[kept, new]
-        left = left[~near]
-    return kept
-
-
-def detect_adapted(detector, frame: AdaptFrame, grow: bool = False):
-    """``detector.detect`` on ``frame.color`` resampled to the network's pitch, mapped back,
-    kept on the skin the seeds show (``near_seeds``), of the seeds' colour (as
-    ``detect.pattern.colour_like_most`` judges it, with the seeds as the reference), centred
-    on their rings and with rings like the seeds' (``detect.pattern.radial_profiles``); with
-    ``grow``, only where the seeds' lattice has room (``grown_on_lattice``), else all of
-    them with the seeds no detection lies near."""
     from skincal.detect.detector import Detections
-    from skincal.detect.pattern import colour_like_reference, pad_chroma
 
     found = detector.detect(
         np.ascontiguousarray(resampled(frame.color, frame.scale)), pitch_px=NETWORK_PITCH_PX
+    ).of_kind("taxel")
+    seeds = np.asarray(frame.seed_uv, float).reshape(-1, 2)
+    uv, alike = like_the_seeds(frame, (found.uv + 0.5) / frame.scale - 0.5)
+    keep = np.zeros(len(uv), bool)
+    for _ in range(GROWTH_ROUNDS):
+        skin = np.r_[seeds, uv[keep]]
+        grown = alike & near_seeds(uv, skin, frame.pitch_px)
+        if (grown == keep).all():
+            break
+        keep = grown
+    alone = seeds
+    if keep.any() and len(seeds):
+        alone = seeds[cKDTree(uv[keep]).query(seeds)[0] > 0.5 * frame.pitch_px]
+    return Detections(
+        np.r_[uv[keep], alone],
+        np.r_[found.score[keep], np.ones(len(alone))],
+        np.full(int(keep.sum()) + len(alone), "taxel", dtype="<U7"),
     )
-    uv = (found.uv + 0.5) / frame.scale - 0.5
-    keep = near_seeds(uv, frame.seed_uv, frame.pitch_px)
-    radius = 0.342 * frame.pitch_px
-    reference = pad_chroma(frame.color, frame.seed_uv, radius)
-    keep[keep] = colour_like_reference(pad_chroma(frame.color, uv[keep], radius), reference)
-    keep &= found.kind == "taxel"
-    import cv2
-
-    from skincal.detect.pattern import MIN_LIKENESS, centred_on_rings, radial_profiles
-
-    gray = cv2.cvtColor(np.ascontiguousarray(frame.color), cv2.COLOR_RGB2GRAY)
-    gray = gray.astype(np.float32) / 255
-    uv[keep] = centred_on_rings(gray, uv[keep], radius)
-    # and shaped like the seeds: their rings as the seeds' typical pad's (a plain stretch of
-    # board, or a spot half a pitch off a pad, is not)
-    typical = radial_profiles(gray, np.asarray(frame.seed_uv, float), radius).mean(axis=0)
-    if np.linalg.norm(typical) > 1e-9:
-        typical /= np.linalg.norm(typical)
-        keep[keep] = radial_profiles(gray, uv[keep], radius) @ typical >= MIN_LIKENESS
-    if grow:
-        pads = grown_on_lattice(frame.seed_uv, uv[keep], frame.pitch_px)
-    else:
-        from scipy.spatial import cKDTree
-
-        seeds = np.asarray(frame.seed_uv, float).reshape(-1, 2)
-        alone = seeds
-        if keep.any() and len(seeds):
-            alone = seeds[cKDTree(uv[keep]).query(seeds)[0] > 0.5 * frame.pitch_px]
-        return Detections(
-            np.r_[uv[keep], alone],
-            np.r_[found.score[keep], np.ones(len(alone))],
-            np.full(int(keep.sum()) + len(alone), "taxel", dtype="<U7"),
-        )
-    # the seeds keep their place; the pads grown from them keep the network's score
-    score = np.ones(len(pads))
-    if len(pads) > len(frame.seed_uv):
-        from scipy.spatial import cKDTree
-
-        index = cKDTree(uv[keep]).query(pads[len(frame.seed_uv) :])[1]
-        score[len(frame.seed_uv) :] = found.score[keep][index]
-    return Detections(pads, score, np.full(len(pads), "taxel", dtype="<U7"))
