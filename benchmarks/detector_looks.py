@@ -69,7 +69,7 @@ def main() -> None:
                 from scipy.spatial import cKDTree
 
                 pitch = float(np.median(cKDTree(pads.uv).query(pads.uv, k=2)[0][:, 1]))
-                seeds = AdaptFrame(frame.color, pads.uv, pitch)
+                seeds = AdaptFrame(frame.color, pads.uv, pitch, pattern.radius_pitches * pitch)
                 adapted, _ = adapt_network(base.network, [seeds], seed=seed)
                 detector = adapted_detector(adapted)
                 found["geometry + adapt"] = detect_adapted(detector, seeds).uv

@@ -58,9 +58,10 @@ def scores(found: np.ndarray, labels: np.ndarray) -> dict:
 
 def adapted_on(color: np.ndarray, seeds) -> np.ndarray:
     """The network adapted to ``color`` on the ``seeds`` detections (``detect --adapt``)."""
-    from skincal.pipeline.detect_jobs import adapted_detections
+    from skincal.pipeline.detect_jobs import adapted_detections, pad_pattern_of
 
-    return adapted_detections([("photo", color, None, None)], [seeds], None)[0].of_kind("taxel").uv
+    frames = [("photo", color, None, None)]
+    return adapted_detections(frames, [seeds], None, pad_pattern_of())[0].of_kind("taxel").uv
 
 
 def main() -> None:

@@ -241,3 +241,28 @@ def test_detect_geometry_bad_pad_size_is_a_user_error(tmp_path):
         "detect", tmp_path, "--method", "geometry", "--pad-px", "0.5", "--out", tmp_path / "o"
     )
     assert result.exit_code == 2 and "--pad-px" in result.output
+
+
+def test_detect_adapt_on_photos_and_its_refusal(tmp_path):
+    """``detect --method geometry --adapt``: the network tuned on the photos' own pads; a
+    photo with no pads to tune on is refused with one line."""
+    import cv2
+
+    from drawn_pads import drawn_skin, matched
+
+    image, centres, radius = drawn_skin("darker", 30.0, seed=12)
+    photo = tmp_path / "photo.png"
+    cv2.imwrite(str(photo), image[:, :, ::-1])
+    out = tmp_path / "out"
+    result = run(
+        "detect", photo, "--method", "geometry", "--pad-px", 2 * radius, "--adapt", "--out", out
+    )
+    assert result.exit_code == 0, result.output
+    found = np.loadtxt(out / "000000.csv", delimiter=",", skiprows=1, usecols=(0, 1))
+    recall, precision, _ = matched(found, centres, 30.0)
+    assert recall >= 0.9 and precision >= 0.95, (recall, precision)
+    blank = tmp_path / "blank.png"
+    cv2.imwrite(str(blank), np.full((120, 160, 3), 128, np.uint8))
+    refused = run("detect", blank, "--method", "geometry", "--adapt", "--out", tmp_path / "o2")
+    assert refused.exit_code == 2 and "--adapt" in refused.output
+    assert not (tmp_path / "o2").exists()

@@ -42,11 +42,13 @@ HALF = WINDOW // 2
 @dataclass(frozen=True)
 class AdaptFrame:
     """One image to adapt on: ``color`` (H, W, 3) uint8 RGB, ``seed_uv`` (N, 2) float64 pixel
-    centres of pads believed right, ``pitch_px`` the pad pitch in pixels there."""
+    centres of pads believed right, ``pitch_px`` the pad pitch and ``radius_px`` a pad's
+    radius in pixels there (the part's pad pattern, from its caller)."""
 
     color: np.ndarray
     seed_uv: np.ndarray
     pitch_px: float
+    radius_px: float
 
     @property
     def scale(self) -> float:
@@ -67,6 +69,11 @@ def resampled(color: np.ndarray, scale: float) -> np.ndarray:
 def to_resampled(uv: np.ndarray, scale: float) -> np.ndarray:
     """Pixel coordinates (N, 2) in an image resized by ``scale`` (OpenCV's pixel centres)."""
     return (uv + 0.5) * scale - 0.5
+
+
+def from_resampled(uv: np.ndarray, scale: float) -> np.ndarray:
+    """Pixel coordinates (N, 2) back from an image resized by ``scale``."""
+    return (uv + 0.5) / scale - 0.5
 
 
 def _windows(image: np.ndarray, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -112,8 +119,7 @@ def adaptation_cutouts(frames: list[AdaptFrame], seed: int = 0):
         far = far[tree.query(far)[0] > 2 * pitch]
         # a far window that looks like a seed may be a pad of a module the seeds missed
         if len(far):
-            far_frame = (far + 0.5) / frame.scale - 0.5
-            far = far[~like_the_seeds(frame, far_frame)[1]]
+            far = far[~like_the_seeds(frame, from_resampled(far, frame.scale))[1]]
         for points, label in ((positives, 1.0), (between, 0.0), (off, 0.0), (far, 0.0)):
             crops, _ = _windows(image, points)
             images.append(crops)
@@ -161,7 +167,7 @@ def adapt_network(
             found = detector.detect(np.ascontiguousarray(image), pitch_px=NETWORK_PITCH_PX)
             # unlike the seeds in colour or rings: not pads, wherever they are (a detection
             # far from the seeds may be a pad of a module the seeds missed)
-            _, alike = like_the_seeds(frame, (found.uv + 0.5) / frame.scale - 0.5)
+            _, alike = like_the_seeds(frame, from_resampled(found.uv, frame.scale))
             crops, _ = _windows(image, found.uv[~alike])
             hard.append(crops)
         hard = np.concatenate(hard) if hard else np.zeros((0, WINDOW, WINDOW, 3), np.uint8)
@@ -230,7 +236,7 @@ def like_the_seeds(frame: AdaptFrame, uv: np.ndarray) -> tuple[np.ndarray, np.nd
     )
 
     seeds = np.asarray(frame.seed_uv, float).reshape(-1, 2)
-    radius = 0.342 * frame.pitch_px
+    radius = frame.radius_px
     gray = cv2.cvtColor(np.ascontiguousarray(frame.color), cv2.COLOR_RGB2GRAY)
     gray = gray.astype(np.float32) / 255
     uv = centred_on_rings(gray, np.asarray(uv, float).reshape(-1, 2), radius)
@@ -258,7 +264,7 @@ def detect_adapted(detector, frame: AdaptFrame):
         np.ascontiguousarray(resampled(frame.color, frame.scale)), pitch_px=NETWORK_PITCH_PX
     ).of_kind("taxel")
     seeds = np.asarray(frame.seed_uv, float).reshape(-1, 2)
-    uv, alike = like_the_seeds(frame, (found.uv + 0.5) / frame.scale - 0.5)
+    uv, alike = like_the_seeds(frame, from_resampled(found.uv, frame.scale))
     keep = np.zeros(len(uv), bool)
     for _ in range(GROWTH_ROUNDS):
         skin = np.r_[seeds, uv[keep]]

@@ -20,7 +20,7 @@ colour or a robot: the caller passes the part's ``PadPattern`` (from ``skincal.m
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -80,35 +80,34 @@ class PadPattern:
 
 @dataclass(frozen=True)
 class PadCandidates:
-    """Blobs found at one scale: ``uv`` (N, 2) float64 pixels, ``response`` (N,) the
-    share of their outline voting for them (``radial_votes``), ``likeness`` (N,) how much
-    each looks like the capture's typical pad (``profile_likeness``), ``triangles``
-    (N,) how many lattice triangles each closes, ``radius_px`` the pad radius searched,
-    ``pitch_px`` the pitch measured between the blobs (0 where none was), ``polarity`` +1
-    (pads brighter than around them) or -1 (darker)."""
+    """Pads (or candidates) found at one scale: ``uv`` (N, 2) float64 pixels, ``votes``
+    (N,) the share of their outline voting for them (``radial_votes``), ``likeness`` (N,)
+    how much each looks like the capture's typical pad (``profile_likeness``),
+    ``triangles`` (N,) how many lattice triangles each closes, ``radius_px`` the pad radius
+    searched, ``pitch_px`` the pitch measured between them (0 where none was)."""
 
     uv: np.ndarray
-    response: np.ndarray
+    votes: np.ndarray
     likeness: np.ndarray
     triangles: np.ndarray
     radius_px: float
     pitch_px: float
-    polarity: int
+
+    def __len__(self) -> int:
+        return len(self.uv)
 
     @classmethod
-    def empty(cls, radius_px: float = 0.0, polarity: int = 1) -> PadCandidates:
+    def empty(cls, radius_px: float = 0.0) -> PadCandidates:
         none = np.zeros(0)
-        return cls(np.zeros((0, 2)), none, none, np.zeros(0, int), radius_px, 0.0, polarity)
+        return cls(np.zeros((0, 2)), none, none, np.zeros(0, int), radius_px, 0.0)
 
     def select(self, keep: np.ndarray) -> PadCandidates:
-        return PadCandidates(
-            self.uv[keep],
-            self.response[keep],
-            self.likeness[keep],
-            self.triangles[keep],
-            self.radius_px,
-            self.pitch_px,
-            self.polarity,
+        return replace(
+            self,
+            uv=self.uv[keep],
+            votes=self.votes[keep],
+            likeness=self.likeness[keep],
+            triangles=self.triangles[keep],
         )
 
     @property
@@ -332,14 +331,14 @@ def candidates_at(
     if not len(peaks):
         return PadCandidates.empty(radius_px)
     uv = subpixel(votes, peaks, half=1)
-    strength = votes[peaks[:, 1], peaks[:, 0]].astype(float)
+    share = votes[peaks[:, 1], peaks[:, 0]].astype(float)
     # what this capture's pads look like: the appearance most candidates share
     alike = profile_likeness(radial_profiles(gray, uv, radius_px))
     keep = alike >= MIN_LIKENESS
-    uv, strength, alike = uv[keep], strength[keep], alike[keep]
+    uv, share, alike = uv[keep], share[keep], alike[keep]
     pitch = measured_pitch(uv, radius_px / pattern.radius_pitches)
     triangles = lattice_triangles(uv, pitch) if pitch else np.zeros(len(uv), int)
-    return PadCandidates(uv, strength, alike, triangles, radius_px, pitch, 0)
+    return PadCandidates(uv, share, alike, triangles, radius_px, pitch)
 
 
 def in_large_clusters(uv: np.ndarray, pitch_px: float, min_pads: int = MIN_CLUSTER) -> np.ndarray:
@@ -412,16 +411,7 @@ def find_pads(
         uv[radii == radius] = centred_on_rings(gray, uv[radii == radius], radius)
     keep = colour_like_most(pad_chroma(color, uv, float(np.median(radii))))
     keep[keep] = in_large_clusters(uv[keep], found.pitch_px)
-    found = PadCandidates(
-        uv,
-        found.response,
-        found.likeness,
-        found.triangles,
-        found.radius_px,
-        found.pitch_px,
-        found.polarity,
-    )
-    return found.select(keep)
+    return replace(found, uv=uv).select(keep)
 
 
 def _pads_by_depth(gray, pattern, radius_map, mask) -> tuple[PadCandidates, np.ndarray]:
@@ -455,11 +445,10 @@ def _pads_by_depth(gray, pattern, radius_map, mask) -> tuple[PadCandidates, np.n
     keep = suppress_close(uv, likeness, 0.5 * float(np.median(pitches)))
     found = PadCandidates(
         uv[keep],
-        np.concatenate([p.response for p in parts])[keep],
+        np.concatenate([p.votes for p in parts])[keep],
         likeness[keep],
         np.concatenate([p.triangles for p in parts])[keep],
         float(np.median(radii[keep])),
         float(np.median(pitches[keep])),
-        0,
     )
     return found, radii[keep]

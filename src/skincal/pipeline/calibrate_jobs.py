@@ -422,16 +422,12 @@ def calibrate_job(
         from skincal.anchor.markers import read_markers
 
         known_markers = read_markers(markers)
-    if method == "geometry":
-        from skincal.pipeline.detect_jobs import PatternDetector, pad_pattern_of
+    from skincal.pipeline.detect_jobs import AdaptedDetections, PatternDetector, pad_pattern_of
 
-        detector = PatternDetector(pad_pattern_of(ini))
-    else:
-        detector = TaxelDetector.load(weights)
+    pattern = pad_pattern_of(ini)
+    detector = PatternDetector(pattern) if method == "geometry" else TaxelDetector.load(weights)
     if adapt:
-        from skincal.pipeline.detect_jobs import AdaptedDetections
-
-        detector = AdaptedDetections(detector, capture, weights, progress)
+        detector = AdaptedDetections(detector, capture, pattern, weights, progress)
     calibration = calibrate(
         capture,
         layout,

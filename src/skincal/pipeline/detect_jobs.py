@@ -520,14 +520,15 @@ class PatternDetector:
 
 class AdaptedDetections:
     """``seeding``'s detections of every frame of ``capture``, then those of the network
-    fine-tuned on them (``detect.adapt``), served in a detector's call shape: ``detect``
-    answers for each of the capture's frames (the same colour array) what was found there."""
+    fine-tuned on them (``detect.adapt``; ``pattern`` the part's pad pattern), served in a
+    detector's call shape: ``detect`` answers for each of the capture's frames (the same
+    colour array) what was found there."""
 
-    def __init__(self, seeding, capture, weights: Path | None = None, progress=None):
+    def __init__(self, seeding, capture, pattern, weights: Path | None = None, progress=None):
         frames = [(f.name, f.color, f.depth, capture.intrinsics.fx) for f in capture.frames]
         found = [seeding.detect(color, depth, fx) for _, color, depth, fx in frames]
         self._colors = [f.color for f in capture.frames]
-        self._found = adapted_detections(frames, found, weights, progress)
+        self._found = adapted_detections(frames, found, weights, pattern, progress)
 
     def detect(self, color, depth=None, fx=None):
         for known, found in zip(self._colors, self._found, strict=True):
@@ -578,7 +579,9 @@ def detect_job(
         else:
             found_per_frame.append(pattern_detections(color, depth, fx, pattern, pad_px))
     if adapt:
-        found_per_frame = adapted_detections(frames, found_per_frame, weights, progress)
+        found_per_frame = adapted_detections(
+            frames, found_per_frame, weights, pad_pattern_of(ini), progress
+        )
     out.mkdir(parents=True, exist_ok=True)
     report = []
     for index, ((name, color, _, _), found) in enumerate(zip(frames, found_per_frame, strict=True)):
@@ -601,8 +604,9 @@ def detect_job(
     return report
 
 
-def adapted_detections(frames, found_per_frame, weights, progress=None) -> list:
-    """Detections of the network fine-tuned on ``found_per_frame``'s taxels as seeds."""
+def adapted_detections(frames, found_per_frame, weights, pattern, progress=None) -> list:
+    """Detections of the network fine-tuned on ``found_per_frame``'s taxels as seeds
+    (``pattern``: the part's ``detect.pattern.PadPattern``, for the pads' radius)."""
     from scipy.spatial import cKDTree
 
     from skincal.detect.adapt import AdaptFrame, adapt_network, adapted_detector, detect_adapted
@@ -613,7 +617,7 @@ def adapted_detections(frames, found_per_frame, weights, progress=None) -> list:
         uv = found.of_kind("taxel").uv
         if len(uv) >= 3:
             pitch = float(np.median(cKDTree(uv).query(uv, k=2)[0][:, 1]))
-            seeds.append(AdaptFrame(color, uv, pitch))
+            seeds.append(AdaptFrame(color, uv, pitch, pattern.radius_pitches * pitch))
         else:
             seeds.append(None)
     usable = [s for s in seeds if s is not None]
