@@ -41,9 +41,26 @@ TRIANGLE_SIDE_RATIO = 1.6
 # drawn (an outlined pad answers at a smaller scale than a filled one): the pitch measured
 # between the blobs may be this far from the pattern's pitch for the blob's radius
 PITCH_TOLERANCE = 1.6
+# Searching a photo for the pad size, a size whose pitch (measured between its pads) is this
+# far from the pattern's, in log units, counts e^-0.5 as much (``_search_score``)
+RADIUS_SPREAD = 0.2
 # Skin is sheets of modules of 10 pads: pads come in linked groups of at least this many
 # (``in_large_clusters``); clutter passing the other tests comes a few blobs together
 MIN_CLUSTER = 6
+# A candidate's outline votes (``radial_votes``: the share of its circumference) from this
+# floor; those from ``STRONG_VOTES`` set what a pad looks like and the pitch. Small pads in
+# sensor noise (5 px radius) get 0.3-0.5, clear ones 0.5-2. The floor was chosen on the
+# two labelled photos, drawn lattices and one twin frame per look: 0.5 found 10-18 % of the
+# twin's small pads, 0.4 12-26 %, 0.35 and 0.3 more, with false pads in drawn skin's margins
+MIN_VOTES = 0.4
+STRONG_VOTES = 0.5
+# ... a faint candidate (votes under ``STRONG_VOTES``) is a pad only in this many lattice
+# triangles or more (a pad inside a module is in 6, on its edge in 2-3, at its corner in 1),
+# a clear one in any: faint blobs in the gaps around a module close a triangle or two
+WEAK_TRIANGLES = 3
+# A radial profile varying by less than this (rms, in gray 0-1) is flat: 3 DN of sensor noise
+# averaged over a ring of 24 samples leaves about 0.6 DN
+PROFILE_FLOOR = 2.0 / 255
 # Two pads of one capture have radial profiles this alike or more (``radial_profiles``)
 TWIN_CORRELATION = 0.9
 # ... and a candidate is a pad when its profile is this alike to the typical pad's
@@ -112,7 +129,9 @@ class PadCandidates:
 
     @property
     def on_lattice(self) -> np.ndarray:
-        return self.triangles > 0
+        """(N,) bool: in a lattice triangle, or in ``WEAK_TRIANGLES`` if its votes are weak
+        (under ``STRONG_VOTES``: a faint blob needs more of the lattice around it)."""
+        return self.triangles >= np.where(self.votes >= STRONG_VOTES, 1, WEAK_TRIANGLES)
 
 
 def searched_radii(low_px: float, high_px: float) -> np.ndarray:
@@ -127,7 +146,7 @@ def radial_profiles(gray: np.ndarray, uv: np.ndarray, radius_px: float) -> np.nd
     """(N, 12) float64: the mean of ``gray`` (H, W) float32 over rings from 0 to 1.15 pad radii
     around each point ``uv`` (N, 2) pixels, less its mean and scaled to unit length: a
     description of what a pad looks like that turning it does not change (rows of zeros for
-    flat spots)."""
+    flat spots, whose rings vary by less than ``PROFILE_FLOOR``)."""
     from scipy.ndimage import map_coordinates
 
     if not len(uv):
@@ -140,7 +159,10 @@ def radial_profiles(gray: np.ndarray, uv: np.ndarray, radius_px: float) -> np.nd
     profile = samples.reshape(u.shape).mean(axis=2)
     profile -= profile.mean(axis=1, keepdims=True)
     norm = np.linalg.norm(profile, axis=1, keepdims=True)
-    return np.where(norm > 1e-6, profile / np.maximum(norm, 1e-6), 0.0)
+    # a profile that varies less than sensor noise averaged over a ring does is flat: scaled
+    # to unit length it would be noise, alike to anything by chance
+    flat = norm < PROFILE_FLOOR * np.sqrt(profile.shape[1])
+    return np.where(flat, 0.0, profile / np.maximum(norm, 1e-9))
 
 
 def centred_on_rings(
@@ -217,15 +239,17 @@ def colour_like_reference(chroma: np.ndarray, reference: np.ndarray) -> np.ndarr
     return np.all(np.abs(chroma - centre) <= COLOUR_SPREAD * spread, axis=1)
 
 
-def profile_likeness(profiles: np.ndarray) -> np.ndarray:
+def profile_likeness(profiles: np.ndarray, reference: np.ndarray | None = None) -> np.ndarray:
     """(N,) in [-1, 1]: how much each of ``profiles`` (N, K) unit rows (``radial_profiles``)
     looks like the capture's typical pad. Pads on a skin look alike, clutter does not: the
-    typical pad is the mean of the tenth of the rows with the most near twins (correlation
-    ``TWIN_CORRELATION`` or more), and each row's likeness is its correlation with that mean."""
+    typical pad is the mean of the tenth of the ``reference`` rows ((N,) bool; default all)
+    with the most near twins among them (correlation ``TWIN_CORRELATION`` or more), and each
+    row's likeness is its correlation with that mean."""
     if not len(profiles):
         return np.zeros(0)
-    twins = (profiles @ profiles.T >= TWIN_CORRELATION).sum(axis=1)
-    typical = profiles[np.argsort(-twins, kind="stable")[: max(5, len(profiles) // 10)]].mean(0)
+    pool = profiles if reference is None or not np.any(reference) else profiles[reference]
+    twins = (pool @ pool.T >= TWIN_CORRELATION).sum(axis=1)
+    typical = pool[np.argsort(-twins, kind="stable")[: max(5, len(pool) // 10)]].mean(0)
     norm = np.linalg.norm(typical)
     return profiles @ (typical / norm) if norm > 1e-9 else np.zeros(len(profiles))
 
@@ -314,7 +338,7 @@ def candidates_at(
     gray: np.ndarray,
     radius_px: float,
     pattern: PadPattern,
-    min_votes: float = 0.5,
+    min_votes: float = MIN_VOTES,
     mask: np.ndarray | None = None,
 ) -> PadCandidates:
     """Round blobs of ``radius_px`` in ``gray`` (H, W) float32 (``radial_votes`` at least
@@ -332,11 +356,16 @@ def candidates_at(
         return PadCandidates.empty(radius_px)
     uv = subpixel(votes, peaks, half=1)
     share = votes[peaks[:, 1], peaks[:, 0]].astype(float)
-    # what this capture's pads look like: the appearance most candidates share
-    alike = profile_likeness(radial_profiles(gray, uv, radius_px))
+    # what this capture's pads look like: the appearance most of the candidates with strong
+    # votes share (faint ones, many of them noise, only join it)
+    strong = share >= STRONG_VOTES
+    alike = profile_likeness(radial_profiles(gray, uv, radius_px), strong)
     keep = alike >= MIN_LIKENESS
-    uv, share, alike = uv[keep], share[keep], alike[keep]
-    pitch = measured_pitch(uv, radius_px / pattern.radius_pitches)
+    uv, share, alike, strong = uv[keep], share[keep], alike[keep], strong[keep]
+    # the pitch between the strong ones where there are enough of them
+    pitch = measured_pitch(
+        uv[strong] if strong.sum() >= 3 else uv, radius_px / pattern.radius_pitches
+    )
     triangles = lattice_triangles(uv, pitch) if pitch else np.zeros(len(uv), int)
     return PadCandidates(uv, share, alike, triangles, radius_px, pitch)
 
@@ -356,10 +385,6 @@ def in_large_clusters(uv: np.ndarray, pitch_px: float, min_pads: int = MIN_CLUST
     graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), (len(uv), len(uv)))
     _, labels = connected_components(graph, directed=False)
     return np.bincount(labels)[labels] >= min_pads
-
-
-def _lattice_area(found: PadCandidates) -> float:
-    return float(found.on_lattice.sum()) * found.pitch_px**2
 
 
 def find_pads(
@@ -391,21 +416,39 @@ def find_pads(
         radius_map = np.full(gray.shape, float(radius_px), np.float32)
     if radius_map is not None:
         found, radii = _pads_by_depth(gray, pattern, radius_map, mask)
+        return _finished(color, gray, found, radii)
+    if radius_px is None:
+        low, high = PHOTO_RADIUS_RANGE_PX
     else:
-        if radius_px is None:
-            low, high = PHOTO_RADIUS_RANGE_PX
-        else:
-            low, high = (float(v) for v in radius_px)
-        best = PadCandidates.empty()
-        for radius in searched_radii(low, high):
-            candidates = candidates_at(gray, radius, pattern, mask=mask)
-            if _lattice_area(candidates) > _lattice_area(best):
-                best = candidates
-        found = best.select(best.on_lattice)
-        radii = np.full(len(found.uv), best.radius_px)
-    if not len(found.uv):
+        low, high = (float(v) for v in radius_px)
+    best = PadCandidates.empty()
+    for radius in searched_radii(low, high):
+        candidates = candidates_at(gray, radius, pattern, mask=mask)
+        on = candidates.select(candidates.on_lattice)
+        # scored as returned: centred, the colour and cluster tests passed
+        finished = _finished(color, gray, on, np.full(len(on), radius))
+        if _search_score(finished, pattern) > _search_score(best, pattern):
+            best = finished
+    return best
+
+
+def _search_score(found: PadCandidates, pattern: PadPattern) -> float:
+    """The area the pads cover (their count times the pitch squared: small blobs are many),
+    weighed by how well the pitch measured between them fits the pattern's for their radius
+    (a log-normal weight, ``RADIUS_SPREAD`` wide: pads are drawn up to 25 % off the pattern's
+    radius)."""
+    if not len(found) or found.pitch_px <= 0:
+        return 0.0
+    expected = found.radius_px / pattern.radius_pitches
+    fit = np.exp(-0.5 * (np.log(found.pitch_px / expected) / RADIUS_SPREAD) ** 2)
+    return float(len(found)) * found.pitch_px**2 * fit
+
+
+def _finished(color, gray, found: PadCandidates, radii) -> PadCandidates:
+    """``found`` centred on its rings (``radii`` (N,) the radius each was found at), then
+    only those of the capture's own pad colour, in large linked groups."""
+    if not len(found):
         return found
-    # each pad centred on its rings, then only those of the capture's own pad colour kept
     uv = found.uv.copy()
     for radius in np.unique(radii):
         uv[radii == radius] = centred_on_rings(gray, uv[radii == radius], radius)
