@@ -36,7 +36,6 @@ GROWTH_ROUNDS = 4
 # At most this many cutouts are tuned on: 6 epochs of 8000 take about 8 s on 2 cores
 MAX_CUTOUTS = 8000
 WINDOW = 16
-HALF = WINDOW // 2
 
 
 @dataclass(frozen=True)

@@ -24,9 +24,8 @@ import numpy as np
 from skincal.errors import SkincalError
 from skincal.synth.styles import linear_albedo, skin_green_rgb8
 
+# the shipped detector was trained on the first only; the others are looks it never saw
 SKIN_LOOKS = ("twin", "plain", "gold", "copper", "dark")
-# the looks the shipped detector was trained on; the others are never-seen looks
-TRAINED_SKIN_LOOKS = ("twin",)
 
 
 @dataclass(frozen=True)
