@@ -65,11 +65,8 @@ def main() -> None:
             seconds["geometry"] = time.perf_counter() - start
             found["geometry"] = pads.uv
             start = time.perf_counter()
-            if len(pads.uv) >= 3:
-                from scipy.spatial import cKDTree
-
-                pitch = float(np.median(cKDTree(pads.uv).query(pads.uv, k=2)[0][:, 1]))
-                seeds = AdaptFrame(frame.color, pads.uv, pitch, pattern.radius_pitches * pitch)
+            seeds = AdaptFrame.from_seeds(frame.color, pads.uv, pattern.radius_pitches)
+            if seeds is not None:
                 adapted, _ = adapt_network(base.network, [seeds], seed=seed)
                 detector = adapted_detector(adapted)
                 found["geometry + adapt"] = detect_adapted(detector, seeds).uv

@@ -49,6 +49,19 @@ class AdaptFrame:
     pitch_px: float
     radius_px: float
 
+    @classmethod
+    def from_seeds(cls, color: np.ndarray, seed_uv: np.ndarray, radius_pitches: float):
+        """An ``AdaptFrame`` whose pitch is the seeds' median distance to their nearest other
+        seed (at least 3 seeds), ``radius_pitches`` the part's pad radius over its pitch;
+        None with fewer seeds."""
+        seed_uv = np.asarray(seed_uv, float).reshape(-1, 2)
+        if len(seed_uv) < 3:
+            return None
+        from scipy.spatial import cKDTree
+
+        pitch = float(np.median(cKDTree(seed_uv).query(seed_uv, k=2)[0][:, 1]))
+        return cls(color, seed_uv, pitch, radius_pitches * pitch)
+
     @property
     def scale(self) -> float:
         """Resampling factor to the network's pitch."""
@@ -93,7 +106,6 @@ def adaptation_cutouts(frames: list[AdaptFrame], seed: int = 0):
     """``detect.dataset.Cutouts`` for fine-tuning on ``frames`` (see the module's text)."""
     from scipy.spatial import cKDTree
 
-    from skincal.detect.dataset import Cutouts
 
     rng = np.random.default_rng(seed)
     images, labels = [], []
@@ -131,12 +143,19 @@ def adaptation_cutouts(frames: list[AdaptFrame], seed: int = 0):
         # the time to adapt stays bounded however many frames or pads there are
         pick = np.sort(rng.choice(len(stacked), MAX_CUTOUTS, replace=False))
         stacked, taxel = stacked[pick], taxel[pick]
-    n = len(stacked)
+    return _cutouts(stacked, taxel)
+
+
+def _cutouts(images: np.ndarray, taxel: np.ndarray):
+    """``detect.dataset.Cutouts`` of ``images`` (N, 16, 16, 3) labelled ``taxel`` (N,) 0/1."""
+    from skincal.detect.dataset import Cutouts
+
+    n = len(images)
     return Cutouts(
-        stacked,
-        taxel,
+        images,
+        np.asarray(taxel, np.float32),
         np.zeros(n, np.float32),
-        np.where(taxel > 0.5, "taxel", "other"),
+        np.where(np.asarray(taxel) > 0.5, "taxel", "other"),
         np.full(n, "adapt"),
         np.full(n, "train"),
     )
@@ -172,15 +191,7 @@ def adapt_network(
         hard = np.concatenate(hard) if hard else np.zeros((0, WINDOW, WINDOW, 3), np.uint8)
         if not len(hard):
             break
-        n = len(hard)
-        negatives = Cutouts(
-            hard,
-            np.zeros(n, np.float32),
-            np.zeros(n, np.float32),
-            np.full(n, "other"),
-            np.full(n, "adapt"),
-            np.full(n, "train"),
-        )
+        negatives = _cutouts(hard, np.zeros(len(hard)))
         config = TrainConfig(
             network="cnn4",
             epochs=max(2, epochs // 2),

@@ -367,11 +367,11 @@ def calibrate_job(
     from skincal.detect.detector import TaxelDetector
     from skincal.model.layout import read_layout
     from skincal.model.urdf import RobotDescription
+    from skincal.pipeline.detect_jobs import AdaptedDetections, PatternDetector, check_method
     from skincal.pipeline.model_jobs import export_model
 
     out = Path(out)
-    if method not in ("network", "geometry"):
-        raise SkincalError(f"unknown method '{method}' (network or geometry)", field="--method")
+    check_method(method)
     if out.suffix.lower() != ".txt":
         raise SkincalError("the positions file must end in .txt", path=out, field="--out")
     if rerun is not None and Path(rerun).suffix != ".rrd":
@@ -422,7 +422,7 @@ def calibrate_job(
         from skincal.anchor.markers import read_markers
 
         known_markers = read_markers(markers)
-    from skincal.pipeline.detect_jobs import AdaptedDetections, PatternDetector, pad_pattern_of
+    from skincal.pipeline.detect_jobs import pad_pattern_of
 
     pattern = pad_pattern_of(ini)
     detector = PatternDetector(pattern) if method == "geometry" else TaxelDetector.load(weights)

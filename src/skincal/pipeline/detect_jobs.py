@@ -465,6 +465,17 @@ def overlay(color: np.ndarray, detections) -> np.ndarray:
     return image
 
 
+DETECT_METHODS = ("network", "geometry")
+
+
+def check_method(method: str) -> None:
+    """Raise the user's error for a detector ``method`` not in ``DETECT_METHODS``."""
+    if method not in DETECT_METHODS:
+        raise SkincalError(
+            f"unknown method '{method}' ({' or '.join(DETECT_METHODS)})", field="--method"
+        )
+
+
 def pad_pattern_of(ini: Path | None = None):
     """The ``detect.pattern.PadPattern`` of the modules of the layout ``ini`` (the most
     common known sensor type), or of the iCub triangle of 10 taxels without one."""
@@ -558,14 +569,11 @@ def detect_job(
 
     from skincal.detect.detector import TaxelDetector
 
-    if method not in ("network", "geometry"):
-        raise SkincalError(f"unknown method '{method}' (network or geometry)", field="--method")
+    check_method(method)
     if pad_px is not None and not (np.isfinite(pad_px) and 2 <= pad_px <= 200):
         raise SkincalError(f"pad size must be 2-200 px, got {pad_px}", field="--pad-px")
-    if method == "network":
-        detector = TaxelDetector.load(weights)
-    else:
-        pattern = pad_pattern_of(ini)
+    pattern = pad_pattern_of(ini)
+    detector = TaxelDetector.load(weights) if method == "network" else None
     out = Path(out)
     frames = list(_frames_of(inputs))
     if not frames:
@@ -579,9 +587,7 @@ def detect_job(
         else:
             found_per_frame.append(pattern_detections(color, depth, fx, pattern, pad_px))
     if adapt:
-        found_per_frame = adapted_detections(
-            frames, found_per_frame, weights, pad_pattern_of(ini), progress
-        )
+        found_per_frame = adapted_detections(frames, found_per_frame, weights, pattern, progress)
     out.mkdir(parents=True, exist_ok=True)
     report = []
     for index, ((name, color, _, _), found) in enumerate(zip(frames, found_per_frame, strict=True)):
@@ -607,19 +613,13 @@ def detect_job(
 def adapted_detections(frames, found_per_frame, weights, pattern, progress=None) -> list:
     """Detections of the network fine-tuned on ``found_per_frame``'s taxels as seeds
     (``pattern``: the part's ``detect.pattern.PadPattern``, for the pads' radius)."""
-    from scipy.spatial import cKDTree
-
     from skincal.detect.adapt import AdaptFrame, adapt_network, adapted_detector, detect_adapted
     from skincal.detect.detector import TaxelDetector
 
-    seeds = []
-    for (_, color, _, _), found in zip(frames, found_per_frame, strict=True):
-        uv = found.of_kind("taxel").uv
-        if len(uv) >= 3:
-            pitch = float(np.median(cKDTree(uv).query(uv, k=2)[0][:, 1]))
-            seeds.append(AdaptFrame(color, uv, pitch, pattern.radius_pitches * pitch))
-        else:
-            seeds.append(None)
+    seeds = [
+        AdaptFrame.from_seeds(color, found.of_kind("taxel").uv, pattern.radius_pitches)
+        for (_, color, _, _), found in zip(frames, found_per_frame, strict=True)
+    ]
     usable = [s for s in seeds if s is not None]
     if not usable:
         raise SkincalError("too few pads found in any frame to adapt on", field="--adapt")

@@ -63,6 +63,13 @@ def _segment_distance(q: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray
     return np.linalg.norm(q[:, None] - (a + t[..., None] * ab), axis=-1)
 
 
+def _on_trace(q: np.ndarray, pads: np.ndarray) -> np.ndarray:
+    """(N,) bool: the points ``q`` (N, 2) on a trace between their module's pads (N, 12, 2)."""
+    a = pads[:, [i for i, _ in TRACE_PAIRS]]
+    b = pads[:, [j for _, j in TRACE_PAIRS]]
+    return _segment_distance(q, a, b).min(axis=1) < TRACE_HALF_WIDTH_M
+
+
 def _skin_albedo(scene: TwinScene, face: np.ndarray, bary: np.ndarray):
     """Albedo (N, 3), specular weight (N,), taxel pad id (N,) (-1 elsewhere) of skin hits."""
     sheet = scene.sheet
@@ -81,9 +88,7 @@ def _skin_albedo(scene: TwinScene, face: np.ndarray, bary: np.ndarray):
         return _look_albedo(scene.skin_look, q, module, pads, d, nearest, radius, thermal, pcb)
     albedo = pcb.copy()
     specular = np.zeros(len(q))
-    a = pads[:, [i for i, _ in TRACE_PAIRS]]
-    b = pads[:, [j for _, j in TRACE_PAIRS]]
-    on_trace = _segment_distance(q, a, b).min(axis=1) < TRACE_HALF_WIDTH_M
+    on_trace = _on_trace(q, pads)
     albedo[on_trace] = pcb[on_trace] * 1.25
     on_pad = d < radius
     taxel_pad = on_pad & ~thermal
@@ -105,9 +110,7 @@ def _look_albedo(look, q, module, pads, d, nearest, radius, thermal, pcb):
     albedo = pcb.copy()
     specular = np.zeros(len(q))
     if look.traces:
-        a = pads[:, [i for i, _ in TRACE_PAIRS]]
-        b = pads[:, [j for _, j in TRACE_PAIRS]]
-        on_trace = _segment_distance(q, a, b).min(axis=1) < TRACE_HALF_WIDTH_M
+        on_trace = _on_trace(q, pads)
         albedo[on_trace] = pcb[on_trace] * 1.25
     on_pad = d < radius
     if look.pads == "lighter":
