@@ -25,7 +25,14 @@ REPO = Path(__file__).resolve().parents[1]
 PHOTOS = REPO.parent / "shared" / "data" / "photos"
 LABELS = REPO / "tests" / "data" / "photos"
 # a pad's diameter in pixels, as the photos' README gives it (the user's --pad-px hint)
-PAD_PX = {"palm_board": 45.0, "upperarm_lateral": 20.0}
+PAD_PX = {
+    "palm_board": 45.0,
+    "upperarm_lateral": 20.0,
+    "forearm_calibration_4": 12.0,
+    "upperarm_triceps": 11.0,
+}
+# photos kept out of all building and tuning of the detectors: a test only
+HELD_OUT = ("forearm_calibration_4", "upperarm_triceps")
 
 
 def ignored(uv: np.ndarray, name: str) -> np.ndarray:
@@ -96,14 +103,24 @@ def main() -> None:
             seconds = time.perf_counter() - start
             found = found[~ignored(found, name)]
             rows.append(
-                {"photo": name, "method": method, "seconds": seconds, **scores(found, labels)}
+                {
+                    "photo": name,
+                    "held_out": name in HELD_OUT,
+                    "method": method,
+                    "seconds": seconds,
+                    **scores(found, labels[~ignored(labels, name)]),
+                }
             )
-    print("| photo | method | pads | detections | recall | precision | median error px | s |")
-    print("|---|---|---|---|---|---|---|---|")
+    print(
+        "| photo | held out | method | pads | detections | recall | precision | median error px "
+        "| s |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         error = "-" if r.get("median_error_px") is None else f"{r['median_error_px']:.2f}"
         print(
-            f"| {r['photo']} | {r['method']} | {r['pads']} | {r['detections']} | "
+            f"| {r['photo']} | {'yes' if r['held_out'] else 'no'} | {r['method']} | "
+            f"{r['pads']} | {r['detections']} | "
             f"{100 * r['recall']:.1f} % | {100 * r['precision']:.1f} % | {error} | "
             f"{r['seconds']:.2f} |"
         )
