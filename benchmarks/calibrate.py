@@ -9,8 +9,10 @@ Cases (3 views, 1280x720, seeds from 90 000 on, never looked at while tuning; th
 - upper legs and left lower leg from the 2D layout only, anchored on the link's CAD mesh;
 - the forearms (no target in the issue): the right one remounted with ``--prior urdf``, the
   left one from the layout only.
-Rows per scene: skincal (all views), skincal on the reference view only, the prior alone (the
-URDF model, what CAD gives), and nearest-neighbour ids after rigid ICP of the fused taxels onto
+Rows per scene: skincal (all views), skincal on the reference view only, the oracle (skincal
+with the twin's true pixels of the visible taxels plus 0.4 px of noise in place of the
+detector: everything after detection, apart from detection), the prior alone (the URDF
+model, what CAD gives), and nearest-neighbour ids after rigid ICP of the fused taxels onto
 the prior. Metrics against the twin's truth over the taxels seen at incidence <= 60 degrees:
 coverage, absolute error in the link frame, shape error after the best rigid fit, wrong ids
 (shape error above half the pad pitch), and the calibration's wall time on this machine.
@@ -53,6 +55,28 @@ STYLES = ("mixed", "default")
 # Scenes from 70 000 on were looked at while developing (tuning); the reported numbers come
 # from these, rendered for the final run only.
 SEED_BASE = 90_000
+
+
+ORACLE_NOISE_PX = 0.4
+
+
+class OracleDetector:
+    """The twin's visible taxels of each frame (truth pixels plus ``ORACLE_NOISE_PX`` of
+    noise), in a detector's call shape."""
+
+    def __init__(self, capture, truth, seed: int):
+        from skincal.detect.detector import Detections
+
+        rng = np.random.default_rng(seed)
+        self._colors = [f.color for f in capture.frames]
+        self._found = []
+        for frame in truth["frames"]:
+            uv = np.array([[v["u"], v["v"]] for v in frame["visible"]]).reshape(-1, 2)
+            uv = uv + rng.normal(0, ORACLE_NOISE_PX, uv.shape)
+            self._found.append(Detections(uv, np.ones(len(uv)), np.full(len(uv), "taxel")))
+
+    def detect(self, color, depth=None, fx=None):
+        return next(f for c, f in zip(self._colors, self._found, strict=True) if c is color)
 
 
 def truth_arrays(truth):
@@ -190,6 +214,27 @@ def main() -> None:
                 )
             except SkincalError as exc:
                 row = dict(base, method="skincal, 1 view", anchor=f"failed: {exc}")
+            rows.append(row)
+            start = time.perf_counter()
+            try:
+                oracle = calibrate(
+                    capture,
+                    part.layout,
+                    part.link,
+                    prior,
+                    mesh,
+                    "auto",
+                    OracleDetector(capture, truth, seed),
+                )
+                m = oracle.model.taxels()
+                row = dict(base, method="oracle (truth px + 0.4 px)", anchor=oracle.anchor.method)
+                row.update(
+                    metrics(
+                        m.taxel_ids, m.positions, seen_ids, seen_points, time.perf_counter() - start
+                    )
+                )
+            except SkincalError as exc:
+                row = dict(base, method="oracle (truth px + 0.4 px)", anchor=f"failed: {exc}")
             rows.append(row)
             if prior is not None:
                 p = prior.taxels()

@@ -1,12 +1,16 @@
 """Calibrations of skin looks the shipped network never trained on, whole commands, side by side.
 
 For each part and skin look (``synth.skin_looks``) a 3-view twin capture (style ``mixed``)
-is calibrated with ``--prior urdf`` three ways: the shipped network, ``--method geometry``,
-and ``--method geometry --adapt``; each result is compared with the twin's truth
+is calibrated with ``--prior urdf`` four ways: the shipped network in one pass
+(``--no-adapt``) and as ``calibrate`` runs it by default (a second, relabelled pass when the
+first misses pads or modules), ``--method geometry --no-adapt``, and
+``--method geometry --adapt`` (seeds, then the relabelled pass); each result is compared with
+the twin's truth
 (``skincal compare --json``). The commands are run as a user runs them (their wall time
 includes starting Python).
 
-    .venv/bin/python benchmarks/calibrate_looks.py [--seed-base 960000]
+    .venv/bin/python benchmarks/calibrate_looks.py [--seed-base 960000] [--parts P,...]
+        [--looks L,...]
         [--out benchmarks/results/calibrate_looks.json]
 """
 
@@ -28,8 +32,9 @@ SKINCAL = str(Path(sys.executable).with_name("skincal"))
 PARTS = {"right_leg_lower": "r_lower_leg", "right_forearm": "r_forearm"}
 LOOKS = ("twin", "plain", "gold", "copper", "dark")
 METHODS = {
+    "network, one pass": ["--no-adapt"],
     "network": [],
-    "geometry": ["--method", "geometry"],
+    "geometry, one pass": ["--method", "geometry", "--no-adapt"],
     "geometry + adapt": ["--method", "geometry", "--adapt"],
 }
 
@@ -47,15 +52,19 @@ def main() -> None:
         "--out", default=str(REPO / "benchmarks" / "results" / "calibrate_looks.json")
     )
     parser.add_argument("--table", action="store_true", help="print --out's table, run nothing")
+    parser.add_argument("--parts", default=",".join(PARTS))
+    parser.add_argument("--looks", default=",".join(LOOKS))
     args = parser.parse_args()
+    parts = {name: PARTS[name] for name in args.parts.split(",")}
+    looks = args.looks.split(",")
     if args.table:
         print_table(json.loads(Path(args.out).read_text())["rows"])
         return
     rows = []
     with tempfile.TemporaryDirectory(prefix="skincal-looks-") as scratch:
-        for pi, (part, link) in enumerate(PARTS.items()):
-            for li, look in enumerate(LOOKS):
-                seed = args.seed_base + 10 * pi + li
+        for part, link in parts.items():
+            for look in looks:
+                seed = args.seed_base + 10 * list(PARTS).index(part) + LOOKS.index(look)
                 capture = Path(scratch) / f"{part}-{look}"
                 code, text, _ = run(
                     [
@@ -102,6 +111,8 @@ def main() -> None:
                         "wall_s": seconds,
                         "exit": code,
                     }
+                    second = [line for line in text.splitlines() if "relabelled pass" in line]
+                    row["second_pass"] = second[0].split("relabelled pass", 1)[1] if second else ""
                     if code == 0:
                         _, report, _ = run(
                             [
@@ -137,19 +148,28 @@ def reason(error: str) -> str:
     return error.split(": ", 2)[-1] if error.count(": ") >= 2 else error
 
 
+def second_pass(line: str) -> str:
+    """``(why): A -> B measured taxels, ...; kept`` as ``kept, A -> B measured``."""
+    if not line:
+        return "-"
+    counts = line.split("): ", 1)[-1].split(" measured")[0]
+    return f"{'not kept' if line.endswith('first pass kept') else 'kept'}, {counts} measured"
+
+
 def print_table(rows: list[dict]) -> None:
-    print("\n| part | skin look | method | coverage | wrong ids | mean mm | wall s |")
-    print("|---|---|---|---|---|---|---|")
+    print("\n| part | skin look | method | coverage | wrong ids | mean mm | second pass | wall s |")
+    print("|---|---|---|---|---|---|---|---|")
     for r in rows:
+        again = second_pass(r.get("second_pass", ""))
         if r["exit"]:
             print(
                 f"| {r['part']} | {r['skin_look']} | {r['method']} | stops: "
-                f"{reason(r['error'])} | | | {r['wall_s']:.1f} |"
+                f"{reason(r['error'])} | | | {again} | {r['wall_s']:.1f} |"
             )
             continue
         print(
             f"| {r['part']} | {r['skin_look']} | {r['method']} | {100 * r['coverage']:.1f} % | "
-            f"{r['wrong_ids']} | {r['absolute']['mean_mm']:.2f} | {r['wall_s']:.1f} |"
+            f"{r['wrong_ids']} | {r['absolute']['mean_mm']:.2f} | {again} | {r['wall_s']:.1f} |"
         )
 
 

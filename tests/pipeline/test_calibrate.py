@@ -363,3 +363,52 @@ def test_unknown_detector_method_is_a_user_error(demo_capture, tmp_path):
     result = calibrate_demo(demo_capture, "--method", "magic", "--out", tmp_path / "x.txt")
     assert result.exit_code == 2 and "--method" in result.output
     assert not (tmp_path / "x.txt").exists()
+
+
+def _truth_detections(capture, folder, noise_px=0.3, seed=0):
+    """The twin's visible taxels as the user's detections, one CSV per frame, with noise."""
+    truth = json.loads((capture / "truth.json").read_text())
+    rng = np.random.default_rng(seed)
+    folder.mkdir()
+    for index, frame in enumerate(truth["frames"]):
+        rows = ["u,v,score,kind"]
+        for t in frame["visible"]:
+            u, v = np.array([t["u"], t["v"]]) + rng.normal(0, noise_px, 2)
+            rows.append(f"{u:.2f},{v:.2f},1.0,taxel")
+        (folder / f"{index:06d}.csv").write_text("\n".join(rows) + "\n")
+    return folder
+
+
+def test_your_own_detections_calibrate_to_the_truth(demo_capture, tmp_path):
+    detections = _truth_detections(demo_capture, tmp_path / "mine")
+    out = tmp_path / "demo.txt"
+    result = calibrate_demo(demo_capture, "--detections", detections, "--out", out)
+    assert result.exit_code == 0, result.output
+    summary = compared_with_truth(out, demo_capture)
+    assert summary["coverage"] >= 0.98 and summary["wrong_ids"] == 0
+    assert summary["absolute"]["mean_mm"] < 1.0
+
+
+def test_bad_detection_files_name_the_file_line_and_field(demo_capture, tmp_path):
+    out = tmp_path / "demo.txt"
+    cases = [
+        ("000001.csv", None, "000001.csv", "no detections file"),
+        ("000000.csv", "x,y\n1,2\n", "000000.csv:1", "field 'u'"),
+        ("000000.csv", "u,v\n10,20\n10,abc\n", "000000.csv:3", "field 'v'"),
+        ("000000.csv", "u,v\n10,20\n9000,20\n", "000000.csv:3", "outside the 848x480 image"),
+        ("000000.csv", "u,v,score,kind\n10,20,1,blob\n", "000000.csv:2", "field 'kind'"),
+    ]
+    for k, (name, text, where, what) in enumerate(cases):
+        folder = _truth_detections(demo_capture, tmp_path / f"case{k}")
+        if text is None:
+            (folder / name).unlink()
+        else:
+            (folder / name).write_text(text)
+        result = calibrate_demo(demo_capture, "--detections", folder, "--out", out)
+        assert result.exit_code == 2, result.output
+        assert where in result.output and what in result.output, result.output
+        assert not out.exists()
+    both = calibrate_demo(
+        demo_capture, "--detections", tmp_path / "case0", "--method", "geometry", "--out", out
+    )
+    assert both.exit_code == 2 and "not both" in both.output

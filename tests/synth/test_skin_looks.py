@@ -56,3 +56,41 @@ def test_geometry_finds_the_copper_discs(renders):
     matched, good, matched_any, detections, errors = evaluate_frame(found.uv, truth["frames"][0])
     assert matched / good >= 0.9 and matched_any / detections >= 0.95, (matched, good)
     assert np.median(errors) < 1.0
+
+
+def test_wide_draws_keep_the_kind_of_pad_and_vary_the_rest():
+    for look in SKIN_LOOKS[1:]:
+        narrow = draw_skin_look(look, look_rng(7))
+        draws = [draw_skin_look(look, look_rng(seed), wide=True) for seed in range(40)]
+        assert {d.pads for d in draws} == {narrow.pads}
+        radii = np.array([d.radius_scale for d in draws])
+        assert radii.min() >= 0.75 and radii.max() <= 1.25 and np.ptp(radii) > 0.3
+        boards = np.array([d.board_rgb8 for d in draws])
+        # any hue: the boards' colours span most of the cube, on every channel
+        assert (np.ptp(boards, axis=0) > 150).all(), look
+        assert any(d.stain_cover > 0 for d in draws) and any(d.motion_px > 0 for d in draws)
+        again = draw_skin_look(look, look_rng(3), wide=True)
+        assert np.allclose(again.board_rgb8, draws[3].board_rgb8)
+
+
+def test_a_wide_look_changes_the_image_not_the_truth():
+    part = load_part("demo")
+    narrow = render_capture(part, 1, (640, 480), 5, "lab", Variant(), skin_look="dark")
+    wide = render_capture(
+        part, 1, (640, 480), 5, "lab", Variant(), skin_look="dark", wide_look=True
+    )
+    assert wide[1]["taxels"] == narrow[1]["taxels"] and wide[1]["wide_look"]
+    assert wide[1]["frames"][0]["visible"] == narrow[1]["frames"][0]["visible"]
+    skin = narrow[2][0].skin_mask
+    difference = np.abs(wide[0].frames[0].color.astype(int) - narrow[0].frames[0].color.astype(int))
+    assert difference[skin].mean() > 5.0
+
+
+def test_unknown_training_looks_name_the_option():
+    from skincal.pipeline.detect_jobs import check_skin_looks
+
+    check_skin_looks(("twin", "gold"))
+    for looks in ((), ("twin", "velvet")):
+        with pytest.raises(SkincalError) as error:
+            check_skin_looks(looks)
+        assert error.value.field == "--skin-looks"

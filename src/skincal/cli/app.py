@@ -258,6 +258,9 @@ def synth_capture_command(
     skin_look: str = typer.Option(
         "twin", "--skin-look", help="the skin's look: twin, plain, gold, copper, dark"
     ),
+    wide_look: bool = typer.Option(
+        False, "--wide-look", help="draw the look widely (any hue, stains, camera quirks)"
+    ),
     out: Path = typer.Option(..., "--out", help="capture folder to write"),
 ) -> None:
     """Render a twin capture (capture folder + truth.json)."""
@@ -285,6 +288,7 @@ def synth_capture_command(
                 markers,
                 progress,
                 skin_look,
+                wide_look,
             )
     except SkincalError as exc:
         _fail(exc)
@@ -368,7 +372,22 @@ def detect_command(
 
 @app.command("train")
 def train_command(
+    capture: Optional[Path] = typer.Argument(
+        None, help="--from-calibration: the capture the calibration was made from"
+    ),
     out: Path = typer.Option(..., "--out", help="weights file to write (.pt)"),
+    from_calibration: Optional[Path] = typer.Option(
+        None,
+        "--from-calibration",
+        help="fine-tune on a finished calibration (RESULT.txt, its .views.json beside it) "
+        "projected into CAPTURE's frames",
+    ),
+    weights: Optional[Path] = typer.Option(
+        None, "--weights", help="--from-calibration: weights to start from (default: shipped)"
+    ),
+    ini: Optional[Path] = typer.Option(
+        None, "--ini", help="--from-calibration: the part's layout, for its pad pattern"
+    ),
     cutouts: Optional[list[Path]] = typer.Option(
         None, "--cutouts", help="cutout folder(s); repeat for more"
     ),
@@ -387,7 +406,14 @@ def train_command(
     bootstrap_epochs: int = typer.Option(5, "--bootstrap-epochs"),
     learn_gate: bool = typer.Option(False, "--learn-gate", help="learn the colour gate"),
     gate: str = typer.Option(
-        "thesis", "--gate", help="colour gate stored with the weights: thesis (RGB box) or hsv"
+        "thesis",
+        "--gate",
+        help="colour gate stored with the weights: thesis (RGB box), hsv, or any (depth only)",
+    ),
+    skin_looks: str = typer.Option(
+        "twin",
+        "--skin-looks",
+        help="--twin: skin looks the scenes take in turn, drawn widely (twin,plain,gold,...)",
     ),
     mining_gate: Optional[str] = typer.Option(
         None, "--mining-gate", help="gate the hard negatives are mined in (default: --gate)"
@@ -405,14 +431,44 @@ def train_command(
     ),
     seed: int = typer.Option(0, "--seed"),
 ) -> None:
-    """Train the taxel classifier from cutout folders (the twin's or labelled photos)."""
+    """Train the taxel classifier from cutout folders (the twin's or labelled photos), or
+    fine-tune it on a finished calibration of your own skin (--from-calibration)."""
     import tempfile
 
-    from skincal.pipeline.detect_jobs import TrainConfig, make_twin_cutouts, train_job
+    if from_calibration is not None or capture is not None:
+        from skincal.pipeline.progress import bars
+        from skincal.pipeline.relabel import train_from_calibration
+
+        try:
+            if from_calibration is None or capture is None:
+                raise SkincalError(
+                    "--from-calibration RESULT.txt and a CAPTURE go together",
+                    field="--from-calibration",
+                )
+            with bars() as progress:
+                summary = train_from_calibration(
+                    from_calibration, capture, out, weights, ini, progress
+                )
+        except SkincalError as exc:
+            _fail(exc)
+        console.print(
+            f"wrote {out}: fine-tuned on {sum(summary['labels_per_frame'])} taxels projected "
+            f"into {summary['frames_used']} frame(s) in {summary['seconds']:.0f} s"
+        )
+        return
+
+    from skincal.pipeline.detect_jobs import (
+        TrainConfig,
+        check_skin_looks,
+        make_twin_cutouts,
+        train_job,
+    )
     from skincal.pipeline.progress import bars
 
     folders = list(cutouts or [])
+    looks = tuple(name.strip() for name in skin_looks.split(",") if name.strip())
     try:
+        check_skin_looks(looks)
         # checked before minutes of rendering
         config = TrainConfig(
             network=network,
@@ -425,7 +481,9 @@ def train_command(
         )
         with tempfile.TemporaryDirectory(prefix="skincal-cutouts-") as scratch:
             if twin:
-                counts = make_twin_cutouts(Path(scratch) / "twin", seed, scenes=twin_scenes)
+                counts = make_twin_cutouts(
+                    Path(scratch) / "twin", seed, scenes=twin_scenes, skin_looks=looks
+                )
                 console.print(
                     f"rendered {counts['patches']} twin cutouts from {counts['scenes']} scenes"
                 )
@@ -457,6 +515,7 @@ def train_command(
                     verifier_scenes=verifier_scenes,
                     verifier_epochs=verifier_epochs,
                     dense_seeds=dense_seeds,
+                    skin_looks=looks,
                 )
     except SkincalError as exc:
         _fail(exc)
@@ -583,8 +642,17 @@ def calibrate_command(
         "--method",
         help="detector: network (trained weights) or geometry (round pads on a lattice)",
     ),
-    adapt: bool = typer.Option(
-        False, "--adapt", help="fine-tune the network on the detector's pads first"
+    detections: Optional[Path] = typer.Option(
+        None,
+        "--detections",
+        help="your own 2D detections: DIR/NNNNNN.csv per frame (u,v[,score,kind])",
+    ),
+    adapt: Optional[bool] = typer.Option(
+        None,
+        "--adapt/--no-adapt",
+        help="fine-tune the network on the detector's pads, and again on the calibration's "
+        "own taxels, and calibrate again (default: the second pass when the first one "
+        "misses pads or modules)",
     ),
 ) -> None:
     """Calibrate a skin part: taxel positions, normals and ids in the link frame."""
@@ -613,6 +681,7 @@ def calibrate_command(
                 rerun,
                 method,
                 adapt,
+                detections,
             )
     except SkincalError as exc:
         _fail(exc)

@@ -42,15 +42,20 @@ WINDOW = 16
 class AdaptFrame:
     """One image to adapt on: ``color`` (H, W, 3) uint8 RGB, ``seed_uv`` (N, 2) float64 pixel
     centres of pads believed right, ``pitch_px`` the pad pitch and ``radius_px`` a pad's
-    radius in pixels there (the part's pad pattern, from its caller)."""
+    radius in pixels there (the part's pad pattern, from its caller). ``resample``: tuned
+    and run at the network's pitch (``NETWORK_PITCH_PX``); else at the image's own scale
+    (for weights that are then run as any weights file is)."""
 
     color: np.ndarray
     seed_uv: np.ndarray
     pitch_px: float
     radius_px: float
+    resample: bool = True
 
     @classmethod
-    def from_seeds(cls, color: np.ndarray, seed_uv: np.ndarray, radius_pitches: float):
+    def from_seeds(
+        cls, color: np.ndarray, seed_uv: np.ndarray, radius_pitches: float, resample: bool = True
+    ):
         """An ``AdaptFrame`` whose pitch is the seeds' median distance to their nearest other
         seed (at least 3 seeds), ``radius_pitches`` the part's pad radius over its pitch;
         None with fewer seeds."""
@@ -60,12 +65,17 @@ class AdaptFrame:
         from scipy.spatial import cKDTree
 
         pitch = float(np.median(cKDTree(seed_uv).query(seed_uv, k=2)[0][:, 1]))
-        return cls(color, seed_uv, pitch, radius_pitches * pitch)
+        return cls(color, seed_uv, pitch, radius_pitches * pitch, resample)
 
     @property
     def scale(self) -> float:
-        """Resampling factor to the network's pitch."""
-        return NETWORK_PITCH_PX / self.pitch_px
+        """Resampling factor to the network's pitch (1 without ``resample``)."""
+        return NETWORK_PITCH_PX / self.pitch_px if self.resample else 1.0
+
+    @property
+    def tuned_pitch_px(self) -> float:
+        """The pitch in the image the network is tuned and run on."""
+        return self.pitch_px * self.scale
 
 
 def resampled(color: np.ndarray, scale: float) -> np.ndarray:
@@ -106,7 +116,6 @@ def adaptation_cutouts(frames: list[AdaptFrame], seed: int = 0):
     """``detect.dataset.Cutouts`` for fine-tuning on ``frames`` (see the module's text)."""
     from scipy.spatial import cKDTree
 
-
     rng = np.random.default_rng(seed)
     images, labels = [], []
     for frame in frames:
@@ -114,7 +123,7 @@ def adaptation_cutouts(frames: list[AdaptFrame], seed: int = 0):
             continue
         image = resampled(frame.color, frame.scale)
         seeds = to_resampled(np.asarray(frame.seed_uv, float), frame.scale)
-        pitch = NETWORK_PITCH_PX
+        pitch = frame.tuned_pitch_px
         tree = cKDTree(seeds)
         positives = np.concatenate(
             [seeds + rng.normal(0, 0.1 * pitch, seeds.shape) for _ in range(4)]
@@ -182,7 +191,7 @@ def adapt_network(
         hard = []
         for frame in frames:
             image = resampled(frame.color, frame.scale)
-            found = detector.detect(np.ascontiguousarray(image), pitch_px=NETWORK_PITCH_PX)
+            found = detector.detect(np.ascontiguousarray(image), pitch_px=frame.tuned_pitch_px)
             # unlike the seeds in colour or rings: not pads, wherever they are (a detection
             # far from the seeds may be a pad of a module the seeds missed)
             _, alike = like_the_seeds(frame, from_resampled(found.uv, frame.scale))
@@ -259,19 +268,21 @@ def like_the_seeds(frame: AdaptFrame, uv: np.ndarray) -> tuple[np.ndarray, np.nd
     return uv, alike
 
 
-def detect_adapted(detector, frame: AdaptFrame):
+def detect_adapted(detector, frame: AdaptFrame, keep_seeds: bool = True):
     """(``detect.detector.Detections``) ``detector.detect`` on ``frame.color`` resampled to
     the network's pitch, mapped back, each centred on its rings; kept where it is of the
     seeds' colour (``detect.pattern.colour_like_reference``), has rings like the seeds'
     (``detect.pattern.radial_profiles``) and lies on the skin: within ``SKIN_PITCHES`` of a
     seed, or of a pad kept so before it (the skin grows from the seeds, ``GROWTH_ROUNDS``
-    times). Seeds no detection lies near are kept too."""
+    times). With ``keep_seeds``, seeds no detection lies near are kept too (seeds from a
+    detector are detections; labels projected from a calibration are not, and must not come
+    back as measurements)."""
     from scipy.spatial import cKDTree
 
     from skincal.detect.detector import Detections
 
     found = detector.detect(
-        np.ascontiguousarray(resampled(frame.color, frame.scale)), pitch_px=NETWORK_PITCH_PX
+        np.ascontiguousarray(resampled(frame.color, frame.scale)), pitch_px=frame.tuned_pitch_px
     ).of_kind("taxel")
     seeds = np.asarray(frame.seed_uv, float).reshape(-1, 2)
     uv, alike = like_the_seeds(frame, from_resampled(found.uv, frame.scale))
@@ -282,9 +293,9 @@ def detect_adapted(detector, frame: AdaptFrame):
         if (grown == keep).all():
             break
         keep = grown
-    alone = seeds
-    if keep.any() and len(seeds):
-        alone = seeds[cKDTree(uv[keep]).query(seeds)[0] > 0.5 * frame.pitch_px]
+    alone = seeds if keep_seeds else seeds[:0]
+    if keep.any() and len(alone):
+        alone = alone[cKDTree(uv[keep]).query(alone)[0] > 0.5 * frame.pitch_px]
     return Detections(
         np.r_[uv[keep], alone],
         np.r_[found.score[keep], np.ones(len(alone))],

@@ -185,6 +185,10 @@ def among_taxels(
     return keep
 
 
+# the stages a weights file's ``meta["stages"]`` may switch off (``TaxelDetector`` flags)
+STAGE_FLAGS = ("region_filter", "neighbour_rule", "clipped_pads", "lattice_rules", "peak_centring")
+
+
 class TaxelDetector:
     """A trained network, densified, with its gates and peak settings; optionally a verifier
     (``detect.verify``) that rescores the dense pass's taxel candidates on their
@@ -313,6 +317,10 @@ class TaxelDetector:
             kwargs["gate"] = ColorGate(gate["space"], tuple(gate["low"]), tuple(gate["high"]))
         if "threshold" in meta and "threshold" not in kwargs:
             kwargs["threshold"] = float(meta["threshold"])
+        # weights made without some stages (an adapted network) say so
+        for stage, on in meta.get("stages", {}).items():
+            if stage in STAGE_FLAGS:
+                kwargs.setdefault(stage, bool(on))
         return cls(network, data["network"], **kwargs)
 
     def gate_mask(self, color: np.ndarray, depth: np.ndarray | None = None) -> np.ndarray:

@@ -56,7 +56,9 @@ RGB_THESIS = ColorGate()
 # skin (G < 52) and pads' surroundings washed out by highlights; this keeps 96-100 % of visible
 # taxels inside the gate on training-part frames of every training style, for ~20 % more area.
 HSV_GREEN = ColorGate("hsv", (30, 40, 15), (100, 255, 255))
-GATES = {"thesis": RGB_THESIS, "hsv": HSV_GREEN}
+# no colour assumed: only the depth gate confines the dense pass (skin of any look)
+ANY_COLOUR = ColorGate("rgb", (0, 0, 0), (255, 255, 255))
+GATES = {"thesis": RGB_THESIS, "hsv": HSV_GREEN, "any": ANY_COLOUR}
 
 
 def depth_range_auto(

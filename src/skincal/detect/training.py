@@ -234,3 +234,22 @@ def save_weights(
     buffer = io.BytesIO()
     torch.save(content, buffer)
     atomic_write_bytes(path, buffer.getvalue())
+
+
+def save_fine_tuned(network: nn.Module, base_path, path, meta: dict) -> None:
+    """``network`` (the dense pass, fine-tuned from the weights at ``base_path``) written to
+    ``path`` with everything else of the base file (its verifier, thresholds), ``meta``
+    updating the base's."""
+    import io
+
+    from skincal.detect.detector import default_weights_path
+    from skincal.fileio import atomic_write_bytes
+
+    content = torch.load(
+        base_path or default_weights_path(), map_location="cpu", weights_only=False
+    )
+    content["state_dict"] = network.state_dict()
+    content["meta"] = {**content.get("meta", {}), **meta}
+    buffer = io.BytesIO()
+    torch.save(content, buffer)
+    atomic_write_bytes(path, buffer.getvalue())

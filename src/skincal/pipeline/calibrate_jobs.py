@@ -219,6 +219,12 @@ def calibrate(
     timings["identify"] = time.perf_counter() - start
     report(progress, "identify and anchor", 1, 2)
     seen = len(identification.modules)
+    if seen == 0:
+        raise RegistrationError(
+            f"no module found: the {int(np.sum(fused.kind == 'taxel'))} taxels detected form "
+            "no module of the layout's pattern (too few, or not the skin)",
+            path=capture.source or None,
+        )
     if identification.n_consistent < max(1, MIN_IDENTIFIED_SHARE * seen):
         raise RegistrationError(
             f"the layout '{layout.name}' explains only {identification.n_consistent} of the "
@@ -338,6 +344,50 @@ def load_prior(prior: str, layout: SkinLayout, robot, link: str) -> SkinModel:
     return model_from_positions(positions, layout, mesh)
 
 
+def _relabelled(calibration, capture, pattern, weights, forced, calibrate_with) -> Calibration:
+    """The better of ``calibration`` and a second one from the network fine-tuned on its own
+    labels (``pipeline.relabel``); run when ``forced`` or when the first pass needs it. What
+    was done goes into the findings."""
+    from skincal.pipeline.relabel import (
+        RelabelledDetections,
+        labels_of,
+        measured_taxels,
+        relabel_reason,
+    )
+
+    labels = labels_of(calibration, capture)
+    reason = relabel_reason(calibration, labels)
+    if not forced and reason is None:
+        return calibration
+    why = reason or "--adapt"
+    start = time.perf_counter()
+    try:
+        detector = RelabelledDetections(capture, labels, calibration.detections, pattern, weights)
+        adapting = time.perf_counter() - start
+        second = calibrate_with(detector)
+    except SkincalError as exc:
+        calibration.findings.append(f"relabelled pass ({why}) gave nothing: {exc}")
+        return calibration
+    before, after = measured_taxels(calibration), measured_taxels(second)
+    kept = (
+        after > before
+        and second.identification.n_consistent >= calibration.identification.n_consistent
+    )
+    line = (
+        f"relabelled pass ({why}): {before} -> {after} measured taxels, "
+        f"{calibration.identification.n_consistent} -> {second.identification.n_consistent} "
+        f"modules identified; {'kept' if kept else 'the first pass kept'}"
+    )
+    chosen = second if kept else calibration
+    chosen.findings.append(line)
+    if kept:
+        chosen.timings["first pass"] = sum(calibration.timings.values())
+        chosen.timings["relabel+adapt"] = adapting
+    else:
+        chosen.timings["second pass"] = time.perf_counter() - start
+    return chosen
+
+
 def calibrate_job(
     capture_path: Path,
     ini: Path,
@@ -357,12 +407,21 @@ def calibrate_job(
     progress=None,
     rerun: Path | None = None,
     method: str = "network",
-    adapt: bool = False,
+    adapt: bool | None = None,
+    detections: Path | None = None,
 ) -> Calibration:
-    """Calibrate ``capture_path`` and write ``out`` (positions file), its sidecar and, with
-    ``report``, the report folder. Inputs are never overwritten; outputs are atomic.
-    ``method``: the detector (``network``, or ``geometry`` for a look the network never saw);
-    ``adapt``: the network fine-tuned on that detector's pads first (``detect.adapt``)."""
+    """Calibrate ``capture_path`` and write ``out`` (positions file), its sidecars
+    (``*.taxels.csv``, ``*.views.json``) and, with ``report``, the report folder. Inputs are
+    never overwritten; outputs are atomic.
+
+    ``method``: the detector (``network``, or ``geometry`` for a look the network never saw).
+    ``adapt``: True: the network fine-tuned on that detector's pads first (``detect.adapt``),
+    and, after the calibration, on the calibration's own taxels projected into the views
+    (``pipeline.relabel``), then the part calibrated again from its detections; None: that
+    second pass only when the first one needs it (``relabel.relabel_reason``); False: never.
+    The second calibration is kept when it measured more taxels and identified no fewer
+    modules. ``detections``: a folder of the user's own detections (``NNNNNN.csv`` per frame,
+    ``detect.detections_file``) in place of a detector."""
     from skincal.capture.realsense import read_any
     from skincal.detect.detector import TaxelDetector
     from skincal.model.layout import read_layout
@@ -372,6 +431,8 @@ def calibrate_job(
 
     out = Path(out)
     check_method(method)
+    if detections is not None and method != "network":
+        raise SkincalError("give --detections or --method geometry, not both", field="--detections")
     if out.suffix.lower() != ".txt":
         raise SkincalError("the positions file must end in .txt", path=out, field="--out")
     if rerun is not None and Path(rerun).suffix != ".rrd":
@@ -425,25 +486,42 @@ def calibrate_job(
     from skincal.pipeline.detect_jobs import pad_pattern_of
 
     pattern = pad_pattern_of(ini)
-    detector = PatternDetector(pattern) if method == "geometry" else TaxelDetector.load(weights)
+    if detections is not None:
+        from skincal.detect.detections_file import DetectionsFolder
+
+        detector = DetectionsFolder(detections, capture)
+    elif method == "geometry":
+        detector = PatternDetector(pattern)
+    else:
+        detector = TaxelDetector.load(weights)
     if adapt:
         detector = AdaptedDetections(detector, capture, pattern, weights, progress)
-    calibration = calibrate(
-        capture,
-        layout,
-        link,
-        prior_model,
-        mesh,
-        anchor,
-        detector,
-        fill,
-        skin_thickness_m,
-        known_markers,
-        choose_origin,
-        progress,
-    )
+
+    def calibrate_with(detector):
+        return calibrate(
+            capture,
+            layout,
+            link,
+            prior_model,
+            mesh,
+            anchor,
+            detector,
+            fill,
+            skin_thickness_m,
+            known_markers,
+            choose_origin,
+            progress,
+        )
+
+    calibration = calibrate_with(detector)
+    if adapt is not False:
+        calibration = _relabelled(calibration, capture, pattern, weights, adapt, calibrate_with)
     protect = tuple(p for p in (ini, Path(prior) if prior and prior != "urdf" else None, urdf) if p)
     export_model(calibration.model, layout, out, protect=protect)
+    from skincal.fileio import atomic_write_text
+    from skincal.pipeline.relabel import views_json, views_path
+
+    atomic_write_text(views_path(out), views_json(calibration, capture))
     if report is not None:
         from skincal.report.calibration_report import write_calibration_report
 

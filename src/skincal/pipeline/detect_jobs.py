@@ -29,6 +29,9 @@ def __getattr__(name):
 # The detector is trained on these parts and styles; its benchmark uses the others.
 TRAINING_PARTS = ("demo", "right_leg_lower", "left_leg_upper", "torso", "right_foot")
 HELD_OUT_PARTS = ("left_leg_lower", "right_leg_upper", "left_forearm", "right_forearm")
+# the skin looks (``synth.skin_looks``) training scenes take in turn, each drawn widely; the
+# shipped weights saw the twin's own only
+TWIN_LOOK = ("twin",)
 MATCH_PX = 3.0
 HARD_REPEAT = 3
 # the dense pass's peak threshold for the candidates a verifier is trained on, and that the
@@ -45,14 +48,42 @@ SHIFT_PITCHES = 0.45
 MATCH_SHIFTED_PX = 2.5
 
 
+def check_skin_looks(looks) -> None:
+    """Raise naming ``--skin-looks`` unless ``looks`` is a non-empty list of known looks."""
+    from skincal.synth.skin_looks import SKIN_LOOKS
+
+    unknown = [name for name in looks if name not in SKIN_LOOKS]
+    if not looks or unknown:
+        raise SkincalError(
+            f"unknown skin look(s) {', '.join(unknown) or '(none given)'}; looks: "
+            + ", ".join(SKIN_LOOKS),
+            field="--skin-looks",
+        )
+
+
 def make_twin_cutouts(
-    out: Path, seed: int = 0, parts=TRAINING_PARTS, scenes: int = 4, views: int = 2
+    out: Path,
+    seed: int = 0,
+    parts=TRAINING_PARTS,
+    scenes: int = 4,
+    views: int = 2,
+    skin_looks=TWIN_LOOK,
+    wide_looks: bool = True,
 ) -> dict:
     from skincal.pipeline.synth_jobs import synth_cutouts
     from skincal.synth.styles import TRAINING_STYLES
 
     return synth_cutouts(
-        out, list(parts), scenes, views, [(1280, 720), (848, 480)], 16, seed, list(TRAINING_STYLES)
+        out,
+        list(parts),
+        scenes,
+        views,
+        [(1280, 720), (848, 480)],
+        16,
+        seed,
+        list(TRAINING_STYLES),
+        skin_looks=list(skin_looks),
+        wide_looks=wide_looks,
     )
 
 
@@ -92,8 +123,9 @@ def evaluate_frame(uv: np.ndarray, seen: dict, max_incidence_deg: float = 60.0):
     return len(pairs), len(good), len(match(uv, everything)), len(uv), list(pairs[:, 2])
 
 
-def _training_frames(seed: int, scenes: int, parts=TRAINING_PARTS):
-    """(frame, truth frame, fx) of freshly rendered training-part scenes, two views each."""
+def _training_frames(seed: int, scenes: int, parts=TRAINING_PARTS, skin_looks=TWIN_LOOK):
+    """(frame, truth frame, fx) of freshly rendered training-part scenes, two views each,
+    taking ``skin_looks`` in turn (drawn widely)."""
     from skincal.synth.parts import load_part
     from skincal.synth.styles import TRAINING_STYLES
     from skincal.synth.twin import Variant, render_capture
@@ -110,6 +142,8 @@ def _training_frames(seed: int, scenes: int, parts=TRAINING_PARTS):
             int(rng.integers(1 << 31)),
             style,
             Variant(remount_mm=0.5, remount_deg=1.0),
+            skin_look=skin_looks[k % len(skin_looks)],
+            wide_look=True,
         )
         for frame, truth_frame in zip(capture.frames, truth["frames"], strict=True):
             yield frame, truth_frame, capture.intrinsics.fx
@@ -132,14 +166,14 @@ def _cutout_set(images: list, labels: list, kind: str, size: int, offsets=None) 
 
 
 def hard_examples(
-    detector, seed: int, scenes: int, parts=TRAINING_PARTS, size: int = 16
+    detector, seed: int, scenes: int, parts=TRAINING_PARTS, size: int = 16, skin_looks=TWIN_LOOK
 ) -> tuple[Cutouts, Cutouts]:
     """(negatives, positives) on freshly rendered training scenes: the false detections, and
     the visible taxels (incidence <= 60 degrees) the detector missed, as cutouts."""
     from skincal.pipeline.synth_jobs import cutout
 
     negatives, positives = [], []
-    for frame, truth_frame, fx in _training_frames(seed, scenes, parts):
+    for frame, truth_frame, fx in _training_frames(seed, scenes, parts, skin_looks):
         found = detector.detect(frame.color, frame.depth, fx).of_kind("taxel")
         truth_uv = np.array([[v["u"], v["v"]] for v in truth_frame["visible"]]).reshape(-1, 2)
         matched = match(found.uv, truth_uv)
@@ -157,7 +191,12 @@ def hard_examples(
 
 
 def verifier_cutouts(
-    detector, seed: int, scenes: int, parts=TRAINING_PARTS, shifted: bool = True
+    detector,
+    seed: int,
+    scenes: int,
+    parts=TRAINING_PARTS,
+    shifted: bool = True,
+    skin_looks=TWIN_LOOK,
 ) -> Cutouts:
     """The neighbourhoods (``detect.verify.context_cutouts``) of the dense pass's candidates
     on freshly rendered training scenes, labelled by the truth: 1 where a candidate matches a
@@ -175,7 +214,7 @@ def verifier_cutouts(
 
     rng = np.random.default_rng(seed)
     images, labels, offsets = [], [], []
-    for frame, truth_frame, fx in _training_frames(seed, scenes, parts):
+    for frame, truth_frame, fx in _training_frames(seed, scenes, parts, skin_looks):
         found = detector.detect(frame.color, frame.depth, fx).of_kind("taxel")
         pitch = detector.pitch_px(frame.depth, fx, detector.gate_mask(frame.color, frame.depth))
         truth_uv = np.array([[v["u"], v["v"]] for v in truth_frame["visible"]]).reshape(-1, 2)
@@ -218,9 +257,9 @@ def frame_scores(detector, frames, thresholds=None) -> np.ndarray:
     return totals
 
 
-def threshold_frames(seed: int, scenes: int = 4) -> list:
+def threshold_frames(seed: int, scenes: int = 4, skin_looks=TWIN_LOOK) -> list:
     """(frame, truth frame, fx) of freshly rendered training-part frames, one per scene, for
-    choosing score thresholds."""
+    choosing score thresholds; the scenes take ``skin_looks`` in turn (drawn widely)."""
     from skincal.synth.parts import load_part
     from skincal.synth.styles import TRAINING_STYLES
     from skincal.synth.twin import Variant, render_capture
@@ -236,6 +275,8 @@ def threshold_frames(seed: int, scenes: int = 4) -> list:
             int(rng.integers(1 << 31)),
             TRAINING_STYLES[k % len(TRAINING_STYLES)],
             Variant(remount_mm=0.5, remount_deg=1.0),
+            skin_look=skin_looks[k % len(skin_looks)],
+            wide_look=True,
         )
         frames.append((capture.frames[0], truth["frames"][0], capture.intrinsics.fx))
     return frames
@@ -282,11 +323,13 @@ def train_job(
     verifier_scenes: int = 0,
     verifier_epochs: int = 20,
     dense_seeds: int = 1,
+    skin_looks=TWIN_LOOK,
 ) -> dict:
     """Train (``dense_seeds`` > 1: that many seeds, keeping the network whose candidates find
     most taxels on fresh frames), mine hard examples ``bootstrap_rounds`` times, retrain, and
     save weights with their colour gate and settings. Returns a summary (numbers for the note
-    and docs)."""
+    and docs). The scenes that mining, the verifier and the thresholds see take
+    ``skin_looks`` in turn, as the cutouts' scenes should."""
     from dataclasses import replace
 
     from skincal.detect.dataset import Cutouts, load_cutouts
@@ -314,9 +357,10 @@ def train_job(
         "train": len(train_set),
         "val": len(val_set),
         "gate": gate.__dict__,
+        "skin_looks": list(skin_looks),
         "rounds": [],
     }
-    frames = threshold_frames(config.seed + 2000, THRESHOLD_SCENES)
+    frames = threshold_frames(config.seed + 2000, THRESHOLD_SCENES, skin_looks)
     if dense_seeds > 1:
         # networks trained on the same cutouts from other seeds differ by about a percent in
         # the taxels they find: keep the one whose candidates find most on fresh frames
@@ -357,7 +401,12 @@ def train_job(
             lattice_rules=False,
             peak_centring=False,
         )
-        hard, missed = hard_examples(detector, config.seed + 1000 + round_index, bootstrap_scenes)
+        hard, missed = hard_examples(
+            detector,
+            config.seed + 1000 + round_index,
+            bootstrap_scenes,
+            skin_looks=skin_looks,
+        )
         summary["rounds"].append({"hard_negatives": len(hard), "missed_taxels": len(missed)})
         if len(hard) or len(missed):
             # hard examples are few next to the rest: repeat them so each round counts
@@ -381,7 +430,9 @@ def train_job(
             lattice_rules=False,
             peak_centring=False,
         )
-        context = verifier_cutouts(candidates, config.seed + 3000, verifier_scenes)
+        context = verifier_cutouts(
+            candidates, config.seed + 3000, verifier_scenes, skin_looks=skin_looks
+        )
         wrong = context.subset(context.taxel < 0.5)
         summary["verifier"] = {"cutouts": len(context), "wrong_candidates": len(wrong)}
         # wrong candidates are about one in eight: repeat them so both classes count

@@ -43,9 +43,11 @@ def synth_capture(
     markers: int = 0,
     progress=None,
     skin_look: str = "twin",
+    wide_look: bool = False,
 ) -> dict:
     """Render a capture folder (design.md) plus ``truth.json`` into ``out``; returns truth.
-    ``skin_look``: the skin's own look (``synth.skin_looks``)."""
+    ``skin_look``: the skin's own look (``synth.skin_looks``), drawn widely with
+    ``wide_look``."""
     from skincal.model.urdf import RobotDescription
 
     if model_source not in (None, "urdf"):
@@ -65,6 +67,7 @@ def synth_capture(
         markers=markers,
         progress=progress,
         skin_look=skin_look,
+        wide_look=wide_look,
     )
     jpeg = truth["look"]["jpeg_quality"]
     extra = {"truth.json": json.dumps(truth, indent=1).encode()}
@@ -121,9 +124,14 @@ def synth_cutouts(
     negatives_per_positive: float = 3.0,
     validation_fraction: float = 0.25,
     max_incidence_deg: float = 60.0,
+    skin_looks: list[str] | None = None,
+    wide_looks: bool = True,
 ) -> dict:
     """Render scenes and cut labelled patches; ``labels.csv`` and ``splits.json`` name the
-    scene of every patch, and no scene is in both splits. Returns counts."""
+    scene of every patch, and no scene is in both splits. Returns counts.
+
+    ``skin_looks``: the skin looks the scenes take in turn (``synth.skin_looks``; default the
+    twin's own), each drawn widely unless ``wide_looks`` is false."""
     import cv2
 
     from skincal.fileio import atomic_write_text
@@ -143,12 +151,20 @@ def synth_cutouts(
         for k in range(scenes_per_part):
             scene_seed = int(rng.integers(1 << 31))
             style = styles[(len(scenes)) % len(styles)]
+            skin_look = (skin_looks or ["twin"])[len(scenes) % len(skin_looks or ["twin"])]
             scene_id = f"{part_name}-{k:03d}"
             scenes.append(scene_id)
             variant = Variant(remount_mm=0.5, remount_deg=1.0, missing=int(rng.integers(0, 2)))
             sizes = resolution if isinstance(resolution, list) else [resolution]
             capture, truth, rendered = render_capture(
-                part, views, sizes[(len(scenes) - 1) % len(sizes)], scene_seed, style, variant
+                part,
+                views,
+                sizes[(len(scenes) - 1) % len(sizes)],
+                scene_seed,
+                style,
+                variant,
+                skin_look=skin_look,
+                wide_look=wide_looks,
             )
             for index, (frame, view) in enumerate(zip(capture.frames, rendered, strict=True)):
                 image = frame.color

@@ -85,7 +85,9 @@ def _skin_albedo(scene: TwinScene, face: np.ndarray, bary: np.ndarray):
     thermal = scene.thermal_table[module, nearest]
     pcb = scene.rgb_table[module]
     if scene.skin_look is not None:
-        return _look_albedo(scene.skin_look, q, module, pads, d, nearest, radius, thermal, pcb)
+        return _look_albedo(
+            scene.skin_look, q, module, pads, d, nearest, radius, thermal, pcb, scene.noise
+        )
     albedo = pcb.copy()
     specular = np.zeros(len(q))
     on_trace = _on_trace(q, pads)
@@ -102,8 +104,9 @@ def _skin_albedo(scene: TwinScene, face: np.ndarray, bary: np.ndarray):
     return albedo, specular, pad_id
 
 
-def _look_albedo(look, q, module, pads, d, nearest, radius, thermal, pcb):
-    """``_skin_albedo`` for a ``synth.skin_looks.SkinLook`` other than the twin's own."""
+def _look_albedo(look, q, module, pads, d, nearest, radius, thermal, pcb, noise):
+    """``_skin_albedo`` for a ``synth.skin_looks.SkinLook`` other than the twin's own;
+    ``noise`` (``textures.SolidNoise``) places its stains."""
     from skincal.synth.styles import linear_albedo
 
     radius = radius * look.radius_scale
@@ -121,16 +124,65 @@ def _look_albedo(look, q, module, pads, d, nearest, radius, thermal, pcb):
         albedo[on_pad] = linear_albedo(look.pad_rgb8)
     # outlined: a thin dark ring on the board's own colour, the inside as the board
     ring = on_pad & (d >= radius - look.ring_m) if look.pads == "outlined" else on_pad & False
-    albedo[ring] = pcb[ring] * 0.35
+    albedo[ring] = pcb[ring] * look.ring_gain
     if look.rim:
         rim = (d >= radius - RIM_M) & (d < radius + 0.15e-3)
         albedo[rim] = pcb[rim] * 0.5
+    if look.stain_cover > 0:
+        albedo = _stained(albedo, q, look, noise)
     # a gold board is metal all over; elsewhere the pads are the glossy part
     specular[:] = 0.6 if look.pads == "outlined" else 0.0
     specular[on_pad & ~ring] = 1.0
     inside = radius - max(RIM_M, look.ring_m)
     pad_id = np.where(on_pad & ~thermal & (d < inside), module * 12 + nearest, -1)
     return albedo, specular, pad_id
+
+
+# stains: blobs of about this size, opaque up to this much
+STAIN_WAVES_PER_M = 50.0
+STAIN_OPACITY = 0.35
+
+
+def _stained(albedo: np.ndarray, q: np.ndarray, look, noise) -> np.ndarray:
+    """``albedo`` (N, 3) under glue stains covering about ``look.stain_cover`` of the sheet,
+    at sheet points ``q`` (N, 2) metres."""
+    from scipy.stats import norm
+
+    from skincal.synth.styles import linear_albedo
+
+    field = noise(np.c_[q, np.zeros(len(q))], STAIN_WAVES_PER_M)
+    # the noise is about normal around 0.5 with a spread of 0.15
+    threshold = 0.5 + 0.15 * norm.ppf(1.0 - look.stain_cover)
+    opacity = STAIN_OPACITY * np.clip((field - threshold) / 0.03, 0.0, 1.0)
+    stain = linear_albedo(look.stain_rgb8)
+    return albedo * (1 - opacity[:, None]) + stain * opacity[:, None]
+
+
+def _camera_quirks(radiance: np.ndarray, look, skin_look):
+    """Radiance (H, W, 3) and the style's ``Look`` with a wide skin look's white balance,
+    defocus and motion blur applied (before the sensor, as optics would) and its JPEG
+    quality; unchanged for other looks."""
+    import cv2
+
+    if skin_look is None:
+        return radiance, look
+    from dataclasses import replace
+
+    radiance = radiance * skin_look.white_balance
+    if skin_look.defocus_px > 0:
+        radiance = cv2.GaussianBlur(radiance.astype(np.float32), (0, 0), skin_look.defocus_px)
+    if skin_look.motion_px > 0:
+        n = int(np.ceil(skin_look.motion_px)) * 2 + 1
+        kernel = np.zeros((n, n), np.float32)
+        angle = np.radians(skin_look.motion_deg)
+        for t in np.linspace(-0.5, 0.5, 4 * n):
+            u = n // 2 + t * skin_look.motion_px * np.cos(angle)
+            v = n // 2 + t * skin_look.motion_px * np.sin(angle)
+            kernel[int(round(v)), int(round(u))] += 1.0
+        radiance = cv2.filter2D(radiance.astype(np.float32), -1, kernel / kernel.sum())
+    if skin_look.jpeg_quality is not None:
+        look = replace(look, jpeg_quality=skin_look.jpeg_quality)
+    return radiance, look
 
 
 _BITMAPS: dict = {}
@@ -218,6 +270,7 @@ def render_view(
         radiance += (lit * falloff)[:, None] * (albedo * diffuse[:, None] + spec[:, None])
     radiance[~found] = 0.0
     radiance = radiance.reshape(h, w, 3)
+    radiance, look = _camera_quirks(radiance, look, scene.skin_look)
     color = color_sensor(radiance, look, rng)
     saturated = (radiance * look.exposure).max(axis=2) >= 1.0
     z = np.where(found, t * rays_cam[:, 2], np.inf).reshape(h, w)

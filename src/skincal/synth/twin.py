@@ -78,11 +78,13 @@ def render_capture(
     markers: int = 0,
     progress=None,
     skin_look: str = "twin",
+    wide_look: bool = False,
 ):
     """Render ``part``; returns (Capture with T_link_cam per frame, truth dict, views).
 
     ``skin_look``: the skin's own look (``synth.skin_looks``): the twin's, or one of real
-    skin's that the detector never trained on.
+    skin's that the detector never trained on. ``wide_look``: that look drawn far more widely
+    (``synth.skin_looks``, for training).
 
     ``markers``: fiducial markers fixed on the shell beside the skin (truth ``markers``);
     ``progress(description, done, total)`` is told of each view rendered.
@@ -96,7 +98,7 @@ def render_capture(
     rng = np.random.default_rng(seed)
     model, dead, missing = apply_variant(part.model, part.layout, variant, rng)
     look = draw_look(style, rng)
-    skin = draw_skin_look(skin_look, look_rng(seed))
+    skin = draw_skin_look(skin_look, look_rng(seed), wide_look)
     boards = None
     if skin is not None:
         board_rng = look_rng(seed + 1)
@@ -144,6 +146,7 @@ def render_capture(
         "seed": seed,
         "style": style,
         "skin_look": skin_look,
+        "wide_look": wide_look,
         "look": {k: v for k, v in look.__dict__.items()},
         "variant": variant.__dict__,
         "dead_modules": dead,

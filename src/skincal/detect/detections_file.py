@@ -1,0 +1,99 @@
+"""Detections as CSV files, one per frame (``NNNNNN.csv``, header ``u,v`` plus optional
+``score,kind``): what ``skincal detect`` writes and ``skincal calibrate --detections DIR``
+reads, for hand labels, another detector, or tests."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+from skincal.detect.detector import Detections
+from skincal.errors import CaptureError
+
+KINDS = ("taxel", "thermal")
+
+
+def read_detections(path: str | Path, width: int | None = None, height: int | None = None):
+    """``Detections`` of one CSV file; with ``width`` and ``height``, every point must lie in
+    the image. Raises ``CaptureError`` naming the file, line and field of the first bad
+    value; a file with the header alone is no detections."""
+    path = Path(path)
+    if not path.is_file():
+        raise CaptureError("no detections file for this frame", path=path)
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise CaptureError(f"cannot read the detections ({exc})", path=path) from None
+    reader = csv.DictReader(text.splitlines())
+    header = [h.strip() for h in reader.fieldnames or []]
+    missing = [name for name in ("u", "v") if name not in header]
+    if missing:
+        raise CaptureError(
+            f"the header must name u,v (optional score,kind); it is '{','.join(header)}'",
+            path=path,
+            line=1,
+            field=missing[0],
+        )
+    uv, score, kind = [], [], []
+    for line, row in enumerate(reader, start=2):
+        row = {(k or "").strip(): (v or "").strip() for k, v in row.items()}
+        values = []
+        for name in ("u", "v") + (("score",) if "score" in header else ()):
+            try:
+                value = float(row[name])
+            except (TypeError, ValueError):
+                value = math.nan
+            if not math.isfinite(value):
+                raise CaptureError(
+                    f"'{row.get(name, '')}' is not a number", path=path, line=line, field=name
+                )
+            values.append(value)
+        u, v = values[:2]
+        if (
+            width is not None
+            and height is not None
+            and not (-0.5 <= u <= width - 0.5 and -0.5 <= v <= height - 0.5)
+        ):
+            raise CaptureError(
+                f"({u:g}, {v:g}) is outside the {width}x{height} image",
+                path=path,
+                line=line,
+                field="u" if not -0.5 <= u <= width - 0.5 else "v",
+            )
+        k = row.get("kind", "taxel") or "taxel"
+        if k not in KINDS:
+            raise CaptureError(
+                f"kind '{k}' is not {' or '.join(KINDS)}", path=path, line=line, field="kind"
+            )
+        uv.append((u, v))
+        score.append(values[2] if len(values) > 2 else 1.0)
+        kind.append(k)
+    if not uv:
+        return Detections.empty()
+    return Detections(np.array(uv, float), np.array(score, float), np.array(kind, dtype="<U7"))
+
+
+class DetectionsFolder:
+    """Detections brought by the user (``DIR/NNNNNN.csv``, NNNNNN the frame's index), in a
+    detector's call shape for ``calibrate``: every frame's file is read and checked first, so
+    a bad one stops the job before any work."""
+
+    def __init__(self, folder: str | Path, capture):
+        folder = Path(folder)
+        if not folder.is_dir():
+            raise CaptureError("the detections folder does not exist", path=folder)
+        k = capture.intrinsics
+        self._colors = [f.color for f in capture.frames]
+        self._found = [
+            read_detections(folder / f"{index:06d}.csv", k.width, k.height)
+            for index in range(len(capture.frames))
+        ]
+
+    def detect(self, color, depth=None, fx=None):
+        for known, found in zip(self._colors, self._found, strict=True):
+            if known is color:
+                return found
+        raise CaptureError("detections asked for a frame not in the capture")
