@@ -1,6 +1,7 @@
 """Calibration benchmark on twin scenes never used for tuning, side by side with baselines.
 
-    .venv/bin/python benchmarks/calibrate.py [--seeds 2] [--out benchmarks/results/calibrate.json]
+    .venv/bin/python benchmarks/calibrate.py [--seeds 2] [--seed-base 90000]
+        [--out benchmarks/results/calibrate.json]
 
 Cases (3 views, 1280x720, seeds from 90 000 on, never looked at while tuning; the held-out
 ``mixed`` style and ``default``):
@@ -149,6 +150,7 @@ def reference_differences(truth_ids, truth_points, references) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--seeds", type=int, default=2)
+    parser.add_argument("--seed-base", type=int, default=SEED_BASE, help="fresh scenes: a new base")
     parser.add_argument("--out", default="benchmarks/results/calibrate.json")
     args = parser.parse_args()
     torch.set_num_threads(os.cpu_count() or 1)
@@ -162,7 +164,7 @@ def main() -> None:
         mesh = robot.link_mesh(part.link)
         prior = model_from_urdf(part.layout, robot, part.link) if prior_kind == "urdf" else None
         for k in range(args.seeds):
-            seed = SEED_BASE + 101 * case_index + k
+            seed = args.seed_base + 101 * case_index + k
             style = STYLES[k % len(STYLES)]
             capture, truth, _ = render_capture(part, 3, (1280, 720), seed, style, variant)
             for frame in capture.frames:

@@ -152,6 +152,9 @@ def second_pass(line: str) -> str:
     """``(why): A -> B measured taxels, ...; kept`` as ``kept, A -> B measured``."""
     if not line:
         return "-"
+    if "gave nothing" in line:
+        text = line.split("gave nothing: ", 1)[-1]
+        return "stopped: " + (text.split(": ", 1)[-1] if text.startswith("/") else text)
     counts = line.split("): ", 1)[-1].split(" measured")[0]
     return f"{'not kept' if line.endswith('first pass kept') else 'kept'}, {counts} measured"
 

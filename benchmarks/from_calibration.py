@@ -1,14 +1,15 @@
 """The network fine-tuned on a calibration of the user's own capture, on their next captures.
 
 For each skin look: a 3-view twin capture of the right lower leg (style ``mixed``) is
-calibrated (``skincal calibrate --prior urdf``, as a user runs it), the shipped network is
+calibrated (``skincal calibrate --prior urdf``, as a user runs it: ``--method geometry``
+for a look the network does not read, ``FIRST_CALIBRATION``), the shipped network is
 fine-tuned on that calibration (``skincal train CAPTURE --from-calibration RESULT.txt``), and
 both networks detect taxels on fresh captures of the same part and look from other seeds
 (their looks drawn anew: another batch of the same kind of skin). Recall of visible taxels at
 incidence <= 60 degrees, precision against all visible taxels, within 3 px, as
 ``benchmarks/detector.py`` counts. Times are the whole commands' wall time.
 
-    .venv/bin/python benchmarks/from_calibration.py [--looks twin,plain,copper]
+    .venv/bin/python benchmarks/from_calibration.py [--looks twin,plain,copper,gold,dark]
         [--seed-base 1400000] [--fresh 2] [--out benchmarks/results/from_calibration.json]
 """
 
@@ -29,6 +30,9 @@ REPO = Path(__file__).resolve().parents[1]
 ICUB = Path(os.environ.get("SKINCAL_ICUB_DATA", REPO.parent / "shared" / "data" / "icub"))
 SKINCAL = str(Path(sys.executable).with_name("skincal"))
 PART, LINK = "right_leg_lower", "r_lower_leg"
+# how a user calibrates each look first: the network where it reads the look, else geometry
+FIRST_CALIBRATION = {"twin": [], "plain": [], "copper": ["--method", "geometry"]}
+GEOMETRY = ["--method", "geometry"]
 
 
 def run(args: list[str]) -> tuple[int, str, float]:
@@ -68,7 +72,7 @@ def scores(weights: Path | None, folders: list[Path]) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser()
-    parser.add_argument("--looks", default="twin,plain,copper")
+    parser.add_argument("--looks", default="twin,plain,copper,gold,dark")
     parser.add_argument("--seed-base", type=int, default=1_400_000)
     parser.add_argument("--fresh", type=int, default=2, help="fresh captures per look")
     parser.add_argument(
@@ -86,11 +90,17 @@ def main() -> None:
             for k, folder in enumerate(fresh):
                 render(folder, base + 1 + k, look)
             result = own.with_suffix(".txt")
+            how = FIRST_CALIBRATION.get(look, GEOMETRY)
             code, text, calibrate_s = run(
-                ["calibrate", own, "--ini", ini, "--link", LINK, "--prior", "urdf"]
+                ["calibrate", own, "--ini", ini, "--link", LINK, "--prior", "urdf", *how]
                 + ["--out", result]
             )
-            row = {"skin_look": look, "seed": base, "calibrate_s": calibrate_s}
+            row = {
+                "skin_look": look,
+                "seed": base,
+                "calibrate_args": how,
+                "calibrate_s": calibrate_s,
+            }
             if code:
                 row["error"] = text.strip().splitlines()[-1]
                 rows.append(row)
@@ -130,8 +140,8 @@ def main() -> None:
                 f"{100 * mine['precision']:.1f} % |"
             )
         print(
-            f"| {r['skin_look']} | (times) | calibrate {r['calibrate_s']:.0f} s | "
-            f"train {r['train_s']:.0f} s | |"
+            f"| {r['skin_look']} | (times) | calibrate {' '.join(r['calibrate_args'])} "
+            f"{r['calibrate_s']:.0f} s | train {r['train_s']:.0f} s | |"
         )
 
 

@@ -236,10 +236,12 @@ def save_weights(
     atomic_write_bytes(path, buffer.getvalue())
 
 
-def save_fine_tuned(network: nn.Module, base_path, path, meta: dict) -> None:
-    """``network`` (the dense pass, fine-tuned from the weights at ``base_path``) written to
-    ``path`` with everything else of the base file (its verifier, thresholds), ``meta``
-    updating the base's."""
+def save_fine_tuned(
+    network: nn.Module, base_path, path, meta: dict, verifier: nn.Module | None = None
+) -> None:
+    """``network`` (the dense pass, fine-tuned from the weights at ``base_path``) and, when
+    given, the fine-tuned ``verifier`` written to ``path`` with everything else of the base
+    file (its verifier otherwise, thresholds), ``meta`` updating the base's."""
     import io
 
     from skincal.detect.detector import default_weights_path
@@ -249,6 +251,8 @@ def save_fine_tuned(network: nn.Module, base_path, path, meta: dict) -> None:
         base_path or default_weights_path(), map_location="cpu", weights_only=False
     )
     content["state_dict"] = network.state_dict()
+    if verifier is not None and "verifier" in content:
+        content["verifier"]["state_dict"] = verifier.state_dict()
     content["meta"] = {**content.get("meta", {}), **meta}
     buffer = io.BytesIO()
     torch.save(content, buffer)

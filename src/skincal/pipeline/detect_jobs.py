@@ -207,10 +207,7 @@ def verifier_cutouts(
     ``SHIFT_PITCHES`` from that taxel, labelled 1 within ``MATCH_SHIFTED_PX``, 0 beyond
     ``MATCH_PX`` + 1 px and NaN (offset only) between, so that offsets are learnt from every
     side of a pad and the score where a moved candidate lands is trained too."""
-    from scipy.spatial import cKDTree
-
     from skincal.detect.networks import WINDOW
-    from skincal.detect.verify import MAX_OFFSET_PITCHES, context_cutouts
 
     rng = np.random.default_rng(seed)
     images, labels, offsets = [], [], []
@@ -218,32 +215,48 @@ def verifier_cutouts(
         found = detector.detect(frame.color, frame.depth, fx).of_kind("taxel")
         pitch = detector.pitch_px(frame.depth, fx, detector.gate_mask(frame.color, frame.depth))
         truth_uv = np.array([[v["u"], v["v"]] for v in truth_frame["visible"]]).reshape(-1, 2)
-        label = np.zeros(len(found))
-        label[match(found.uv, truth_uv)[:, 0].astype(int)] = 1.0
-        offset = np.full((len(found), 2), np.nan)
-        points = [found.uv]
-        if len(found) and len(truth_uv):
-            distance, nearest = cKDTree(truth_uv).query(found.uv)
-            near = distance < MAX_OFFSET_PITCHES * pitch
-            offset[near] = (truth_uv[nearest[near]] - found.uv[near]) / pitch
-            if shifted and near.any():
-                centre = truth_uv[nearest[near]]
-                angle = rng.uniform(0, 2 * np.pi, len(centre))
-                radius = SHIFT_PITCHES * pitch * np.sqrt(rng.uniform(0, 1, len(centre)))
-                moved = centre + radius[:, None] * np.c_[np.cos(angle), np.sin(angle)]
-                points.append(moved)
-                label = np.r_[
-                    label,
-                    np.where(
-                        radius < MATCH_SHIFTED_PX, 1.0, np.where(radius > MATCH_PX + 1, 0, np.nan)
-                    ),
-                ]
-                offset = np.r_[offset, (centre - moved) / pitch]
-        patches, inside = context_cutouts(frame.color, np.concatenate(points), pitch)
+        patches, label, offset = context_examples(
+            frame.color, found.uv, truth_uv, pitch, rng, shifted
+        )
         images += list(patches)
-        labels += label[inside].tolist()
-        offsets += list(offset[inside])
+        labels += label.tolist()
+        offsets += list(offset)
     return _cutout_set(images, labels, "context", WINDOW, offsets)
+
+
+def context_examples(color, found_uv, truth_uv, pitch, rng, shifted: bool = True):
+    """The verifier's examples of one frame (``verifier_cutouts``): the context cutouts of
+    the candidates ``found_uv`` (N, 2) and, with ``shifted``, of copies moved around the
+    pads ``truth_uv`` (M, 2) they are near; (images (K, 16, 16, 3), labels (K,), offsets
+    (K, 2) in pitches or NaN)."""
+    from scipy.spatial import cKDTree
+
+    from skincal.detect.verify import MAX_OFFSET_PITCHES, context_cutouts
+
+    found_uv = np.asarray(found_uv, float).reshape(-1, 2)
+    label = np.zeros(len(found_uv))
+    label[match(found_uv, truth_uv)[:, 0].astype(int)] = 1.0
+    offset = np.full((len(found_uv), 2), np.nan)
+    points = [found_uv]
+    if len(found_uv) and len(truth_uv):
+        distance, nearest = cKDTree(truth_uv).query(found_uv)
+        near = distance < MAX_OFFSET_PITCHES * pitch
+        offset[near] = (truth_uv[nearest[near]] - found_uv[near]) / pitch
+        if shifted and near.any():
+            centre = truth_uv[nearest[near]]
+            angle = rng.uniform(0, 2 * np.pi, len(centre))
+            radius = SHIFT_PITCHES * pitch * np.sqrt(rng.uniform(0, 1, len(centre)))
+            moved = centre + radius[:, None] * np.c_[np.cos(angle), np.sin(angle)]
+            points.append(moved)
+            label = np.r_[
+                label,
+                np.where(
+                    radius < MATCH_SHIFTED_PX, 1.0, np.where(radius > MATCH_PX + 1, 0, np.nan)
+                ),
+            ]
+            offset = np.r_[offset, (centre - moved) / pitch]
+    patches, inside = context_cutouts(color, np.concatenate(points), pitch)
+    return patches, label[inside], offset[inside]
 
 
 def frame_scores(detector, frames, thresholds=None) -> np.ndarray:

@@ -282,9 +282,11 @@ def train_from_calibration(
     network, frames, _ = relabelled_network(
         capture, labels, pad_pattern_of(ini), weights, False, progress
     )
+    verifier, examples = fine_tuned_verifier(capture, labels, network, weights)
     summary = {
         "labels_per_frame": [len(uv) for uv in labels],
         "frames_used": sum(f is not None for f in frames),
+        "verifier_examples": examples,
         "seconds": time.perf_counter() - start,
     }
     meta = {
@@ -297,5 +299,66 @@ def train_from_calibration(
         "trained_from": {"calibration": str(result_path), "capture": str(capture_path)},
         "summary": summary,
     }
-    save_fine_tuned(network, weights, out, meta)
+    save_fine_tuned(network, weights, out, meta, verifier)
     return summary
+
+
+def fine_tuned_verifier(capture, labels, network, weights=None, epochs: int = 4):
+    """The verifier of ``weights`` (default: shipped) fine-tuned on ``capture``'s frames:
+    the candidates of the fine-tuned dense ``network`` and copies moved around the
+    ``labels`` (per frame), labelled by them (``pipeline.detect_jobs.context_examples``).
+    (network or None when the weights have no verifier, number of examples)."""
+    import copy
+
+    from scipy.spatial import cKDTree
+
+    from skincal.detect.dataset import Cutouts
+    from skincal.detect.detector import TaxelDetector
+    from skincal.detect.filters import ANY_COLOUR
+    from skincal.detect.networks import VERIFIER_OUTPUTS, WINDOW
+    from skincal.detect.training import TrainConfig, train
+    from skincal.pipeline.detect_jobs import CANDIDATE_THRESHOLD, _cutout_set, context_examples
+
+    base = TaxelDetector.load(weights)
+    if base.verifier is None:
+        return None, 0
+    candidates = TaxelDetector(
+        network,
+        gate=ANY_COLOUR,
+        threshold=CANDIDATE_THRESHOLD,
+        neighbour_rule=False,
+        clipped_pads=False,
+        lattice_rules=False,
+        peak_centring=False,
+    )
+    rng = np.random.default_rng(0)
+    images, targets, offsets = [], [], []
+    for frame, uv in zip(capture.frames, labels, strict=True):
+        if len(uv) < 3:
+            continue
+        found = candidates.detect(frame.color, frame.depth, capture.intrinsics.fx)
+        pitch = float(np.median(cKDTree(uv).query(uv, k=2)[0][:, 1]))
+        patches, target, offset = context_examples(
+            frame.color, found.of_kind("taxel").uv, uv, pitch, rng
+        )
+        images += list(patches)
+        targets += target.tolist()
+        offsets += list(offset)
+    if not images:
+        return None, 0
+    examples = _cutout_set(images, targets, "context", WINDOW, offsets)
+    # wrong candidates are the fewer: repeated so both classes count, as in training
+    wrong = examples.subset(examples.taxel < 0.5)
+    config = TrainConfig(
+        network=base.name or "cnn4",
+        epochs=epochs,
+        batch=64,
+        lr=3e-4,
+        optimizer="adam",
+        photometric=True,
+        outputs=VERIFIER_OUTPUTS,
+    )
+    result = train(
+        Cutouts.concatenate([examples, wrong]), None, config, copy.deepcopy(base.verifier)
+    )
+    return result.network, len(examples)
