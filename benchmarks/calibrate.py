@@ -61,23 +61,18 @@ SEED_BASE = 90_000
 ORACLE_NOISE_PX = 0.4
 
 
-class OracleDetector:
-    """The twin's visible taxels of each frame (truth pixels plus ``ORACLE_NOISE_PX`` of
-    noise), in a detector's call shape."""
+def oracle_detections(capture, truth, seed: int):
+    """``FrameDetections``: the twin's visible taxels of each frame (truth pixels plus
+    ``ORACLE_NOISE_PX`` of noise)."""
+    from skincal.detect.detector import Detections, FrameDetections
 
-    def __init__(self, capture, truth, seed: int):
-        from skincal.detect.detector import Detections
-
-        rng = np.random.default_rng(seed)
-        self._colors = [f.color for f in capture.frames]
-        self._found = []
-        for frame in truth["frames"]:
-            uv = np.array([[v["u"], v["v"]] for v in frame["visible"]]).reshape(-1, 2)
-            uv = uv + rng.normal(0, ORACLE_NOISE_PX, uv.shape)
-            self._found.append(Detections(uv, np.ones(len(uv)), np.full(len(uv), "taxel")))
-
-    def detect(self, color, depth=None, fx=None):
-        return next(f for c, f in zip(self._colors, self._found, strict=True) if c is color)
+    rng = np.random.default_rng(seed)
+    found = []
+    for frame in truth["frames"]:
+        uv = np.array([[v["u"], v["v"]] for v in frame["visible"]]).reshape(-1, 2)
+        uv = uv + rng.normal(0, ORACLE_NOISE_PX, uv.shape)
+        found.append(Detections(uv, np.ones(len(uv)), np.full(len(uv), "taxel")))
+    return FrameDetections([f.color for f in capture.frames], found)
 
 
 def truth_arrays(truth):
@@ -226,7 +221,7 @@ def main() -> None:
                     prior,
                     mesh,
                     "auto",
-                    OracleDetector(capture, truth, seed),
+                    oracle_detections(capture, truth, seed),
                 )
                 m = oracle.model.taxels()
                 row = dict(base, method="oracle (truth px + 0.4 px)", anchor=oracle.anchor.method)

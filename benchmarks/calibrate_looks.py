@@ -3,7 +3,7 @@
 For each part and skin look (``synth.skin_looks``) a 3-view twin capture (style ``mixed``)
 is calibrated with ``--prior urdf`` four ways: the shipped network in one pass
 (``--no-adapt``) and as ``calibrate`` runs it by default (a second, relabelled pass when the
-first misses pads or modules), ``--method geometry --no-adapt``, and
+first misses 5 % of the pads the views show), ``--method geometry --no-adapt``, and
 ``--method geometry --adapt`` (seeds, then the relabelled pass); each result is compared with
 the twin's truth
 (``skincal compare --json``). The commands are run as a user runs them (their wall time

@@ -103,3 +103,39 @@ def test_relabelling_mistakes_name_the_file_and_field(capture_and_result, tmp_pa
     other = run("train", capture_path, "--from-calibration", moved, "--out", tmp_path / "w.pt")
     assert other.exit_code == 2 and "not in the views file" in other.output
     assert not (tmp_path / "w.pt").exists()
+
+
+def test_adapt_runs_the_second_pass_and_keeps_a_right_calibration(capture_and_result, tmp_path):
+    capture_path, _ = capture_and_result
+    out = tmp_path / "again.txt"
+    done = run(
+        "calibrate",
+        capture_path,
+        "--ini",
+        demo_layout_path(),
+        "--link",
+        "demo_link",
+        "--adapt",
+        "--out",
+        out,
+    )
+    assert done.exit_code == 0, done.output
+    assert "relabelled pass (" in done.output
+    truth = capture_path / "truth.json"
+    compared = run("compare", out, truth, "--ids-from", truth, "--json")
+    summary = json.loads(compared.stdout)
+    assert summary["coverage"] >= 0.95 and summary["wrong_ids"] == 0, summary
+    assert summary["absolute"]["mean_mm"] < 1.0
+    # --no-adapt never relabels
+    once = run(
+        "calibrate",
+        capture_path,
+        "--ini",
+        demo_layout_path(),
+        "--link",
+        "demo_link",
+        "--no-adapt",
+        "--out",
+        tmp_path / "once.txt",
+    )
+    assert once.exit_code == 0 and "relabelled" not in once.output

@@ -652,7 +652,7 @@ def calibrate_command(
         "--adapt/--no-adapt",
         help="fine-tune the network on the detector's pads, and again on the calibration's "
         "own taxels, and calibrate again (default: the second pass when the first one "
-        "misses pads or modules)",
+        "misses 5 % of the pads the views show)",
     ),
 ) -> None:
     """Calibrate a skin part: taxel positions, normals and ids in the link frame."""

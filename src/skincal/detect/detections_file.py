@@ -76,24 +76,20 @@ def read_detections(path: str | Path, width: int | None = None, height: int | No
     return Detections(np.array(uv, float), np.array(score, float), np.array(kind, dtype="<U7"))
 
 
-class DetectionsFolder:
-    """Detections brought by the user (``DIR/NNNNNN.csv``, NNNNNN the frame's index), in a
-    detector's call shape for ``calibrate``: every frame's file is read and checked first, so
-    a bad one stops the job before any work."""
+def detections_folder(folder: str | Path, capture):
+    """Detections brought by the user (``DIR/NNNNNN.csv``, NNNNNN the frame's index) as
+    ``detect.detector.FrameDetections`` for ``calibrate``: every frame's file is read and
+    checked first, so a bad one stops the job before any work."""
+    from skincal.detect.detector import FrameDetections
 
-    def __init__(self, folder: str | Path, capture):
-        folder = Path(folder)
-        if not folder.is_dir():
-            raise CaptureError("the detections folder does not exist", path=folder)
-        k = capture.intrinsics
-        self._colors = [f.color for f in capture.frames]
-        self._found = [
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise CaptureError("the detections folder does not exist", path=folder)
+    k = capture.intrinsics
+    return FrameDetections(
+        [f.color for f in capture.frames],
+        [
             read_detections(folder / f"{index:06d}.csv", k.width, k.height)
             for index in range(len(capture.frames))
-        ]
-
-    def detect(self, color, depth=None, fx=None):
-        for known, found in zip(self._colors, self._found, strict=True):
-            if known is color:
-                return found
-        raise CaptureError("detections asked for a frame not in the capture")
+        ],
+    )

@@ -80,6 +80,27 @@ class Detections:
         return Detections(self.uv[keep], self.score[keep], self.kind[keep])
 
 
+class FrameDetections:
+    """Detections already made for each frame of a capture (``found`` per colour image of
+    ``colors``), served in a detector's call shape: ``detect(color, ...)`` answers for the
+    very array of one of those frames."""
+
+    def __init__(self, colors: list, found: list):
+        self._colors = list(colors)
+        self._found = list(found)
+
+    @property
+    def found(self) -> list:
+        """``Detections`` per frame, in the capture's order."""
+        return list(self._found)
+
+    def detect(self, color, depth=None, fx=None) -> Detections:
+        for known, found in zip(self._colors, self._found, strict=True):
+            if known is color:
+                return found
+        raise SkincalError("detections asked for a frame not in the capture")
+
+
 def default_weights_path() -> Path:
     return Path(str(resources.files("skincal.detect") / "weights" / "default.pt"))
 

@@ -349,10 +349,10 @@ def _relabelled(calibration, capture, pattern, weights, forced, calibrate_with) 
     labels (``pipeline.relabel``); run when ``forced`` or when the first pass needs it. What
     was done goes into the findings."""
     from skincal.pipeline.relabel import (
-        RelabelledDetections,
         labels_of,
         measured_taxels,
         relabel_reason,
+        relabelled_detections,
     )
 
     labels = labels_of(calibration, capture)
@@ -362,7 +362,7 @@ def _relabelled(calibration, capture, pattern, weights, forced, calibrate_with) 
     why = reason or "--adapt"
     start = time.perf_counter()
     try:
-        detector = RelabelledDetections(capture, labels, calibration.detections, pattern, weights)
+        detector = relabelled_detections(capture, labels, calibration.detections, pattern, weights)
         adapting = time.perf_counter() - start
         second = calibrate_with(detector)
     except SkincalError as exc:
@@ -426,7 +426,11 @@ def calibrate_job(
     from skincal.detect.detector import TaxelDetector
     from skincal.model.layout import read_layout
     from skincal.model.urdf import RobotDescription
-    from skincal.pipeline.detect_jobs import AdaptedDetections, PatternDetector, check_method
+    from skincal.pipeline.detect_jobs import (
+        PatternDetector,
+        adapted_frame_detections,
+        check_method,
+    )
     from skincal.pipeline.model_jobs import export_model
 
     out = Path(out)
@@ -487,15 +491,15 @@ def calibrate_job(
 
     pattern = pad_pattern_of(ini)
     if detections is not None:
-        from skincal.detect.detections_file import DetectionsFolder
+        from skincal.detect.detections_file import detections_folder
 
-        detector = DetectionsFolder(detections, capture)
+        detector = detections_folder(detections, capture)
     elif method == "geometry":
         detector = PatternDetector(pattern)
     else:
         detector = TaxelDetector.load(weights)
     if adapt:
-        detector = AdaptedDetections(detector, capture, pattern, weights, progress)
+        detector = adapted_frame_detections(detector, capture, pattern, weights, progress)
 
     def calibrate_with(detector):
         return calibrate(

@@ -593,23 +593,18 @@ class PatternDetector:
         return pattern_detections(color, depth, fx, self.pattern, self.pad_px)
 
 
-class AdaptedDetections:
-    """``seeding``'s detections of every frame of ``capture``, then those of the network
-    fine-tuned on them (``detect.adapt``; ``pattern`` the part's pad pattern), served in a
-    detector's call shape: ``detect`` answers for each of the capture's frames (the same
-    colour array) what was found there."""
+def adapted_frame_detections(seeding, capture, pattern, weights=None, progress=None):
+    """``detect.detector.FrameDetections`` of the network fine-tuned on ``seeding``'s
+    detections of every frame of ``capture`` (``detect.adapt``; ``pattern`` the part's pad
+    pattern), for ``calibrate``."""
+    from skincal.detect.detector import FrameDetections
 
-    def __init__(self, seeding, capture, pattern, weights: Path | None = None, progress=None):
-        frames = [(f.name, f.color, f.depth, capture.intrinsics.fx) for f in capture.frames]
-        found = [seeding.detect(color, depth, fx) for _, color, depth, fx in frames]
-        self._colors = [f.color for f in capture.frames]
-        self._found = adapted_detections(frames, found, weights, pattern, progress)
-
-    def detect(self, color, depth=None, fx=None):
-        for known, found in zip(self._colors, self._found, strict=True):
-            if known is color:
-                return found
-        raise SkincalError("adapted detections asked for a frame not in the capture")
+    frames = [(f.name, f.color, f.depth, capture.intrinsics.fx) for f in capture.frames]
+    found = [seeding.detect(color, depth, fx) for _, color, depth, fx in frames]
+    return FrameDetections(
+        [f.color for f in capture.frames],
+        adapted_detections(frames, found, weights, pattern, progress),
+    )
 
 
 def detect_job(

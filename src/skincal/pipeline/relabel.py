@@ -18,7 +18,7 @@ import numpy as np
 from skincal.errors import CaptureError, SkincalError
 
 # a second pass is worth its time when the first detector missed this share of the pads
-# that the calibration says its views show, or left modules it saw unidentified
+# that the calibration says its views show
 RELABEL_MISSED_SHARE = 0.05
 # a label counts as detected within this share of the pitch of a detection
 MATCH_PITCHES = 1.0 / 3.0
@@ -81,11 +81,10 @@ def missed_share(labels: list[np.ndarray], detections: list) -> float:
 
 
 def relabel_reason(calibration, labels: list[np.ndarray]) -> str | None:
-    """Why a second pass is worth it (a line for the findings), or None."""
-    unidentified = len(calibration.identification.modules) - calibration.identification.n_consistent
+    """Why a second pass is worth it (a line for the findings), or None. Modules the first
+    pass saw but did not identify are no reason: the labels come from identified modules
+    only, so a second pass cannot add them."""
     share = missed_share(labels, calibration.detections)
-    if unidentified > 0:
-        return f"{unidentified} module(s) seen but not identified"
     if share >= RELABEL_MISSED_SHARE:
         return f"the detector missed {100 * share:.0f} % of the pads the views show"
     return None
@@ -118,33 +117,28 @@ def relabelled_network(capture, labels, pattern, weights=None, resample=True, pr
     return network, frames, result
 
 
-class RelabelledDetections:
-    """The first pass's detections (``fallback``, per frame of ``capture``) and the pads the
-    network fine-tuned on the calibration's own ``labels`` (per frame) finds where a label
-    says a pad is seen and the first pass had none, in a detector's call shape.
+def relabelled_detections(capture, labels, fallback, pattern, weights=None, progress=None):
+    """``detect.detector.FrameDetections``: the first pass's detections (``fallback``, per
+    frame of ``capture``) and the pads the network fine-tuned on the calibration's own
+    ``labels`` (per frame) finds where a label says a pad is seen and the first pass had none.
 
     Each added pad is the network's detection centred on its rings
     (``detect.pattern.centred_on_rings``), within ``MATCH_PITCHES`` of a label: the label
     says where to look, the image says where the pad is. The fine-tuned network alone finds
-    fewer pads than a full detector, so it adds to the first pass rather than replace it."""
+    fewer pads than a full detector, so it adds to the first pass rather than replace it.
+    Frames without labels keep the first pass's detections."""
+    from skincal.detect.adapt import adapted_detector
+    from skincal.detect.detector import FrameDetections
 
-    def __init__(self, capture, labels, fallback, pattern, weights=None, progress=None):
-        from skincal.detect.adapt import adapted_detector
-
-        network, frames, _ = relabelled_network(capture, labels, pattern, weights, True, progress)
-        detector = adapted_detector(network)
-        self._colors = [f.color for f in capture.frames]
-        self._found = [
+    network, frames, _ = relabelled_network(capture, labels, pattern, weights, True, progress)
+    detector = adapted_detector(network)
+    return FrameDetections(
+        [f.color for f in capture.frames],
+        [
             old if frame is None else _added_pads(detector, frame, old)
             for frame, old in zip(frames, fallback, strict=True)
-        ]
-        self.added = [len(new) - len(old) for new, old in zip(self._found, fallback, strict=True)]
-
-    def detect(self, color, depth=None, fx=None):
-        for known, found in zip(self._colors, self._found, strict=True):
-            if known is color:
-                return found
-        raise SkincalError("relabelled detections asked for a frame not in the capture")
+        ],
+    )
 
 
 def _added_pads(detector, frame, first):
