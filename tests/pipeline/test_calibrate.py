@@ -412,3 +412,40 @@ def test_bad_detection_files_name_the_file_line_and_field(demo_capture, tmp_path
         demo_capture, "--detections", tmp_path / "case0", "--method", "geometry", "--out", out
     )
     assert both.exit_code == 2 and "not both" in both.output
+
+
+def test_right_pads_of_a_remounted_part_make_no_phantom_modules(icub_data, tmp_path):
+    # the right lower leg remounted far from its URDF frames, its true pads given as the
+    # user's detections: every module seen is one of the layout's, every id right
+    capture = tmp_path / "capture"
+    synth_capture(
+        capture,
+        "right_leg_lower",
+        views=3,
+        resolution=(1280, 720),
+        seed=37,
+        style="mixed",
+        variant=Variant(remount_mm=1.6, remount_deg=2.0),
+    )
+    detections = _truth_detections(capture, tmp_path / "truth_px", noise_px=0.4, seed=1)
+    out = tmp_path / "rll.txt"
+    result = run(
+        "calibrate",
+        capture,
+        "--ini",
+        icub_data / "skinGui" / "right_leg_lower.ini",
+        "--link",
+        "r_lower_leg",
+        "--prior",
+        "urdf",
+        "--detections",
+        detections,
+        "--no-adapt",
+        "--out",
+        out,
+    )
+    assert result.exit_code == 0, result.output
+    summary = compared_with_truth(out, capture)
+    assert summary["wrong_ids"] == 0 and summary["coverage"] >= 0.98, summary
+    # and no id the part does not have (a phantom module would bring some)
+    assert compared_with_truth(out, capture, seen_only=False)["extra"] == 0
