@@ -421,7 +421,8 @@ def calibrate_job(
     second pass only when the first one needs it (``relabel.relabel_reason``); False: never.
     The second calibration is kept when it measured more taxels and identified no fewer
     modules. ``detections``: a folder of the user's own detections (``NNNNNN.csv`` per frame,
-    ``detect.detections_file``) in place of a detector."""
+    ``detect.detections_file``) in place of a detector; with them there is no second pass
+    unless ``adapt`` is True."""
     from skincal.capture.realsense import read_any
     from skincal.detect.detector import TaxelDetector
     from skincal.model.layout import read_layout
@@ -437,6 +438,8 @@ def calibrate_job(
     check_method(method)
     if detections is not None and method != "network":
         raise SkincalError("give --detections or --method geometry, not both", field="--detections")
+    if detections is not None and adapt is None:
+        adapt = False  # the user's own detections are measured as given, unless asked
     if out.suffix.lower() != ".txt":
         raise SkincalError("the positions file must end in .txt", path=out, field="--out")
     if rerun is not None and Path(rerun).suffix != ".rrd":
