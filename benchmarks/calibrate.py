@@ -75,6 +75,21 @@ def oracle_detections(capture, truth, seed: int):
     return FrameDetections([f.color for f in capture.frames], found)
 
 
+def calibrated_row(base, method, capture, part, prior, mesh, detector, seen_ids, seen_points):
+    """``base`` and the metrics of ``capture`` calibrated with ``detector``, timed; a failure
+    is a row that says why."""
+    start = time.perf_counter()
+    try:
+        result = calibrate(capture, part.layout, part.link, prior, mesh, "auto", detector)
+    except SkincalError as exc:
+        return dict(base, method=method, anchor=f"failed: {exc}")
+    seconds = time.perf_counter() - start
+    m = result.model.taxels()
+    row = dict(base, method=method, anchor=result.anchor.method)
+    row.update(metrics(m.taxel_ids, m.positions, seen_ids, seen_points, seconds))
+    return row
+
+
 def truth_arrays(truth):
     seen = {v["id"] for f in truth["frames"] for v in f["visible"] if v["incidence_deg"] <= 60.0}
     ids = np.array([t["id"] for t in truth["taxels"]])
@@ -199,40 +214,15 @@ def main() -> None:
             row["stage_seconds"] = calibration.timings
             rows.append(row)
             one = type(capture)(capture.intrinsics, [capture.frames[calibration.reference_view]])
-            start = time.perf_counter()
-            try:
-                single = calibrate(one, part.layout, part.link, prior, mesh, "auto", detector)
-                m = single.model.taxels()
-                row = dict(base, method="skincal, 1 view", anchor=single.anchor.method)
-                row.update(
-                    metrics(
-                        m.taxel_ids, m.positions, seen_ids, seen_points, time.perf_counter() - start
+            for method, frames, source in (
+                ("skincal, 1 view", one, detector),
+                ("oracle (truth px + 0.4 px)", capture, oracle_detections(capture, truth, seed)),
+            ):
+                rows.append(
+                    calibrated_row(
+                        base, method, frames, part, prior, mesh, source, seen_ids, seen_points
                     )
                 )
-            except SkincalError as exc:
-                row = dict(base, method="skincal, 1 view", anchor=f"failed: {exc}")
-            rows.append(row)
-            start = time.perf_counter()
-            try:
-                oracle = calibrate(
-                    capture,
-                    part.layout,
-                    part.link,
-                    prior,
-                    mesh,
-                    "auto",
-                    oracle_detections(capture, truth, seed),
-                )
-                m = oracle.model.taxels()
-                row = dict(base, method="oracle (truth px + 0.4 px)", anchor=oracle.anchor.method)
-                row.update(
-                    metrics(
-                        m.taxel_ids, m.positions, seen_ids, seen_points, time.perf_counter() - start
-                    )
-                )
-            except SkincalError as exc:
-                row = dict(base, method="oracle (truth px + 0.4 px)", anchor=f"failed: {exc}")
-            rows.append(row)
             if prior is not None:
                 p = prior.taxels()
                 row = dict(base, method="prior alone (URDF)", anchor="-")

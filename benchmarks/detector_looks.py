@@ -36,6 +36,17 @@ from skincal.synth.twin import Variant, render_capture
 RESULTS = Path(__file__).parent / "results"
 
 
+def held_out_frame(look: str, look_index: int, j: int, seed_base: int):
+    """The ``j``-th test frame of skin look ``look`` (the ``look_index``-th): a held-out part
+    in style ``mixed``, 1280x720, remounted; (part name, seed, frame, truth frame, fx)."""
+    name = HELD_OUT_PARTS[j % len(HELD_OUT_PARTS)]
+    seed = seed_base + 101 * look_index + j
+    capture, truth, _ = render_capture(
+        load_part(name), 1, (1280, 720), seed, "mixed", Variant(0.5, 1.0), skin_look=look
+    )
+    return name, seed, capture.frames[0], truth["frames"][0], capture.intrinsics.fx
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--frames-per-look", type=int, default=4)
@@ -49,13 +60,7 @@ def main() -> None:
     rows = []
     for li, look in enumerate(SKIN_LOOKS):
         for j in range(args.frames_per_look):
-            name = HELD_OUT_PARTS[j % len(HELD_OUT_PARTS)]
-            seed = args.seed_base + 101 * li + j
-            capture, truth, _ = render_capture(
-                load_part(name), 1, (1280, 720), seed, "mixed", Variant(0.5, 1.0), skin_look=look
-            )
-            frame, seen = capture.frames[0], truth["frames"][0]
-            fx = capture.intrinsics.fx
+            name, seed, frame, seen, fx = held_out_frame(look, li, j, args.seed_base)
             found = {}
             start = time.perf_counter()
             found["network"] = network.detect(frame.color, frame.depth, fx).of_kind("taxel").uv

@@ -29,20 +29,20 @@ from pathlib import Path
 
 import numpy as np
 
+# the same test frames as benchmarks/detector_looks.py (this folder is on the path when run)
+from detector_looks import held_out_frame
+
 from skincal.detect.adapt import AdaptFrame, adapt_network, adapted_detector, detect_adapted
 from skincal.detect.detector import TaxelDetector
 from skincal.detect.training import TrainConfig
 from skincal.pipeline.detect_jobs import (
-    HELD_OUT_PARTS,
     evaluate_frame,
     make_twin_cutouts,
     pad_pattern_of,
     pattern_detections,
     train_job,
 )
-from skincal.synth.parts import load_part
 from skincal.synth.skin_looks import SKIN_LOOKS
-from skincal.synth.twin import Variant, render_capture
 
 RESULTS = Path(__file__).parent / "results"
 
@@ -108,13 +108,7 @@ def main() -> None:
         left_out_base = TaxelDetector.load(path, use_verifier=False)
         totals: dict = {}
         for j in range(args.frames_per_look):
-            name = HELD_OUT_PARTS[j % len(HELD_OUT_PARTS)]
-            seed = args.seed_base + 101 * li + j
-            capture, truth, _ = render_capture(
-                load_part(name), 1, (1280, 720), seed, "mixed", Variant(0.5, 1.0), skin_look=look
-            )
-            frame, seen = capture.frames[0], truth["frames"][0]
-            fx = capture.intrinsics.fx
+            name, seed, frame, seen, fx = held_out_frame(look, li, j, args.seed_base)
             found, seconds = {}, {}
             for method, detector in (("shipped network", shipped), ("left-out network", left_out)):
                 start = time.perf_counter()
