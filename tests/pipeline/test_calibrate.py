@@ -25,6 +25,14 @@ def calibrate_demo(capture, *args):
     return run("calibrate", capture, "--ini", demo_layout_path(), "--link", "demo_link", *args)
 
 
+def calibrate_right_lower_leg(capture, icub_data, *args):
+    """``skincal calibrate CAPTURE`` of the right lower leg with ``--prior urdf``, ARGS..."""
+    ini = icub_data / "skinGui" / "right_leg_lower.ini"
+    return run(
+        "calibrate", capture, "--ini", ini, "--link", "r_lower_leg", "--prior", "urdf", *args
+    )
+
+
 def compared_with_truth(result, capture, seen_only=True):
     """``skincal compare --json`` of a result against a twin capture's truth, as a dict."""
     args = ["compare", result, capture / "truth.json", "--json"]
@@ -148,18 +156,7 @@ def test_right_lower_leg_with_the_urdf_prior_and_its_swapped_modules(icub_data, 
         variant=Variant(remount_mm=1.0, remount_deg=1.0),
     )
     out = tmp_path / "rll.txt"
-    result = run(
-        "calibrate",
-        capture,
-        "--ini",
-        icub_data / "skinGui" / "right_leg_lower.ini",
-        "--link",
-        "r_lower_leg",
-        "--prior",
-        "urdf",
-        "--out",
-        out,
-    )
+    result = calibrate_right_lower_leg(capture, icub_data, "--out", out)
     assert result.exit_code == 0, result.output
     # the URDF frames of modules 43 and 46 are swapped against this robot's wiring
     assert "module 43: the prior has module 46 here" in result.output
@@ -429,20 +426,8 @@ def test_right_pads_of_a_remounted_part_make_no_phantom_modules(icub_data, tmp_p
     )
     detections = _truth_detections(capture, tmp_path / "truth_px", noise_px=0.4, seed=1)
     out = tmp_path / "rll.txt"
-    result = run(
-        "calibrate",
-        capture,
-        "--ini",
-        icub_data / "skinGui" / "right_leg_lower.ini",
-        "--link",
-        "r_lower_leg",
-        "--prior",
-        "urdf",
-        "--detections",
-        detections,
-        "--no-adapt",
-        "--out",
-        out,
+    result = calibrate_right_lower_leg(
+        capture, icub_data, "--detections", detections, "--no-adapt", "--out", out
     )
     assert result.exit_code == 0, result.output
     summary = compared_with_truth(out, capture)

@@ -23,6 +23,11 @@ def run(*args):
     return runner.invoke(app, [str(a) for a in args], catch_exceptions=False)
 
 
+def calibrate_demo(capture, *args):
+    """``skincal calibrate CAPTURE --ini <demo layout> --link demo_link ARGS...``."""
+    return run("calibrate", capture, "--ini", demo_layout_path(), "--link", "demo_link", *args)
+
+
 @pytest.fixture(scope="module")
 def capture_and_result(tmp_path_factory):
     """A twin capture of the demo part and its calibration (known poses anchor)."""
@@ -32,9 +37,7 @@ def capture_and_result(tmp_path_factory):
         capture, "demo", views=2, resolution=(848, 480), seed=33, style="lab", write_poses=True
     )
     result = folder / "demo.txt"
-    done = run(
-        "calibrate", capture, "--ini", demo_layout_path(), "--link", "demo_link", "--out", result
-    )
+    done = calibrate_demo(capture, "--out", result)
     assert done.exit_code == 0, done.output
     return capture, result
 
@@ -108,34 +111,13 @@ def test_relabelling_mistakes_name_the_file_and_field(capture_and_result, tmp_pa
 def test_adapt_runs_the_second_pass_and_keeps_a_right_calibration(capture_and_result, tmp_path):
     capture_path, _ = capture_and_result
     out = tmp_path / "again.txt"
-    done = run(
-        "calibrate",
-        capture_path,
-        "--ini",
-        demo_layout_path(),
-        "--link",
-        "demo_link",
-        "--adapt",
-        "--out",
-        out,
-    )
+    done = calibrate_demo(capture_path, "--adapt", "--out", out)
     assert done.exit_code == 0, done.output
     assert "relabelled pass (" in done.output
     truth = capture_path / "truth.json"
-    compared = run("compare", out, truth, "--ids-from", truth, "--json")
-    summary = json.loads(compared.stdout)
+    summary = json.loads(run("compare", out, truth, "--ids-from", truth, "--json").stdout)
     assert summary["coverage"] >= 0.95 and summary["wrong_ids"] == 0, summary
     assert summary["absolute"]["mean_mm"] < 1.0
     # --no-adapt never relabels
-    once = run(
-        "calibrate",
-        capture_path,
-        "--ini",
-        demo_layout_path(),
-        "--link",
-        "demo_link",
-        "--no-adapt",
-        "--out",
-        tmp_path / "once.txt",
-    )
+    once = calibrate_demo(capture_path, "--no-adapt", "--out", tmp_path / "once.txt")
     assert once.exit_code == 0 and "relabelled" not in once.output

@@ -268,15 +268,13 @@ def like_the_seeds(frame: AdaptFrame, uv: np.ndarray) -> tuple[np.ndarray, np.nd
     return uv, alike
 
 
-def detect_adapted(detector, frame: AdaptFrame, keep_seeds: bool = True):
+def detect_adapted(detector, frame: AdaptFrame):
     """(``detect.detector.Detections``) ``detector.detect`` on ``frame.color`` resampled to
     the network's pitch, mapped back, each centred on its rings; kept where it is of the
     seeds' colour (``detect.pattern.colour_like_reference``), has rings like the seeds'
     (``detect.pattern.radial_profiles``) and lies on the skin: within ``SKIN_PITCHES`` of a
     seed, or of a pad kept so before it (the skin grows from the seeds, ``GROWTH_ROUNDS``
-    times). With ``keep_seeds``, seeds no detection lies near are kept too (seeds from a
-    detector are detections; labels projected from a calibration are not, and must not come
-    back as measurements)."""
+    times). Seeds no detection lies near are kept too."""
     from scipy.spatial import cKDTree
 
     from skincal.detect.detector import Detections
@@ -293,9 +291,9 @@ def detect_adapted(detector, frame: AdaptFrame, keep_seeds: bool = True):
         if (grown == keep).all():
             break
         keep = grown
-    alone = seeds if keep_seeds else seeds[:0]
-    if keep.any() and len(alone):
-        alone = alone[cKDTree(uv[keep]).query(alone)[0] > 0.5 * frame.pitch_px]
+    alone = seeds
+    if keep.any() and len(seeds):
+        alone = seeds[cKDTree(uv[keep]).query(seeds)[0] > 0.5 * frame.pitch_px]
     return Detections(
         np.r_[uv[keep], alone],
         np.r_[found.score[keep], np.ones(len(alone))],

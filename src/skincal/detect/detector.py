@@ -89,11 +89,6 @@ class FrameDetections:
         self._colors = list(colors)
         self._found = list(found)
 
-    @property
-    def found(self) -> list:
-        """``Detections`` per frame, in the capture's order."""
-        return list(self._found)
-
     def detect(self, color, depth=None, fx=None) -> Detections:
         for known, found in zip(self._colors, self._found, strict=True):
             if known is color:
@@ -204,10 +199,6 @@ def among_taxels(
     itself = 1 if of_kind == "taxel" else 0
     keep[tested] = np.asarray(near) - itself >= min_taxels
     return keep
-
-
-# the stages a weights file's ``meta["stages"]`` may switch off (``TaxelDetector`` flags)
-STAGE_FLAGS = ("region_filter", "neighbour_rule", "clipped_pads", "lattice_rules", "peak_centring")
 
 
 class TaxelDetector:
@@ -338,10 +329,6 @@ class TaxelDetector:
             kwargs["gate"] = ColorGate(gate["space"], tuple(gate["low"]), tuple(gate["high"]))
         if "threshold" in meta and "threshold" not in kwargs:
             kwargs["threshold"] = float(meta["threshold"])
-        # weights made without some stages (an adapted network) say so
-        for stage, on in meta.get("stages", {}).items():
-            if stage in STAGE_FLAGS:
-                kwargs.setdefault(stage, bool(on))
         return cls(network, data["network"], **kwargs)
 
     def gate_mask(self, color: np.ndarray, depth: np.ndarray | None = None) -> np.ndarray:
