@@ -20,7 +20,7 @@ ALLOWED = {
     "evaluate": {"model", "geometry"},
     "cli": {"pipeline"},
 }
-SHARED = {"errors", "fileio", "data"}  # lowest-level modules every layer may use
+SHARED = {"errors", "fileio", "validate", "data"}  # lowest-level modules every layer may use
 
 
 def imported_packages(path: Path) -> set[str]:

@@ -48,31 +48,20 @@ def atomic_write_bytes(path: str | Path, data: bytes, *, protect: tuple[Path, ..
 def read_points_csv(path: str | Path, id_column: str) -> dict[int, tuple[float, float, float]]:
     """Id -> (x, y, z) metres from a CSV with header ``<id_column>,x,y,z`` (e.g. markers or
     taxels probed with a motion-capture system); raises ``SkincalError`` naming file and line
-    for a bad header, a bad number, an id listed twice or a coordinate that is not metres."""
-    import csv
+    for a bad header, a bad or non-finite number, an id listed twice or a coordinate that is
+    not metres."""
+    from skincal.validate import csv_rows, parse_number, read_text
 
     path = Path(path)
-    if not path.is_file():
-        raise SkincalError("file not found", path=path)
     points: dict[int, tuple[float, float, float]] = {}
-    with path.open(newline="") as handle:
-        reader = csv.DictReader(handle)
-        need = {id_column, "x", "y", "z"}
-        if reader.fieldnames is None or not need <= set(reader.fieldnames):
-            raise SkincalError(f"expected a header {id_column},x,y,z (metres)", path=path, line=1)
-        for line, row in enumerate(reader, start=2):
-            try:
-                key = int(row[id_column])
-                xyz = tuple(float(row[k]) for k in ("x", "y", "z"))
-            except (TypeError, ValueError):
-                raise SkincalError(
-                    f"expected an integer {id_column} and numbers x, y, z", path=path, line=line
-                ) from None
-            if key in points:
-                raise SkincalError(f"{id_column} {key} is listed twice", path=path, line=line)
-            if max(abs(v) for v in xyz) > 5.0:
-                raise SkincalError(
-                    "a coordinate above 5 m: the file must be in metres", path=path, line=line
-                )
-            points[key] = xyz
+    for line, row in csv_rows(read_text(path), path, (id_column, "x", "y", "z")):
+        key = parse_number(row[id_column], path=path, field=id_column, line=line, integer=True)
+        xyz = tuple(parse_number(row[k], path=path, field=k, line=line) for k in ("x", "y", "z"))
+        if key in points:
+            raise SkincalError(f"{id_column} {key} is listed twice", path=path, line=line)
+        if max(abs(v) for v in xyz) > 5.0:
+            raise SkincalError(
+                "a coordinate above 5 m: the file must be in metres", path=path, line=line
+            )
+        points[key] = xyz
     return points

@@ -12,6 +12,14 @@ import numpy as np
 
 from skincal.capture.types import CameraIntrinsics, Capture, Frame
 from skincal.errors import CaptureError
+from skincal.validate import (
+    check_array,
+    check_number,
+    check_object,
+    check_rigid,
+    load_json,
+    require,
+)
 
 COLOR_SUFFIXES = (".png", ".jpg", ".jpeg")
 
@@ -22,33 +30,112 @@ def _cv2():
     return cv2
 
 
+# depth units per metre: RealSense writes 1000 (mm) to 10000 (0.1 mm); other sensors stay
+# within these decades. Outside them the file's unit is wrong, not the camera.
+DEPTH_SCALE_RANGE = (1.0, 1e6)
+# a frame whose median depth is outside this range (metres) was read with a wrong depth scale
+PLAUSIBLE_DEPTH_M = (0.02, 20.0)
+MAX_IMAGE_SIDE = 20_000
+
+
 def read_intrinsics(path: Path) -> CameraIntrinsics:
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise CaptureError("missing intrinsic.json", path=path) from None
-    except json.JSONDecodeError as exc:
-        raise CaptureError(f"not valid JSON ({exc.msg}, line {exc.lineno})", path=path) from None
-    for key in ("width", "height", "intrinsic_matrix"):
-        if key not in data:
-            raise CaptureError(f"missing key '{key}'", path=path, field=key)
-    m = data["intrinsic_matrix"]
-    if not isinstance(m, list) or len(m) != 9:
-        raise CaptureError(
-            "must be 9 numbers (column-major 3x3)", path=path, field="intrinsic_matrix"
+    """``intrinsic.json``: width and height positive integers, a column-major 3x3 pinhole
+    matrix of finite numbers (focal lengths > 0, principal point inside the image, no skew),
+    and a plausible ``depth_scale``; raises ``CaptureError`` naming the file and key."""
+    if not path.is_file():
+        raise CaptureError("missing intrinsic.json", path=path)
+    data = check_object(load_json(path, error=CaptureError), path=path, field="intrinsic.json")
+    size = {
+        key: check_number(
+            require(data, key, path=path, error=CaptureError),
+            path=path,
+            field=key,
+            error=CaptureError,
+            integer=True,
+            minimum=1,
+            maximum=MAX_IMAGE_SIDE,
         )
-    scale = float(data.get("depth_scale", 1000.0))
-    if scale <= 0:
-        raise CaptureError("must be > 0", path=path, field="depth_scale")
-    return CameraIntrinsics(
-        int(data["width"]),
-        int(data["height"]),
-        float(m[0]),
-        float(m[4]),
-        float(m[6]),
-        float(m[7]),
-        scale,
+        for key in ("width", "height")
+    }
+    field = "intrinsic_matrix"
+    m = require(data, field, path=path, error=CaptureError)
+    if not isinstance(m, list) or len(m) != 9:
+        raise CaptureError("must be 9 numbers (column-major 3x3)", path=path, field=field)
+    m = check_array(m, (9,), path=path, field=field, error=CaptureError)
+    fx, fy, cx, cy = m[0], m[4], m[6], m[7]
+    if fx <= 0 or fy <= 0:
+        raise CaptureError(f"focal lengths must be > 0, got {fx:g}, {fy:g}", path=path, field=field)
+    if not (0 <= cx <= size["width"] and 0 <= cy <= size["height"]):
+        raise CaptureError(
+            f"principal point ({cx:g}, {cy:g}) is outside the "
+            f"{size['width']}x{size['height']} image",
+            path=path,
+            field=field,
+        )
+    if m[1] != 0 or m[2] != 0 or m[3] != 0 or m[5] != 0 or m[8] != 1:
+        raise CaptureError(
+            "expected [fx, 0, 0, 0, fy, 0, cx, cy, 1] (column-major, no skew)",
+            path=path,
+            field=field,
+        )
+    scale = check_number(
+        data.get("depth_scale", 1000.0),
+        path=path,
+        field="depth_scale",
+        error=CaptureError,
+        minimum=DEPTH_SCALE_RANGE[0],
+        maximum=DEPTH_SCALE_RANGE[1],
     )
+    return CameraIntrinsics(size["width"], size["height"], fx, fy, cx, cy, scale)
+
+
+def read_poses(path: Path, n_frames: int) -> list[np.ndarray]:
+    """``poses.json``: ``{"T_link_cam": [4x4, ...]}``, one finite rigid transform per frame."""
+    data = check_object(load_json(path, error=CaptureError), path=path, field="T_link_cam")
+    poses = require(data, "T_link_cam", path=path, error=CaptureError)
+    if not isinstance(poses, list) or len(poses) != n_frames:
+        got = f"{len(poses)} poses" if isinstance(poses, list) else "not a list"
+        raise CaptureError(f"{got} for {n_frames} frames", path=path, field="T_link_cam")
+    return [
+        check_rigid(T, path=path, field=f"T_link_cam[{index}]", error=CaptureError)
+        for index, T in enumerate(poses)
+    ]
+
+
+def _paired(colors: list[Path], depths: list[Path], root: Path) -> list[tuple[Path, Path]]:
+    """Colour and depth images paired by file name (stem); any name without its pair is an
+    error, so frames are never matched by position alone."""
+    by_stem = {p.stem: p for p in depths}
+    if len(by_stem) != len(depths) or len({p.stem for p in colors}) != len(colors):
+        raise CaptureError("two images share a frame name (e.g. .png and .jpg)", path=root)
+    unpaired = [p for p in colors if p.stem not in by_stem]
+    if unpaired:
+        raise CaptureError(
+            f"colour image has no depth image of the same name (depth/{unpaired[0].stem}.png)",
+            path=unpaired[0],
+        )
+    extra = sorted(set(by_stem) - {p.stem for p in colors})
+    if extra:
+        raise CaptureError(
+            "depth image has no colour image of the same name", path=by_stem[extra[0]]
+        )
+    return [(p, by_stem[p.stem]) for p in colors]
+
+
+def check_depth_scale(depth_m: np.ndarray, depth_path: Path, scale: float) -> None:
+    """A frame's median valid depth must be a plausible distance to the skin (metres)."""
+    valid = depth_m[depth_m > 0]
+    if not len(valid):
+        return  # a frame without depth is the lift's concern, not a unit error
+    median = float(np.median(valid))
+    low, high = PLAUSIBLE_DEPTH_M
+    if not low <= median <= high:
+        raise CaptureError(
+            f"median depth {median:.3g} m with depth_scale {scale:g} (units per metre) is not "
+            f"a distance to skin ({low:g}-{high:g} m): is depth_scale right?",
+            path=depth_path,
+            field="depth_scale",
+        )
 
 
 def _image_files(folder: Path, suffixes) -> list[Path]:
@@ -74,27 +161,13 @@ def read_capture(path: str | Path) -> Capture:
         raise CaptureError(
             "no depth images in depth/: skincal needs aligned depth", path=root / "depth"
         )
-    if len(colors) != len(depths):
-        raise CaptureError(
-            f"{len(colors)} colour images but {len(depths)} depth images", path=root, field="depth"
-        )
+    pairs = _paired(colors, depths, root)
     poses = None
     if (root / "poses.json").exists():
-        try:
-            poses = json.loads((root / "poses.json").read_text())["T_link_cam"]
-        except (json.JSONDecodeError, KeyError, TypeError):
-            raise CaptureError(
-                'expected {"T_link_cam": [4x4, ...]}', path=root / "poses.json", field="T_link_cam"
-            ) from None
-        if len(poses) != len(colors):
-            raise CaptureError(
-                f"{len(poses)} poses for {len(colors)} frames",
-                path=root / "poses.json",
-                field="T_link_cam",
-            )
+        poses = read_poses(root / "poses.json", len(pairs))
     frames = []
     size = (intrinsics.height, intrinsics.width)
-    for index, (color_path, depth_path) in enumerate(zip(colors, depths, strict=True)):
+    for index, (color_path, depth_path) in enumerate(pairs):
         bgr = cv2.imread(str(color_path), cv2.IMREAD_COLOR)
         if bgr is None:
             raise CaptureError("cannot read image", path=color_path)
@@ -114,15 +187,10 @@ def read_capture(path: str | Path) -> Capture:
                     f"says {size[1]}x{size[0]}",
                     path=image_path,
                 )
-        T = None if poses is None else np.asarray(poses[index], dtype=float)
-        frames.append(
-            Frame(
-                bgr[:, :, ::-1].copy(),
-                raw.astype(np.float32) / intrinsics.depth_scale,
-                color_path.stem,
-                T,
-            )
-        )
+        depth_m = raw.astype(np.float32) / intrinsics.depth_scale
+        check_depth_scale(depth_m, depth_path, intrinsics.depth_scale)
+        T = None if poses is None else poses[index]
+        frames.append(Frame(bgr[:, :, ::-1].copy(), depth_m, color_path.stem, T))
     return Capture(intrinsics, frames, str(root))
 
 

@@ -4,8 +4,6 @@ reads, for hand labels, another detector, or tests."""
 
 from __future__ import annotations
 
-import csv
-import math
 from pathlib import Path
 
 import numpy as np
@@ -20,37 +18,18 @@ def read_detections(path: str | Path, width: int | None = None, height: int | No
     """``Detections`` of one CSV file; with ``width`` and ``height``, every point must lie in
     the image. Raises ``CaptureError`` naming the file, line and field of the first bad
     value; a file with the header alone is no detections."""
+    from skincal.validate import csv_rows, parse_number, read_text
+
     path = Path(path)
     if not path.is_file():
         raise CaptureError("no detections file for this frame", path=path)
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise CaptureError(f"cannot read the detections ({exc})", path=path) from None
-    reader = csv.DictReader(text.splitlines())
-    header = [h.strip() for h in reader.fieldnames or []]
-    missing = [name for name in ("u", "v") if name not in header]
-    if missing:
-        raise CaptureError(
-            f"the header must name u,v (optional score,kind); it is '{','.join(header)}'",
-            path=path,
-            line=1,
-            field=missing[0],
-        )
+    text = read_text(path, error=CaptureError)
     uv, score, kind = [], [], []
-    for line, row in enumerate(reader, start=2):
-        row = {(k or "").strip(): (v or "").strip() for k, v in row.items()}
-        values = []
-        for name in ("u", "v") + (("score",) if "score" in header else ()):
-            try:
-                value = float(row[name])
-            except (TypeError, ValueError):
-                value = math.nan
-            if not math.isfinite(value):
-                raise CaptureError(
-                    f"'{row.get(name, '')}' is not a number", path=path, line=line, field=name
-                )
-            values.append(value)
+    for line, row in csv_rows(text, path, ("u", "v"), error=CaptureError):
+        values = [
+            parse_number(row[name], path=path, field=name, line=line, error=CaptureError)
+            for name in ("u", "v") + (("score",) if "score" in row else ())
+        ]
         u, v = values[:2]
         if (
             width is not None

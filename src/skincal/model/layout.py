@@ -22,6 +22,8 @@ from skincal.model.module_geometry import MODULE_GEOMETRIES, ModuleGeometry
 
 SENSOR_FIELDS = ("type", "id", "X", "Y", "orientation", "gain", "mirror", "layoutNum")
 _MIN_FIELDS = 6
+# skinGui coordinates, angles and gains are in the hundreds; larger values are corrupt files
+MAX_GUI_VALUE = 1e6
 
 
 @dataclass(frozen=True)
@@ -102,23 +104,18 @@ def _is_comment(token: str) -> bool:
 
 
 def _number(text: str, kind, path: Path, line: int, name: str):
-    try:
-        value = float(text)
-    except ValueError:
-        raise LayoutError(
-            f"expected a number, got '{text}'", path=path, line=line, field=name
-        ) from None
-    if not np.isfinite(value):
-        raise LayoutError(
-            f"expected a finite number, got '{text}'", path=path, line=line, field=name
-        )
-    if kind is int:
-        if value != int(value):
-            raise LayoutError(
-                f"expected an integer, got '{text}'", path=path, line=line, field=name
-            )
-        return int(value)
-    return value
+    from skincal.validate import parse_number
+
+    return parse_number(
+        text,
+        path=path,
+        field=name,
+        line=line,
+        error=LayoutError,
+        integer=kind is int,
+        minimum=-MAX_GUI_VALUE,
+        maximum=MAX_GUI_VALUE,
+    )
 
 
 def parse_sensor_row(tokens: list[str], path: Path, line: int) -> LayoutSensor:
@@ -160,13 +157,12 @@ def parse_sensor_row(tokens: list[str], path: Path, line: int) -> LayoutSensor:
 
 def read_layout(path: str | Path) -> SkinLayout:
     """Parse a skinGui ``.ini``; raises ``LayoutError`` naming file, line and field."""
+    from skincal.validate import read_text
+
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8", errors="replace")
-    except FileNotFoundError:
-        raise LayoutError("layout file not found", path=path) from None
-    except OSError as exc:
-        raise LayoutError(f"cannot read layout file: {exc.strerror}", path=path) from None
+    if not path.exists():
+        raise LayoutError("layout file not found", path=path)
+    text = read_text(path, error=LayoutError)
 
     header: dict[str, tuple[str, ...]] = {}
     sensors: list[LayoutSensor] = []

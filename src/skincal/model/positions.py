@@ -25,6 +25,8 @@ from skincal.fileio import atomic_write_text
 
 UNUSED = -1
 THERMAL = -2
+MAX_COORDINATE_M = 5.0  # skin sits within a link; a larger coordinate is a file in mm
+MAX_NORMAL = 10.0  # normals are unit vectors; lint reports those that are not, up to this
 
 
 @dataclass(frozen=True)
@@ -70,13 +72,12 @@ def _strip_comment(line: str) -> str:
 def read_positions(path: str | Path, link: str | None = None) -> PositionsFile:
     """Parse a positions file; raises ``PositionsError`` naming file, line and field, also
     when ``link`` is given and the file's ``name`` (its frame) is another."""
+    from skincal.validate import parse_number, read_text
+
     path = Path(path)
-    try:
-        lines = path.read_text(encoding="utf-8", errors="replace").splitlines()
-    except FileNotFoundError:
-        raise PositionsError("positions file not found", path=path) from None
-    except OSError as exc:
-        raise PositionsError(f"cannot read positions file: {exc.strerror}", path=path) from None
+    if not path.exists():
+        raise PositionsError("positions file not found", path=path)
+    lines = read_text(path, error=PositionsError).splitlines()
 
     name = None
     sampling = None
@@ -113,16 +114,24 @@ def read_positions(path: str | Path, link: str | None = None) -> PositionsFile:
                     line=number,
                     field="row",
                 )
-            try:
-                values = [float(t) for t in tokens]
-            except ValueError:
-                bad = next(t for t in tokens if not _is_float(t))
-                column = ("x", "y", "z", "nx", "ny", "nz")[tokens.index(bad)]
+            values = [
+                parse_number(t, path=path, field=column, line=number, error=PositionsError)
+                for t, column in zip(tokens, ("x", "y", "z", "nx", "ny", "nz"), strict=True)
+            ]
+            if max(abs(v) for v in values[3:]) > MAX_NORMAL:
                 raise PositionsError(
-                    f"expected a number, got '{bad}'", path=path, line=number, field=column
-                ) from None
-            if not np.all(np.isfinite(values)):
-                raise PositionsError("non-finite value", path=path, line=number, field="row")
+                    f"a normal component above {MAX_NORMAL:g}: normals are unit vectors",
+                    path=path,
+                    line=number,
+                    field="row",
+                )
+            if max(abs(v) for v in values[:3]) > MAX_COORDINATE_M:
+                raise PositionsError(
+                    f"a coordinate above {MAX_COORDINATE_M:g} m: positions are in metres",
+                    path=path,
+                    line=number,
+                    field="row",
+                )
             rows.append(values)
             row_lines.append(number)
             continue
@@ -158,16 +167,20 @@ def read_positions(path: str | Path, link: str | None = None) -> PositionsFile:
         raise PositionsError("[calibration] has no rows", path=path, field="[calibration]")
     taxel2repr = np.zeros(0, dtype=int)
     if repr_tokens is not None:
-        try:
-            taxel2repr = np.array([int(t) for t in repr_tokens], dtype=int)
-        except ValueError:
-            bad = next(t for t in repr_tokens if not t.lstrip("-").isdigit())
-            raise PositionsError(
-                f"taxel2Repr entries must be integers, got '{bad}'",
-                path=path,
-                line=repr_line,
-                field="taxel2Repr",
-            ) from None
+        taxel2repr = np.array(
+            [
+                parse_number(
+                    t,
+                    path=path,
+                    field="taxel2Repr",
+                    line=repr_line,
+                    error=PositionsError,
+                    integer=True,
+                )
+                for t in repr_tokens
+            ],
+            dtype=int,
+        )
     data = np.array(rows, dtype=float)
     if link is not None and name != link:
         raise PositionsError(
@@ -183,14 +196,6 @@ def read_positions(path: str | Path, link: str | None = None) -> PositionsFile:
         path=path,
         row_lines=np.array(row_lines, dtype=int),
     )
-
-
-def _is_float(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
 
 
 def format_value(value: float) -> str:

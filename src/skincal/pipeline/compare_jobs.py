@@ -3,7 +3,6 @@ such as taxels probed with a motion-capture system, or a twin's ``truth.json``).
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,15 +26,31 @@ class TaxelSet:
 
 
 def _read_truth(path: Path) -> tuple[TaxelSet, dict]:
-    try:
-        truth = json.loads(path.read_text())
-        taxels = truth["taxels"]
-        ids = np.array([int(t["id"]) for t in taxels], dtype=int)
-        positions = np.array([t["p_link"] for t in taxels], dtype=float).reshape(-1, 3)
-        frame = str(truth.get("link", ""))
-    except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
-        raise SkincalError(f"not a twin truth file ({exc})", path=path, field="taxels") from None
-    return TaxelSet(ids, positions, frame, path), truth
+    from skincal.validate import check_array, check_number, check_object, load_json, require
+
+    truth = check_object(load_json(path), path=path, field="truth")
+    taxels = require(truth, "taxels", path=path)
+    if not isinstance(taxels, list):
+        raise SkincalError("expected a list of taxels", path=path, field="taxels")
+    ids, positions = [], []
+    for index, taxel in enumerate(taxels):
+        where = f"taxels[{index}]"
+        taxel = check_object(taxel, path=path, field=where)
+        ids.append(
+            check_number(
+                require(taxel, "id", path=path), path=path, field=f"{where}.id", integer=True
+            )
+        )
+        positions.append(
+            check_array(
+                require(taxel, "p_link", path=path), (3,), path=path, field=f"{where}.p_link"
+            )
+        )
+    frame = truth.get("link", "")
+    if not isinstance(frame, str):
+        raise SkincalError("expected the link's name", path=path, field="link")
+    positions = np.array(positions, dtype=float).reshape(-1, 3)
+    return TaxelSet(np.array(ids, dtype=int), positions, frame, path), truth
 
 
 def _read_csv(path: Path) -> TaxelSet:
@@ -70,18 +85,39 @@ def read_taxels(path: str | Path) -> TaxelSet:
 
 def visible_ids(truth_path: Path) -> np.ndarray:
     """Ids a twin capture saw (incidence <= 60 degrees in any view), from its truth.json."""
-    _, truth = _read_truth(Path(truth_path))
-    try:
-        seen = {
-            int(v["id"])
-            for frame in truth["frames"]
-            for v in frame["visible"]
-            if v["incidence_deg"] <= MAX_INCIDENCE_DEG
-        }
-    except (KeyError, TypeError):
-        raise SkincalError(
-            "no frames with visible taxels", path=truth_path, field="frames"
-        ) from None
+    from skincal.validate import check_number, check_object, require
+
+    truth_path = Path(truth_path)
+    _, truth = _read_truth(truth_path)
+    frames = require(truth, "frames", path=truth_path)
+    if not isinstance(frames, list):
+        raise SkincalError("expected a list of frames", path=truth_path, field="frames")
+    seen = set()
+    for index, frame in enumerate(frames):
+        visible = require(
+            check_object(frame, path=truth_path, field=f"frames[{index}]"),
+            "visible",
+            path=truth_path,
+        )
+        if not isinstance(visible, list):
+            raise SkincalError("expected a list", path=truth_path, field=f"frames[{index}].visible")
+        for entry in visible:
+            where = f"frames[{index}].visible"
+            entry = check_object(entry, path=truth_path, field=where)
+            incidence = check_number(
+                require(entry, "incidence_deg", path=truth_path),
+                path=truth_path,
+                field=f"{where}.incidence_deg",
+            )
+            if incidence <= MAX_INCIDENCE_DEG:
+                seen.add(
+                    check_number(
+                        require(entry, "id", path=truth_path),
+                        path=truth_path,
+                        field=f"{where}.id",
+                        integer=True,
+                    )
+                )
     return np.array(sorted(seen), dtype=int)
 
 

@@ -207,17 +207,29 @@ def views_json(calibration, capture) -> str:
 
 def read_views(path: Path, capture) -> list[np.ndarray | None]:
     """``T_link_cam`` per frame of ``capture`` from a views sidecar; frames pair by name."""
+    from skincal.validate import check_object, check_rigid, load_json, require
+
     path = Path(path)
     if not path.is_file():
         raise CaptureError(
             "no views file beside the calibration (calibrate writes it)", path=path, field="views"
         )
-    try:
-        data = json.loads(path.read_text())
-        by_name = dict(zip(data["frames"], data["T_link_cam"], strict=True))
-    except (ValueError, KeyError, TypeError) as exc:
-        raise CaptureError(f"not a views file ({exc})", path=path, field="T_link_cam") from None
-    poses = []
+    data = check_object(load_json(path, error=CaptureError), path=path, field="views")
+    names = require(data, "frames", path=path, error=CaptureError)
+    poses = require(data, "T_link_cam", path=path, error=CaptureError)
+    if (
+        not isinstance(names, list)
+        or not isinstance(poses, list)
+        or len(names) != len(poses)
+        or not all(isinstance(n, str) for n in names)
+    ):
+        raise CaptureError(
+            "expected a list of frame names and a list of as many T_link_cam (4x4 or null)",
+            path=path,
+            field="frames",
+        )
+    by_name = dict(zip(names, poses, strict=True))
+    views = []
     for frame in capture.frames:
         if frame.name not in by_name:
             raise CaptureError(
@@ -226,18 +238,11 @@ def read_views(path: Path, capture) -> list[np.ndarray | None]:
                 field="frames",
             )
         T = by_name[frame.name]
-        if T is None:
-            poses.append(None)
-            continue
-        T = np.asarray(T, float)
-        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-            raise CaptureError(
-                f"T_link_cam of frame '{frame.name}' is not a 4x4 matrix",
-                path=path,
-                field="T_link_cam",
-            )
-        poses.append(T)
-    return poses
+        field = f"T_link_cam of frame '{frame.name}'"
+        views.append(
+            None if T is None else check_rigid(T, path=path, field=field, error=CaptureError)
+        )
+    return views
 
 
 def train_from_calibration(
