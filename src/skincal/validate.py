@@ -118,7 +118,7 @@ def csv_rows(
         missing = [name for name in required if name not in header]
         if missing:
             raise error(
-                f"the header must name {','.join(required)}; it is '{','.join(header)}'",
+                f"expected a header {','.join(required)}; it is '{','.join(header)}'",
                 path=path,
                 line=1,
                 field=missing[0],

@@ -4,8 +4,6 @@
 from __future__ import annotations
 
 import json
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -206,11 +204,11 @@ def write_capture(
     ``extra``: more files (relative path -> bytes) to include, e.g. ``truth.json``.
     An existing ``out`` is replaced only once the new one is complete.
     """
+    from skincal.fileio import staged_folder
+
     cv2 = _cv2()
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
+    with staged_folder(out) as tmp:
         (tmp / "color").mkdir()
         (tmp / "depth").mkdir()
         (tmp / "intrinsic.json").write_text(json.dumps(capture.intrinsics.to_json(), indent=2))
@@ -235,18 +233,4 @@ def write_capture(
             target = tmp / relative
             target.parent.mkdir(parents=True, exist_ok=True)
             target.write_bytes(data)
-        for p in tmp.rglob("*"):
-            p.chmod(0o755 if p.is_dir() else 0o644)
-        tmp.chmod(0o755)
-        if out.exists():
-            backup = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
-            backup.rmdir()
-            out.rename(backup)
-            tmp.rename(out)
-            shutil.rmtree(backup)
-        else:
-            tmp.rename(out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return out

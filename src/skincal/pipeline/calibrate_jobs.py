@@ -524,15 +524,17 @@ def calibrate_job(
     if adapt is not False:
         calibration = _relabelled(calibration, capture, pattern, weights, adapt, calibrate_with)
     protect = tuple(p for p in (ini, Path(prior) if prior and prior != "urdf" else None, urdf) if p)
-    export_model(calibration.model, layout, out, protect=protect)
-    from skincal.fileio import atomic_write_text
+    from skincal.fileio import atomic_write_text, published_together
     from skincal.pipeline.relabel import views_json, views_path
 
-    atomic_write_text(views_path(out), views_json(calibration, capture))
-    if report is not None:
-        from skincal.report.calibration_report import write_calibration_report
+    # the positions file, its sidecars and the report are published at once, or none of them
+    with published_together(out.parent):
+        export_model(calibration.model, layout, out, protect=protect)
+        atomic_write_text(views_path(out), views_json(calibration, capture))
+        if report is not None:
+            from skincal.report.calibration_report import write_calibration_report
 
-        write_calibration_report(calibration, capture, layout, prior_model, Path(report))
+            write_calibration_report(calibration, capture, layout, prior_model, Path(report))
     if rerun is not None:
         from skincal.report.rerun_log import write_rerun
 

@@ -143,7 +143,9 @@ def compare_job(
         result_file=str(result), reference_file=str(reference), frame=mine.frame or theirs.frame
     )
     if report is not None:
+        from skincal.fileio import published_together
         from skincal.report.compare_report import write_compare_report
 
-        write_compare_report(comparison, mine, theirs, Path(report), summary)
+        with published_together(report):  # every file of the report, or none
+            write_compare_report(comparison, mine, theirs, Path(report), summary)
     return comparison, summary

@@ -624,7 +624,6 @@ def detect_job(
     pattern from ``ini``'s modules, the pad size from ``pad_px``, the depth, or a search).
     ``adapt``: the method's pads are seeds on which the network (``weights``, dense pass) is
     fine-tuned to these frames' look (``detect.adapt``), and the adapted network detects."""
-    import cv2
 
     from skincal.detect.detector import TaxelDetector
 
@@ -647,25 +646,32 @@ def detect_job(
             found_per_frame.append(pattern_detections(color, depth, fx, pattern, pad_px))
     if adapt:
         found_per_frame = adapted_detections(frames, found_per_frame, weights, pattern, progress)
-    out.mkdir(parents=True, exist_ok=True)
+    return write_detections(out, frames, found_per_frame)
+
+
+def write_detections(out: Path, frames, found_per_frame) -> list[dict]:
+    """``out/NNNNNN.csv`` and ``out/NNNNNN.png`` per frame and ``out/summary.json``, published
+    together (all or none); returns the summary's rows."""
+    import cv2
+
+    from skincal.fileio import published_together
+
     report = []
-    for index, ((name, color, _, _), found) in enumerate(zip(frames, found_per_frame, strict=True)):
-        buffer = io.StringIO()
-        writer = csv.writer(buffer, lineterminator="\n")
-        writer.writerow(["u", "v", "score", "kind"])
-        for (u, v), s, k in zip(found.uv, found.score, found.kind, strict=True):
-            writer.writerow([f"{u:.2f}", f"{v:.2f}", f"{s:.3f}", k])
-        atomic_write_text(out / f"{index:06d}.csv", buffer.getvalue())
-        ok, png = cv2.imencode(".png", overlay(color, found))
-        atomic_write_bytes(out / f"{index:06d}.png", png.tobytes())
-        report.append(
-            {
-                "frame": name,
-                "taxels": int((found.kind == "taxel").sum()),
-                "thermal": int((found.kind == "thermal").sum()),
-            }
-        )
-    atomic_write_text(out / "summary.json", json.dumps(report, indent=1))
+    with published_together(out):
+        for index, ((name, color, _, _), found) in enumerate(
+            zip(frames, found_per_frame, strict=True)
+        ):
+            buffer = io.StringIO()
+            writer = csv.writer(buffer, lineterminator="\n")
+            writer.writerow(["u", "v", "score", "kind"])
+            for (u, v), s, k in zip(found.uv, found.score, found.kind, strict=True):
+                writer.writerow([f"{u:.2f}", f"{v:.2f}", f"{s:.3f}", k])
+            atomic_write_text(out / f"{index:06d}.csv", buffer.getvalue())
+            _, png = cv2.imencode(".png", overlay(color, found))
+            atomic_write_bytes(out / f"{index:06d}.png", png.tobytes())
+            kinds = {kind: int((found.kind == kind).sum()) for kind in ("taxel", "thermal")}
+            report.append({"frame": name, "taxels": kinds["taxel"], "thermal": kinds["thermal"]})
+        atomic_write_text(out / "summary.json", json.dumps(report, indent=1))
     return report
 
 

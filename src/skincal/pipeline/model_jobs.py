@@ -103,9 +103,12 @@ def export_model(
         if guarded is not None and out.exists() and out.resolve() == Path(guarded).resolve():
             raise ModelError("refusing to overwrite an input file", path=out, field="--out")
     # Thermal pads stay in the model: they give taxel2Repr its -2 entries (their rows are zero).
+    from skincal.fileio import published_together
+
     positions = model.to_positions_file(rows or default_rows(model, layout))
-    text_path = write_positions(positions, out, protect=protect)
-    side = write_sidecar(model, out, protect=protect)
+    with published_together(out.parent):  # a positions file and its sidecar: both or neither
+        text_path = write_positions(positions, out, protect=protect)
+        side = write_sidecar(model, out, protect=protect)
     return text_path, side
 
 

@@ -132,6 +132,41 @@ def synth_cutouts(
 
     ``skin_looks``: the skin looks the scenes take in turn (``synth.skin_looks``; default the
     twin's own), each drawn widely unless ``wide_looks`` is false."""
+    from skincal.fileio import staged_folder
+
+    with staged_folder(out) as folder:  # the whole dataset, or the old one left as it was
+        return _cutouts_into(
+            out=folder,
+            parts=parts,
+            scenes_per_part=scenes_per_part,
+            views=views,
+            resolution=resolution,
+            size=size,
+            seed=seed,
+            styles=styles,
+            negatives_per_positive=negatives_per_positive,
+            validation_fraction=validation_fraction,
+            max_incidence_deg=max_incidence_deg,
+            skin_looks=skin_looks,
+            wide_looks=wide_looks,
+        )
+
+
+def _cutouts_into(
+    out: Path,
+    parts: list[str],
+    scenes_per_part: int = 2,
+    views: int = 2,
+    resolution: tuple[int, int] | list[tuple[int, int]] = (848, 480),
+    size: int = 16,
+    seed: int = 0,
+    styles: list[str] | None = None,
+    negatives_per_positive: float = 3.0,
+    validation_fraction: float = 0.25,
+    max_incidence_deg: float = 60.0,
+    skin_looks: list[str] | None = None,
+    wide_looks: bool = True,
+) -> dict:
     import cv2
 
     from skincal.fileio import atomic_write_text
@@ -141,7 +176,7 @@ def synth_cutouts(
     styles = styles or list(STYLES)
     rng = np.random.default_rng(seed)
     out = Path(out)
-    (out / "images").mkdir(parents=True, exist_ok=True)
+    (out / "images").mkdir()
     description = None
     rows, scenes = [], []
     for part_name in parts:

@@ -23,7 +23,9 @@ def write_rerun(calibration, capture, path: str | Path) -> Path:
     if path.suffix != ".rrd":
         raise SkincalError("the rerun recording must end in .rrd", path=path, field="--rerun")
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
+    from skincal.fileio import temporary_path
+
+    tmp = temporary_path(path)  # removed by the next run's cleanup if this one is killed
     recording = rr.RecordingStream("skincal")
     recording.save(str(tmp))
     model = calibration.model
