@@ -285,9 +285,9 @@ def require(mapping: dict, key: str, *, path: str | Path, error: type[SkincalErr
     return mapping[key]
 
 
-def check_rgb(image, name: str = "color") -> np.ndarray:
-    """``image`` must be ``(H, W, 3) uint8`` RGB; raises ``ValueError`` naming ``name``."""
+def check_rgb(image, name: str = "color", error: type[Exception] = ValueError) -> np.ndarray:
+    """``image`` must be ``(H, W, 3) uint8`` RGB; raises ``error`` naming ``name``."""
     image = np.asarray(image)
     if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
-        raise ValueError(f"{name} must be (H, W, 3) uint8 RGB, got {image.shape} {image.dtype}")
+        raise error(f"{name} must be (H, W, 3) uint8 RGB, got {image.shape} {image.dtype}")
     return image

@@ -49,7 +49,7 @@ def test_scattered_points_close_no_lattice_triangle():
 def test_bad_arguments_are_named():
     with pytest.raises(SkincalError, match="radius"):
         PadPattern(6e-3, 7e-3)
-    with pytest.raises(SkincalError, match="colour"):
+    with pytest.raises(SkincalError, match="color must be"):
         find_pads(np.zeros((10, 10), np.uint8), PATTERN)
 
 

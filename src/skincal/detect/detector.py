@@ -17,6 +17,7 @@ from skincal.detect import glare, lattice
 from skincal.detect.filters import RGB_THESIS, ColorGate, candidate_mask, depth_range_auto
 from skincal.detect.peaks import find_peaks, subpixel, suppress_close, toward_nearest_peak
 from skincal.errors import SkincalError
+from skincal.validate import check_rgb
 
 PAD_PITCH_M = 6.533e-3
 WINDOW_CENTRE = 7.5  # a 16 px window with top-left (x, y) is centred at (x + 7.5, y + 7.5)
@@ -423,8 +424,7 @@ class TaxelDetector:
         """Taxels and thermal pads in one colour image (with aligned depth when given).
         ``pitch_px``: the pad pitch in pixels where it is known otherwise (it then sets the
         NMS radius in place of the depth's)."""
-        if color.ndim != 3 or color.shape[2] != 3 or color.dtype != np.uint8:
-            raise SkincalError(f"colour must be (H, W, 3) uint8, got {color.shape} {color.dtype}")
+        check_rgb(color, error=SkincalError)
         scores, mask = self.score_maps(color, depth)
         if pitch_px is not None:
             radius = float(np.clip(NMS_PITCH_FRACTION * pitch_px, 2.0, 12.0))

@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from skincal.detect.peaks import find_peaks
+from skincal.validate import check_rgb
 
 # a pad's radius in pad pitches (Triangle_10pad: radius 2.2, pitch 6.43 GUI units)
 PAD_RADIUS_PITCHES = 2.2 / 6.43
@@ -80,8 +81,7 @@ def clipped_pads(
     from scipy.spatial import cKDTree
 
     nothing = np.zeros((0, 2)), np.zeros(0)
-    if color.ndim != 3 or color.shape[2] != 3:
-        raise ValueError(f"color must be (H, W, 3), got {color.shape}")
+    check_rgb(color)
     if pitch_px <= 0:
         raise ValueError(f"pitch_px must be positive, got {pitch_px}")
     least_full, brightest = least_and_brightest(color)

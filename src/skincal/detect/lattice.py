@@ -38,6 +38,7 @@ from skincal.detect.glare import (
     pad_square_share,
 )
 from skincal.detect.peaks import suppress_close
+from skincal.validate import check_rgb
 
 # two taxel detections are neighbours on the lattice this far apart (pad pitches): a pitch,
 # foreshortened to half of it at 60 degrees, and a little more for the perspective
@@ -194,8 +195,7 @@ def pulled_onto_lattice(color: np.ndarray, taxel_uv: np.ndarray, pitch_px: float
 
 
 def _check(color: np.ndarray, pitch_px: float) -> None:
-    if color.ndim != 3 or color.shape[2] != 3:
-        raise ValueError(f"color must be (H, W, 3), got {color.shape}")
+    check_rgb(color)
     if pitch_px <= 0:
         raise ValueError(f"pitch_px must be positive, got {pitch_px}")
 

@@ -25,6 +25,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from skincal.errors import SkincalError
+from skincal.validate import check_rgb
 
 # Pad radii searched in a photo without depth or a hint, in pixels (the shared photos of real
 # skin span about 3 to 22 px; the twin's 1280x720 frames about 3 to 9)
@@ -406,8 +407,7 @@ def find_pads(
     on the lattice are returned. ``mask`` (H, W) bool confines the search. Nothing found:
     empty arrays of the right shape.
     """
-    if color.ndim != 3 or color.shape[2] != 3 or color.dtype != np.uint8:
-        raise SkincalError(f"colour must be (H, W, 3) uint8, got {color.shape} {color.dtype}")
+    check_rgb(color, error=SkincalError)
     import cv2
 
     gray = cv2.cvtColor(np.ascontiguousarray(color), cv2.COLOR_RGB2GRAY).astype(np.float32) / 255
