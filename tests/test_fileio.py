@@ -38,6 +38,15 @@ def test_an_exception_inside_the_block_publishes_nothing(tmp_path):
     assert leftovers(tmp_path) == []
 
 
+def test_a_failed_block_leaves_no_folder_it_created(tmp_path):
+    (tmp_path / "kept").mkdir()
+    with pytest.raises(RuntimeError), published_together(tmp_path / "out"):
+        atomic_write_text(tmp_path / "out" / "deep" / "a.txt", "a")
+        atomic_write_text(tmp_path / "kept" / "b.txt", "b")
+        raise RuntimeError("failed")
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["kept"]
+
+
 def test_the_block_publishes_every_file_at_its_end(tmp_path):
     with published_together(tmp_path):
         atomic_write_text(tmp_path / "a.txt", "first")

@@ -48,8 +48,6 @@ def test_a_file_above_the_size_limit_is_refused(tmp_path):
     "text, message",
     [
         ("[" * 100_000, "nested more than 32 deep"),
-        ('{"fx": NaN}', "'NaN' is not a JSON number"),
-        ('{"fx": -Infinity}', "'-Infinity' is not a JSON number"),
         ('{"fx": 1,\n "fy": }', r":2: not valid JSON"),
         ('{"a": 1' + "0" * 5000 + "}", "not valid JSON"),
     ],

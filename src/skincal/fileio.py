@@ -18,14 +18,32 @@ import os
 import re
 import secrets
 import shutil
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from skincal.errors import SkincalError
 
 JOURNAL_PREFIX = ".skincal-publish."
 _TEMPORARY = re.compile(r"^\.(?P<name>.*)\.(?P<pid>\d+)-[0-9a-f]{8}\.(?P<kind>tmp|journal|old)$")
-# the renames waiting for the end of the active ``published_together`` block: [(tmp, target)]
-_STAGED: contextvars.ContextVar[list[tuple[Path, Path]] | None] = contextvars.ContextVar(
+
+
+@dataclass
+class _Publication:
+    """The active ``published_together`` block: renames waiting for its end, and the folders
+    its writes created (removed again, when empty, if the block fails)."""
+
+    renames: list[tuple[Path, Path]] = field(default_factory=list)
+    created: list[Path] = field(default_factory=list)
+
+    def abandon(self) -> None:
+        for tmp, _ in self.renames:
+            tmp.unlink(missing_ok=True)
+        for folder in sorted(self.created, key=lambda p: len(p.parts), reverse=True):
+            with contextlib.suppress(OSError):  # not empty: something else lives there
+                folder.rmdir()
+
+
+_STAGED: contextvars.ContextVar[_Publication | None] = contextvars.ContextVar(
     "skincal_staged", default=None
 )
 _RECOVERED: set[Path] = set()
@@ -62,7 +80,11 @@ def temporary_path(path: str | Path) -> Path:
     """``.NAME.PID-TOKEN.tmp`` beside ``path``: where a writer puts what it renames to ``path``
     (``recover`` removes it if the writer dies)."""
     path = Path(path)
+    publication = _STAGED.get()
+    missing = [p for p in (path.parent, *path.parent.parents) if not p.exists()]
     path.parent.mkdir(parents=True, exist_ok=True)
+    if publication is not None:
+        publication.created.extend(missing)
     _recover_once(path.parent)
     return path.parent / f".{path.name}.{_token()}.tmp"
 
@@ -126,16 +148,16 @@ def published_together(journal_folder: str | Path):
     if _STAGED.get() is not None:
         yield
         return
-    staged: list[tuple[Path, Path]] = []
-    reset = _STAGED.set(staged)
+    publication = _Publication()
+    reset = _STAGED.set(publication)
     try:
         yield
     except BaseException:
-        for tmp, _ in staged:
-            tmp.unlink(missing_ok=True)
+        publication.abandon()
         raise
     finally:
         _STAGED.reset(reset)
+    staged = publication.renames
     if not staged:
         return
     folder = Path(journal_folder)
@@ -150,9 +172,8 @@ def published_together(journal_folder: str | Path):
         os.replace(pending, journal)
         _fsync_folder(folder)
     except BaseException:
-        for tmp, _ in staged:
-            tmp.unlink(missing_ok=True)
         pending.unlink(missing_ok=True)
+        publication.abandon()
         raise
     for tmp, target in staged:
         os.replace(tmp, target)
@@ -211,8 +232,9 @@ def atomic_write_bytes(path: str | Path, data: bytes, *, protect: tuple[Path, ..
             raise SkincalError("refusing to overwrite an input file", path=path, field="--out")
     tmp = temporary_path(path)
     _write_durably(tmp, data)
-    staged = _STAGED.get()
-    if staged is not None:
+    publication = _STAGED.get()
+    if publication is not None:
+        staged = publication.renames
         for index, (earlier, target) in enumerate(staged):
             if target == path:  # written twice in one block: the last write wins
                 earlier.unlink(missing_ok=True)

@@ -73,20 +73,17 @@ def load_json(
     max_bytes: int = MAX_TEXT_BYTES,
     max_depth: int = MAX_JSON_DEPTH,
 ):
-    """The JSON document of ``path``: ``read_text``'s guards, nesting at most ``max_depth``
-    deep, and no ``NaN``/``Infinity`` (not JSON, though Python's json reads them)."""
+    """The JSON document of ``path``: ``read_text``'s guards and nesting at most ``max_depth``
+    deep. ``NaN`` and ``Infinity`` (not JSON, though Python writes them) are read as floats,
+    so that ``check_number`` refuses them naming their field."""
     text = read_text(path, error=error, max_bytes=max_bytes)
     depth = 0
     for match in _BRACKET.finditer(_STRING.sub('""', text)):
         depth += 1 if match.group() in "[{" else -1
         if depth > max_depth:
             raise error(f"nested more than {max_depth} deep", path=path, field="nesting")
-
-    def reject(constant: str):
-        raise error(f"'{constant}' is not a JSON number", path=path, field="number")
-
     try:
-        return json.loads(text, parse_constant=reject)
+        return json.loads(text)
     except json.JSONDecodeError as exc:
         raise error(f"not valid JSON ({exc.msg})", path=path, line=exc.lineno) from None
     except ValueError as exc:  # an integer of more than 4300 digits
