@@ -28,6 +28,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)  # every bad image would log
+
 REPO = Path(__file__).resolve().parents[1]
 ICUB = REPO.parent / "shared" / "data" / "icub"
 HANG_S = 5
@@ -155,6 +157,23 @@ def seed_views() -> bytes:
     return json.dumps(
         {"link": "l", "frames": ["000000", "000001"], "T_link_cam": [T, None]}
     ).encode()
+
+
+def seed_weights() -> bytes:
+    from skincal.detect.detector import default_weights_path
+
+    return default_weights_path().read_bytes()
+
+
+def seed_cutout_labels() -> bytes:
+    return (
+        b"file,label,kind,scene,split\n"
+        b"images/a.png,1,taxel,s0,train\nimages/a.png,0.3,other,s0,val\n"
+    )
+
+
+def seed_clicks() -> bytes:
+    return b"image,u,v,label\nphoto.png,8.0,6.0,1\nphoto.png,3.5,2.0,0\n"
 
 
 # ---- mutations ----------------------------------------------------------------------------
@@ -325,6 +344,28 @@ def read_capture_with(**files):
     return read
 
 
+def read_weights(path: Path):
+    from skincal.detect.detector import TaxelDetector
+
+    TaxelDetector.load(path)
+
+
+def read_cutout_labels(path: Path):
+    from skincal.detect.dataset import load_cutouts
+
+    (path.parent / "images").mkdir(exist_ok=True)
+    cv2.imwrite(str(path.parent / "images" / "a.png"), np.zeros((16, 16, 3), np.uint8))
+    load_cutouts(path.parent, path)
+
+
+def read_clicks(path: Path):
+    from skincal.detect.labelling import apply_clicks
+
+    photo = path.parent / "photo.png"
+    cv2.imwrite(str(photo), np.zeros((12, 16, 3), np.uint8))
+    apply_clicks([photo], path, path.parent / "labelled")
+
+
 def read_detections(path: Path):
     from skincal.detect.detections_file import read_detections
 
@@ -386,6 +427,14 @@ TARGETS = {
         JSON_MUTATIONS,
         read_views,
     ),
+    "detector weights .pt (--weights)": (seed_weights, "w.pt", IMAGE_MUTATIONS, read_weights),
+    "cutout labels.csv (train --cutouts)": (
+        seed_cutout_labels,
+        "labels.csv",
+        TEXT_MUTATIONS,
+        read_cutout_labels,
+    ),
+    "label clicks CSV (label --clicks)": (seed_clicks, "clicks.csv", TEXT_MUTATIONS, read_clicks),
 }
 # the share of the inputs each reader gets (the probe split, plus the newer readers)
 WEIGHTS = {name: 1.0 for name in TARGETS}
@@ -393,6 +442,7 @@ WEIGHTS["positions file (+ lint)"] = 1.5
 WEIGHTS[".ini layout (+ lint)"] = 2.0
 WEIGHTS["colour PNG"] = 0.75
 WEIGHTS["depth PNG"] = 0.75
+WEIGHTS["detector weights .pt (--weights)"] = 0.25  # each read loads a network
 
 
 class Hang(Exception):

@@ -20,6 +20,7 @@ from skincal.anchor.markers import read_markers
 from skincal.capture.folder import read_capture
 from skincal.cli.app import app
 from skincal.detect.detections_file import read_detections
+from skincal.detect.detector import TaxelDetector, default_weights_path
 from skincal.errors import SkincalError
 from skincal.model.builders import flat_model_from_layout
 from skincal.model.demo import demo_layout, demo_layout_path
@@ -196,6 +197,25 @@ def test_intrinsics(folder, data):
 @given(data=json_inputs({"T_link_cam": [np.eye(4).tolist(), np.eye(4).tolist()]}))
 def test_poses(folder, data):
     answers(read_capture, capture_with(folder / "poses", poses=data))
+
+
+@st.composite
+def damaged(draw, valid: bytes):
+    """``valid`` with bytes replaced or cut short: a corrupt binary file."""
+    data = bytearray(valid)
+    if draw(st.booleans()):
+        return bytes(data[: draw(st.integers(0, len(data)))])
+    for at in draw(st.lists(st.integers(0, len(data) - 1), min_size=1, max_size=30)):
+        data[at] = draw(st.integers(0, 255))
+    return bytes(data)
+
+
+@settings(EXAMPLES, max_examples=40)
+@given(data=damaged(default_weights_path().read_bytes()))
+def test_detector_weights(folder, data):
+    path = folder / "w.pt"
+    path.write_bytes(data)
+    answers(TaxelDetector.load, path)
 
 
 runner = CliRunner()

@@ -3,7 +3,6 @@ thesis's (folders of PNGs plus a CSV of file,label; or one folder per class)."""
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -78,29 +77,19 @@ def load_cutouts(folder: str | Path, labels: str | Path | None = None) -> Cutout
     csv_path = Path(labels) if labels else folder / "labels.csv"
     images, taxel, thermal, kind, scene, split = [], [], [], [], [], []
     if csv_path.exists():
-        with csv_path.open() as handle:
-            reader = csv.DictReader(handle)
-            if not reader.fieldnames or not {"file", "label"} <= set(reader.fieldnames):
-                raise SkincalError("needs columns file,label", path=csv_path, field="header")
-            for line, row in enumerate(reader, start=2):
-                try:
-                    value = float(row["label"])
-                except ValueError:
-                    value = -1.0
-                if not 0.0 <= value <= 1.0:
-                    raise SkincalError(
-                        f"label must be 0, 1 or a soft value between, got '{row['label']}'",
-                        path=csv_path,
-                        line=line,
-                        field="label",
-                    )
-                images.append(_read(folder / row["file"]))
-                row_kind = row.get("kind") or ("taxel" if value >= 0.5 else "other")
-                taxel.append(value)
-                thermal.append(float(row_kind == "thermal"))
-                kind.append(row_kind)
-                scene.append(row.get("scene") or Path(row["file"]).parent.name)
-                split.append(row.get("split") or "train")
+        from skincal.validate import csv_rows, parse_number, read_text
+
+        for line, row in csv_rows(read_text(csv_path), csv_path, ("file", "label")):
+            value = parse_number(
+                row["label"], path=csv_path, field="label", line=line, minimum=0.0, maximum=1.0
+            )
+            images.append(_read(folder / row["file"]))
+            row_kind = row.get("kind") or ("taxel" if value >= 0.5 else "other")
+            taxel.append(value)
+            thermal.append(float(row_kind == "thermal"))
+            kind.append(row_kind)
+            scene.append(row.get("scene") or Path(row["file"]).parent.name)
+            split.append(row.get("split") or "train")
     else:
         for sub in sorted(p for p in folder.iterdir() if p.is_dir()):
             name = sub.name.lower()

@@ -290,37 +290,22 @@ class TaxelDetector:
         """Weights from ``path`` (default: the ones shipped in the package); local files only.
         ``use_verifier=False`` leaves the verifier out (the dense pass alone, at its own
         threshold); other keywords override the file's settings."""
-        import pickle
-
-        import torch
-
         from skincal.detect.networks import build_network
+        from skincal.detect.weights_file import read_weights
 
         path = Path(path) if path else default_weights_path()
-        if not path.is_file():
-            raise SkincalError("weights file not found", path=path, field="--weights")
-        try:
-            data = torch.load(path, map_location="cpu", weights_only=False)
-            network = build_network(data["network"])
-            network.load_state_dict(data["state_dict"])
-        except (KeyError, RuntimeError, EOFError, ValueError, pickle.UnpicklingError) as exc:
-            raise SkincalError(
-                f"not skincal detector weights ({exc})", path=path, field="--weights"
-            ) from None
+        data = read_weights(path)
+        network = build_network(data["network"])
+        network.load_state_dict(data["state_dict"])
         meta = data.get("meta", {})
         if kwargs.pop("use_verifier", True) is False:
             alone = meta.get("threshold_without_verifier", meta.get("threshold", 0.5))
             kwargs.setdefault("threshold", float(alone))
         elif "verifier" in data and "verifier" not in kwargs:
-            try:
-                verifier = build_network(
-                    data["verifier"]["network"], data["verifier"].get("outputs", 2)
-                )
-                verifier.load_state_dict(data["verifier"]["state_dict"])
-            except (KeyError, RuntimeError, ValueError) as exc:
-                raise SkincalError(
-                    f"bad verifier in the weights ({exc})", path=path, field="verifier"
-                ) from None
+            verifier = build_network(
+                data["verifier"]["network"], data["verifier"].get("outputs", 2)
+            )
+            verifier.load_state_dict(data["verifier"]["state_dict"])
             kwargs["verifier"] = verifier
             kwargs.setdefault("candidate_threshold", float(meta["candidate_threshold"]))
             if "threshold_without_verifier" in meta:

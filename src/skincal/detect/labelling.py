@@ -29,8 +29,11 @@ class LabelStore:
         self.csv = self.out / "labels.csv"
         self.rows: list[dict] = []
         if self.csv.exists():
-            with self.csv.open() as handle:
-                self.rows = list(csv.DictReader(handle))
+            from skincal.validate import csv_rows, read_text
+
+            self.rows = [
+                row for _, row in csv_rows(read_text(self.csv), self.csv, ("file", "label"))
+            ]
 
     def add(self, image: np.ndarray, source: str, u: float, v: float, label: str) -> dict | None:
         import cv2
@@ -69,7 +72,9 @@ class LabelStore:
         from skincal.fileio import atomic_write_text
 
         buffer = io.StringIO()
-        writer = csv.DictWriter(buffer, fieldnames=LABEL_COLUMNS, lineterminator="\n")
+        writer = csv.DictWriter(
+            buffer, fieldnames=LABEL_COLUMNS, lineterminator="\n", extrasaction="ignore"
+        )
         writer.writeheader()
         writer.writerows(self.rows)
         atomic_write_text(self.csv, buffer.getvalue())
@@ -91,28 +96,22 @@ def apply_clicks(images: list[Path], clicks_csv: Path, out: Path, size: int = 16
     store = LabelStore(out, size)
     cache: dict[Path, np.ndarray] = {}
     saved = 0
-    with Path(clicks_csv).open() as handle:
-        reader = csv.DictReader(handle)
-        if not reader.fieldnames or not {"image", "u", "v", "label"} <= set(reader.fieldnames):
-            raise SkincalError("needs columns image,u,v,label", path=clicks_csv, field="header")
-        for line, row in enumerate(reader, start=2):
-            path = by_name.get(Path(row["image"]).name)
-            if path is None:
-                raise SkincalError(
-                    f"image '{row['image']}' is not among the inputs",
-                    path=clicks_csv,
-                    line=line,
-                    field="image",
-                )
-            try:
-                u, v = float(row["u"]), float(row["v"])
-            except ValueError:
-                raise SkincalError(
-                    "u and v must be numbers", path=clicks_csv, line=line, field="u"
-                ) from None
-            image = cache.setdefault(path, _read_rgb(path))
-            if store.add(image, str(path), u, v, row["label"].strip()) is not None:
-                saved += 1
+    from skincal.validate import csv_rows, parse_number, read_text
+
+    clicks = read_text(clicks_csv)
+    for line, row in csv_rows(clicks, clicks_csv, ("image", "u", "v", "label")):
+        path = by_name.get(Path(row["image"]).name)
+        if path is None:
+            raise SkincalError(
+                f"image '{row['image']}' is not among the inputs",
+                path=clicks_csv,
+                line=line,
+                field="image",
+            )
+        u, v = (parse_number(row[k], path=clicks_csv, field=k, line=line) for k in ("u", "v"))
+        image = cache.setdefault(path, _read_rgb(path))
+        if store.add(image, str(path), u, v, row["label"]) is not None:
+            saved += 1
     return saved
 
 

@@ -245,11 +245,10 @@ def save_fine_tuned(
     import io
 
     from skincal.detect.detector import default_weights_path
+    from skincal.detect.weights_file import read_weights
     from skincal.fileio import atomic_write_bytes
 
-    content = torch.load(
-        base_path or default_weights_path(), map_location="cpu", weights_only=False
-    )
+    content = read_weights(base_path or default_weights_path())
     content["state_dict"] = network.state_dict()
     if verifier is not None and "verifier" in content:
         content["verifier"]["state_dict"] = verifier.state_dict()
