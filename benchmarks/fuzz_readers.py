@@ -165,6 +165,12 @@ def seed_weights() -> bytes:
     return default_weights_path().read_bytes()
 
 
+def seed_urdf() -> bytes:
+    from skincal.model.urdf import RobotDescription
+
+    return Path(RobotDescription.load(robot="iCubGazeboV2_7").urdf_path).read_bytes()
+
+
 def seed_cutout_labels() -> bytes:
     return (
         b"file,label,kind,scene,split\n"
@@ -350,6 +356,13 @@ def read_weights(path: Path):
     TaxelDetector.load(path)
 
 
+def read_urdf_and_lint(path: Path):
+    from skincal.pipeline.model_jobs import lint_files
+
+    ini = ICUB / "skinGui" / "right_leg_lower.ini"
+    lint_files(ini=ini if ini.is_file() else None, urdf=path, link="r_lower_leg", use_mesh=False)
+
+
 def read_cutout_labels(path: Path):
     from skincal.detect.dataset import load_cutouts
 
@@ -428,6 +441,7 @@ TARGETS = {
         read_views,
     ),
     "detector weights .pt (--weights)": (seed_weights, "w.pt", IMAGE_MUTATIONS, read_weights),
+    "URDF (lint --urdf)": (seed_urdf, "model.urdf", TEXT_MUTATIONS, read_urdf_and_lint),
     "cutout labels.csv (train --cutouts)": (
         seed_cutout_labels,
         "labels.csv",
@@ -443,6 +457,7 @@ WEIGHTS[".ini layout (+ lint)"] = 2.0
 WEIGHTS["colour PNG"] = 0.75
 WEIGHTS["depth PNG"] = 0.75
 WEIGHTS["detector weights .pt (--weights)"] = 0.25  # each read loads a network
+WEIGHTS["URDF (lint --urdf)"] = 0.1  # each read parses 170 kB of XML
 
 
 class Hang(Exception):

@@ -9,6 +9,7 @@ frame the results are expressed in; the frames need not hang directly on it (e.g
 from __future__ import annotations
 
 import re
+import warnings
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -16,6 +17,11 @@ from pathlib import Path
 import numpy as np
 
 from skincal.errors import RobotModelError
+
+# what yourdfpy (and lxml below it) raises on a malformed URDF, found by fuzzing: a bad number
+# is a ValueError, a missing element or attribute an AttributeError, KeyError or TypeError,
+# broken XML an lxml syntax error (a SyntaxError)
+URDF_ERRORS = (ValueError, AttributeError, KeyError, TypeError, IndexError, SyntaxError, OSError)
 
 DEFAULT_ROBOT = "iCubGazeboV2_7"
 DEFAULT_FRAME_PATTERN = r"^(?P<prefix>.+)_skin_(?P<module>\d+)$"
@@ -87,6 +93,13 @@ class RobotDescription:
     def _urdf(self):
         import yourdfpy
 
+        # yourdfpy computes with whatever numbers the file holds (an origin of 1e400 overflows);
+        # _parent_of and T_root_link refuse the non-finite transforms that result, by name
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return self._load_urdf(yourdfpy)
+
+    def _load_urdf(self, yourdfpy):
         try:
             return yourdfpy.URDF.load(
                 str(self.urdf_path),
@@ -95,8 +108,8 @@ class RobotDescription:
                 load_collision_meshes=False,
                 filename_handler=_package_handler(self.urdf_path),
             )
-        except Exception as exc:  # yourdfpy raises many kinds on malformed XML
-            raise RobotModelError(f"cannot parse URDF: {exc}", path=self.urdf_path) from exc
+        except URDF_ERRORS as exc:
+            raise RobotModelError(f"cannot parse URDF: {exc}", path=self.urdf_path) from None
 
     @property
     def name(self) -> str:
@@ -108,10 +121,19 @@ class RobotDescription:
 
     @cached_property
     def _parent_of(self) -> dict[str, tuple[str, np.ndarray]]:
-        """child link -> (parent link, T_parent_child at the joint's zero position)."""
+        """child link -> (parent link, T_parent_child at the joint's zero position); a joint
+        origin that is not a finite rigid transform is a ``RobotModelError`` naming it."""
+        from skincal.validate import check_rigid
+
         parents = {}
         for joint in self._urdf.robot.joints:
             T = np.eye(4) if joint.origin is None else np.asarray(joint.origin, dtype=float)
+            T = check_rigid(
+                T.tolist(),
+                path=self.urdf_path,
+                field=f"joint '{joint.name}' origin",
+                error=RobotModelError,
+            )
             parents[joint.child] = (joint.parent, T, joint.type)
         return parents
 
@@ -142,8 +164,11 @@ class RobotDescription:
 
     def T_root_link(self, link: str) -> np.ndarray:
         """``T_root_link`` (4, 4) at the zero joint configuration."""
+        from skincal.validate import check_rigid
+
         self.check_link(link)
-        return np.asarray(self._urdf.get_transform(link, self._urdf.base_link), dtype=float)
+        T = np.asarray(self._urdf.get_transform(link, self._urdf.base_link), dtype=float)
+        return check_rigid(T.tolist(), path=self.urdf_path, field=link, error=RobotModelError)
 
     def skin_frames(
         self, link: str, pattern: str = DEFAULT_FRAME_PATTERN
