@@ -487,6 +487,7 @@ def fuzz(name: str, n: int, seed: int, work: Path) -> dict:
     hangs = 0
     clean = 0
     slowest = 0.0
+    slowest_input = b""
     signal.signal(signal.SIGALRM, _alarm)
     for index in range(n):
         data = mutate(valid, mutations, rng)
@@ -509,7 +510,9 @@ def fuzz(name: str, n: int, seed: int, work: Path) -> dict:
             examples.setdefault(raw_site(exc), repr(data[:120]))
         finally:
             signal.alarm(0)
-        slowest = max(slowest, time.perf_counter() - start)
+        if time.perf_counter() - start > slowest:
+            slowest = time.perf_counter() - start
+            slowest_input = data
         for child in sorted(folder.rglob("*"), reverse=True):
             child.rmdir() if child.is_dir() else child.unlink()
         folder.rmdir()
@@ -525,6 +528,7 @@ def fuzz(name: str, n: int, seed: int, work: Path) -> dict:
         "slowest_s": round(slowest, 3),
         "sites": dict(raw.most_common()),
         "examples": examples,
+        "slowest_input": repr(slowest_input[:200]),
     }
 
 

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from skincal.capture.images import read_image
 from skincal.capture.types import CameraIntrinsics, Capture, Frame
 from skincal.errors import CaptureError
 from skincal.validate import (
@@ -166,12 +167,8 @@ def read_capture(path: str | Path) -> Capture:
     frames = []
     size = (intrinsics.height, intrinsics.width)
     for index, (color_path, depth_path) in enumerate(pairs):
-        bgr = cv2.imread(str(color_path), cv2.IMREAD_COLOR)
-        if bgr is None:
-            raise CaptureError("cannot read image", path=color_path)
-        raw = cv2.imread(str(depth_path), cv2.IMREAD_UNCHANGED)
-        if raw is None:
-            raise CaptureError("cannot read image", path=depth_path)
+        bgr = read_image(color_path, cv2.IMREAD_COLOR)
+        raw = read_image(depth_path, cv2.IMREAD_UNCHANGED)
         if raw.dtype != np.uint16 or raw.ndim != 2:
             raise CaptureError(
                 f"depth must be 16-bit single channel, got {raw.dtype} x "

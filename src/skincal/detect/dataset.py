@@ -63,10 +63,9 @@ class Cutouts:
 def _read(path: Path) -> np.ndarray:
     import cv2
 
-    image = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if image is None:
-        raise SkincalError("cannot read cutout image", path=path)
-    return image[:, :, ::-1]
+    from skincal.capture.images import read_image
+
+    return read_image(path, cv2.IMREAD_COLOR)[:, :, ::-1]
 
 
 def load_cutouts(folder: str | Path, labels: str | Path | None = None) -> Cutouts:

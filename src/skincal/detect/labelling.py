@@ -81,12 +81,9 @@ class LabelStore:
 
 
 def _read_rgb(path: Path) -> np.ndarray:
-    import cv2
+    from skincal.capture.images import read_image
 
-    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if bgr is None:
-        raise SkincalError("cannot read image", path=path)
-    return bgr[:, :, ::-1].copy()
+    return read_image(path)[:, :, ::-1].copy()
 
 
 def apply_clicks(images: list[Path], clicks_csv: Path, out: Path, size: int = 16) -> int:

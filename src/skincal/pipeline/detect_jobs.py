@@ -510,9 +510,9 @@ def _frames_of(inputs: list[Path]):
             for frame in capture.frames:
                 yield frame.name, frame.color, frame.depth, capture.intrinsics.fx
         elif item.is_file():
-            bgr = cv2.imread(str(item), cv2.IMREAD_COLOR)
-            if bgr is None:
-                raise SkincalError("cannot read image", path=item)
+            from skincal.capture.images import read_image
+
+            bgr = read_image(item, cv2.IMREAD_COLOR)
             yield item.stem, bgr[:, :, ::-1].copy(), None, None
         else:
             raise SkincalError("no such capture folder or image", path=item)
