@@ -8,8 +8,16 @@ from pathlib import Path
 
 import numpy as np
 
+from skincal.capture.distortion import undistorted
 from skincal.capture.images import read_image
-from skincal.capture.types import CameraIntrinsics, Capture, Frame
+from skincal.capture.types import (
+    MAX_COEFF,
+    N_COEFFS,
+    CameraIntrinsics,
+    Capture,
+    Frame,
+    LensDistortion,
+)
 from skincal.errors import CaptureError
 from skincal.validate import (
     check_array,
@@ -88,6 +96,35 @@ def read_intrinsics(path: Path) -> CameraIntrinsics:
     return CameraIntrinsics(size["width"], size["height"], fx, fy, cx, cy, scale)
 
 
+def read_distortion(path: Path) -> LensDistortion | None:
+    """``intrinsic.json``'s optional ``"distortion": {"model": ..., "coeffs": [...]}`` (the
+    camera SDK's names, ``capture.distortion``); None when absent."""
+    data = check_object(load_json(path, error=CaptureError), path=path, field="intrinsic.json")
+    if "distortion" not in data:
+        return None
+    entry = check_object(data["distortion"], path=path, field="distortion", error=CaptureError)
+    model = require(entry, "model", path=path, error=CaptureError)
+    if model not in N_COEFFS:
+        raise CaptureError(
+            f"model {json.dumps(model)[:40]} is not one of {', '.join(N_COEFFS)}: undistort "
+            "the images first, or give one of these",
+            path=path,
+            field="distortion.model",
+        )
+    coeffs = require(entry, "coeffs", path=path, error=CaptureError)
+    n = N_COEFFS[model]
+    if model == "kannala_brandt4" and isinstance(coeffs, list) and len(coeffs) == 5:
+        coeffs = coeffs[:4] if coeffs[4] == 0 else coeffs  # RealSense pads the fifth with 0
+    coeffs = check_array(coeffs, (n,), path=path, field="distortion.coeffs", error=CaptureError)
+    if np.abs(coeffs).max() > MAX_COEFF:
+        raise CaptureError(
+            f"a coefficient above {MAX_COEFF:g} is not a camera lens's",
+            path=path,
+            field="distortion.coeffs",
+        )
+    return LensDistortion(model, tuple(float(c) for c in coeffs))
+
+
 def read_poses(path: Path, n_frames: int) -> list[np.ndarray]:
     """``poses.json``: ``{"T_link_cam": [4x4, ...]}``, one finite rigid transform per frame."""
     data = check_object(load_json(path, error=CaptureError), path=path, field="T_link_cam")
@@ -145,13 +182,18 @@ def _image_files(folder: Path, suffixes) -> list[Path]:
     )
 
 
-def read_capture(path: str | Path) -> Capture:
-    """Read a capture folder; raises ``CaptureError`` naming the file and what is wrong."""
+def read_capture(path: str | Path, undistort: bool = True) -> Capture:
+    """Read a capture folder; raises ``CaptureError`` naming the file and what is wrong.
+
+    With a lens distortion in ``intrinsic.json`` the frames are resampled onto the pinhole
+    camera of its matrix (``capture.distortion.undistorted``), unless ``undistort`` is False
+    (the raw frames, with ``Capture.distortion`` set)."""
     cv2 = _cv2()
     root = Path(path)
     if not root.is_dir():
         raise CaptureError("capture folder not found", path=root)
     intrinsics = read_intrinsics(root / "intrinsic.json")
+    distortion = read_distortion(root / "intrinsic.json")
     colors = _image_files(root / "color", COLOR_SUFFIXES)
     depths = _image_files(root / "depth", (".png",))
     if not colors:
@@ -186,7 +228,8 @@ def read_capture(path: str | Path) -> Capture:
         check_depth_scale(depth_m, depth_path, intrinsics.depth_scale)
         T = None if poses is None else poses[index]
         frames.append(Frame(bgr[:, :, ::-1].copy(), depth_m, color_path.stem, T))
-    return Capture(intrinsics, frames, str(root))
+    capture = Capture(intrinsics, frames, str(root), distortion)
+    return undistorted(capture) if undistort else capture
 
 
 def write_capture(
@@ -208,7 +251,10 @@ def write_capture(
     with staged_folder(out) as tmp:
         (tmp / "color").mkdir()
         (tmp / "depth").mkdir()
-        (tmp / "intrinsic.json").write_text(json.dumps(capture.intrinsics.to_json(), indent=2))
+        intrinsics = capture.intrinsics.to_json()
+        if capture.distortion is not None:
+            intrinsics["distortion"] = capture.distortion.to_json()
+        (tmp / "intrinsic.json").write_text(json.dumps(intrinsics, indent=2))
         scale = capture.intrinsics.depth_scale
         for index, frame in enumerate(capture.frames):
             name = f"{index:06d}"

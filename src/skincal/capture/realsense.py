@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from skincal.capture.types import CameraIntrinsics, Capture, Frame
+from skincal.capture.types import CameraIntrinsics, Capture, Frame, LensDistortion
 from skincal.errors import CaptureError
 
 RECORDING_SUFFIXES = (".bag", ".db3")
@@ -67,6 +67,13 @@ class DepthFilters:
 def _intrinsics(profile, depth_scale: float) -> CameraIntrinsics:
     i = profile.as_video_stream_profile().get_intrinsics()
     return CameraIntrinsics(i.width, i.height, i.fx, i.fy, i.ppx, i.ppy, depth_scale)
+
+
+def _distortion(profile) -> LensDistortion:
+    """The stream's lens model and coefficients as the SDK reports them (``rs2_intrinsics``);
+    aligned depth shares the colour stream's."""
+    i = profile.as_video_stream_profile().get_intrinsics()
+    return LensDistortion(str(i.model).split(".")[-1], tuple(float(c) for c in i.coeffs))
 
 
 def _already_aligned(depth_profile, color_profile) -> bool:
@@ -177,7 +184,7 @@ def read_recording(
         Frame(rgb, raw.astype(np.float32) * depth_units, f"{k:06d}")
         for k, (_, rgb, raw) in enumerate(chosen)
     ]
-    return Capture(intrinsics, frames, str(path))
+    return Capture(intrinsics, frames, str(path), _distortion(color_profile))
 
 
 def _depth_units(device) -> float:
@@ -326,7 +333,8 @@ def record_live(
         Frame(rgb, raw.astype(np.float32) * depth_units, f"{k:06d}")
         for k, (rgb, raw) in enumerate(snapshots)
     ]
-    return Capture(intrinsics, frames, f"realsense:{serial or serials[0]}")
+    distortion = _distortion(profile.get_stream(rs.stream.color))
+    return Capture(intrinsics, frames, f"realsense:{serial or serials[0]}", distortion)
 
 
 def _show(rgb: np.ndarray, raw: np.ndarray, taken: int) -> int:
@@ -356,10 +364,12 @@ def _show(rgb: np.ndarray, raw: np.ndarray, taken: int) -> int:
 
 
 def read_any(path: str | Path) -> Capture:
-    """A capture folder or a RealSense recording (``.bag``, ``.db3``)."""
+    """A capture folder or a RealSense recording (``.bag``, ``.db3``), on the pinhole camera
+    of its matrix (raw frames undistorted, ``capture.distortion``)."""
+    from skincal.capture.distortion import undistorted
     from skincal.capture.folder import read_capture
 
     path = Path(path)
     if path.suffix.lower() in RECORDING_SUFFIXES:
-        return read_recording(path)
+        return undistorted(read_recording(path))
     return read_capture(path)

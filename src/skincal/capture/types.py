@@ -51,6 +51,26 @@ class CameraIntrinsics:
         return d / np.linalg.norm(d, axis=-1, keepdims=True)
 
 
+N_COEFFS = {"none": 5, "brown_conrady": 5, "inverse_brown_conrady": 5, "kannala_brandt4": 4}
+# RealSense writes 5 coefficients for every model; kannala_brandt4 uses the first 4
+MAX_COEFF = 10.0  # lenses of RGB-D cameras have |k| < 1; larger is a wrong file
+
+
+@dataclass(frozen=True)
+class LensDistortion:
+    """A lens distortion model (``N_COEFFS``) and its coefficients."""
+
+    model: str
+    coeffs: tuple[float, ...]
+
+    @property
+    def is_identity(self) -> bool:
+        return self.model == "none" or not any(self.coeffs)
+
+    def to_json(self) -> dict:
+        return {"model": self.model, "coeffs": list(self.coeffs)}
+
+
 @dataclass
 class Frame:
     color: np.ndarray
@@ -61,6 +81,10 @@ class Frame:
 
 @dataclass
 class Capture:
+    """Frames of one camera. ``distortion``: the frames are the camera's raw images, with this
+    lens distortion (``capture.distortion.undistorted`` makes them pinhole); None: pinhole."""
+
     intrinsics: CameraIntrinsics
     frames: list[Frame] = field(default_factory=list)
     source: str = ""
+    distortion: LensDistortion | None = None

@@ -500,13 +500,12 @@ def _frames_of(inputs: list[Path]):
     and image files."""
     import cv2
 
-    from skincal.capture.folder import read_capture
-    from skincal.capture.realsense import RECORDING_SUFFIXES, read_recording
+    from skincal.capture.realsense import RECORDING_SUFFIXES, read_any
 
     for item in inputs:
         item = Path(item)
         if item.is_dir() or item.suffix.lower() in RECORDING_SUFFIXES:
-            capture = read_capture(item) if item.is_dir() else read_recording(item)
+            capture = read_any(item)
             for frame in capture.frames:
                 yield frame.name, frame.color, frame.depth, capture.intrinsics.fx
         elif item.is_file():
