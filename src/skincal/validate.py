@@ -37,9 +37,9 @@ def read_text(
     splitting). Raises ``error`` for a missing or unreadable file, one above ``max_bytes``,
     UTF-16 text, or bytes that are not UTF-8, naming the line of the first bad byte."""
     path = Path(path)
-    if not path.is_file():
-        raise error("file not found", path=path)
-    try:
+    try:  # is_file itself raises for a name the file system refuses (too long, ...)
+        if not path.is_file():
+            raise error("file not found", path=path)
         size = path.stat().st_size
         if size > max_bytes:
             raise error(f"{size} bytes; a file of this kind is at most {max_bytes}", path=path)

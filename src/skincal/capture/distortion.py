@@ -47,9 +47,7 @@ def distorted_pixels(
     if distortion.model == "brown_conrady":
         return cv2.initUndistortRectifyMap(K, coeffs[:5], None, K, size, cv2.CV_32FC1)
     if distortion.model == "kannala_brandt4":
-        return cv2.fisheye.initUndistortRectifyMap(
-            K, coeffs[:4], np.eye(3), K, size, cv2.CV_32FC1
-        )
+        return cv2.fisheye.initUndistortRectifyMap(K, coeffs[:4], np.eye(3), K, size, cv2.CV_32FC1)
     # inverse_brown_conrady: the polynomial takes distorted to undistorted; invert it
     u, v = np.meshgrid(np.arange(size[0], dtype=float), np.arange(size[1], dtype=float))
     xu, yu = (u - intrinsics.cx) / intrinsics.fx, (v - intrinsics.cy) / intrinsics.fy

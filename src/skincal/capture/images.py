@@ -62,10 +62,13 @@ def read_image(path: str | Path, flags: int | None = None) -> np.ndarray:
     import cv2
 
     path = Path(path)
-    if not path.is_file():
-        raise CaptureError("image not found", path=path)
-    if path.suffix.lower() == ".png":
-        png_size(path)
+    try:  # is_file itself raises for a name the file system refuses (too long, ...)
+        if not path.is_file():
+            raise CaptureError("image not found", path=path)
+        if path.suffix.lower() == ".png":
+            png_size(path)
+    except OSError as exc:
+        raise CaptureError(f"cannot read image: {exc.strerror}", path=path) from None
     try:
         image = cv2.imread(str(path), cv2.IMREAD_COLOR if flags is None else flags)
     except cv2.error as exc:  # e.g. a JPEG header claiming more than 2^30 pixels

@@ -756,7 +756,16 @@ def demo_command(
 
 
 def main() -> None:
-    app()
+    try:
+        app()
+    except OSError as exc:
+        # the file system refused a path the readers did not expect to fail on (a name too
+        # long, no permission to write --out, a full disk): a user's problem, told in one line
+        where = f"{exc.filename}: " if exc.filename else ""
+        err_console.print(
+            f"[bold red]error:[/] {where}{exc.strerror or exc}", highlight=False, soft_wrap=True
+        )
+        raise SystemExit(2) from None
 
 
 if __name__ == "__main__":

@@ -160,8 +160,6 @@ def read_layout(path: str | Path) -> SkinLayout:
     from skincal.validate import read_text
 
     path = Path(path)
-    if not path.exists():
-        raise LayoutError("layout file not found", path=path)
     text = read_text(path, error=LayoutError)
 
     header: dict[str, tuple[str, ...]] = {}

@@ -75,8 +75,6 @@ def read_positions(path: str | Path, link: str | None = None) -> PositionsFile:
     from skincal.validate import parse_number, read_text
 
     path = Path(path)
-    if not path.exists():
-        raise PositionsError("positions file not found", path=path)
     lines = read_text(path, error=PositionsError).splitlines()
 
     name = None
