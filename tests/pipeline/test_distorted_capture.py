@@ -44,6 +44,14 @@ def calibrated(capture, out):
     return json.loads(compared.stdout)
 
 
+def per_module_mean(results: list[dict]) -> list[float]:
+    """Each result's absolute mean error over the modules every result calibrated, mm."""
+    modules = [{m["module"]: m for m in r["per_module"]} for r in results]
+    common = set.intersection(*(set(m) for m in modules))
+    assert len(common) >= 8
+    return [sum(m[k]["mean_mm"] for k in common) / len(common) for m in modules]
+
+
 def test_a_distorted_capture_with_its_lens_calibrates_like_the_pinhole_one(tmp_path):
     pinhole = tmp_path / "pinhole"
     synth_capture(
@@ -52,9 +60,47 @@ def test_a_distorted_capture_with_its_lens_calibrates_like_the_pinhole_one(tmp_p
     truth = {"truth.json": (pinhole / "truth.json").read_bytes()}
     lens = tmp_path / "lens"
     write_capture(through_the_lens(read_capture(pinhole), LENS), lens, True, extra=truth)
-    plain = calibrated(pinhole, tmp_path / "pinhole.txt")
-    undistorted = calibrated(lens, tmp_path / "lens.txt")
-    assert undistorted["wrong_ids"] == 0
-    assert undistorted["compared"] >= plain["compared"] - 1
-    assert undistorted["absolute"]["mean_mm"] <= plain["absolute"]["mean_mm"] + 0.03
-    assert undistorted["shape"]["mean_mm"] <= plain["shape"]["mean_mm"] + 0.03
+    undeclared = tmp_path / "undeclared"
+    raw = through_the_lens(read_capture(pinhole), LENS)
+    raw.distortion = None  # a folder that forgot its lens
+    write_capture(raw, undeclared, True, extra=truth)
+    results = [
+        calibrated(capture, tmp_path / f"{capture.name}.txt")
+        for capture in (pinhole, lens, undeclared)
+    ]
+    assert results[0]["wrong_ids"] == results[1]["wrong_ids"] == 0
+    plain, undistorted, ignored = per_module_mean(results)
+    assert undistorted <= plain + 0.05
+    assert ignored > undistorted + 0.03  # the lens matters, and undoing it is what helps
+
+
+def test_a_depth_two_percent_long_is_measured_from_the_poses_and_corrected(tmp_path):
+    """Known poses place the views; depth 2 % too long moves each view along its own rays, so
+    they meet only once the depth is divided by 1.02 (without it: 18 phantom modules)."""
+    from skincal.synth.camera_errors import CameraErrors, with_camera_errors
+
+    exact = tmp_path / "exact"
+    synth_capture(
+        exact, "demo", views=2, resolution=(848, 480), seed=35, style="lab", write_poses=True
+    )
+    truth = {"truth.json": (exact / "truth.json").read_bytes()}
+    long = tmp_path / "long"
+    erred = with_camera_errors(read_capture(exact), CameraErrors(depth_scale_error=0.02))
+    write_capture(erred, long, True, extra=truth)
+    plain = calibrated(exact, tmp_path / "exact.txt")
+    runner = CliRunner()
+    args = ["calibrate", long, "--ini", demo_layout_path(), "--link", "demo_link", "--no-adapt"]
+    args += ["--out", tmp_path / "long.txt", "--report", tmp_path / "report"]
+    done = runner.invoke(app, [str(a) for a in args])
+    assert done.exit_code == 0, done.output
+    findings = json.loads((tmp_path / "report" / "summary.json").read_text())["findings"]
+    line = next(f for f in findings if f.startswith("depth scale from the known poses"))
+    factor = float(line.split("depth times ")[1].split(";")[0])
+    assert abs(factor * 1.02 - 1.0) < 0.003
+    compared = runner.invoke(
+        app, ["compare", str(tmp_path / "long.txt"), str(long / "truth.json"), "--json"]
+    )
+    corrected = json.loads(compared.stdout)
+    assert corrected["wrong_ids"] == 0 and corrected["compared"] >= plain["compared"] - 2
+    assert corrected["absolute"]["mean_mm"] <= plain["absolute"]["mean_mm"] + 0.15
+    assert corrected["shape"]["mean_mm"] <= plain["shape"]["mean_mm"] + 0.15

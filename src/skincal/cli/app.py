@@ -261,13 +261,36 @@ def synth_capture_command(
     wide_look: bool = typer.Option(
         False, "--wide-look", help="draw the look widely (any hue, stains, camera quirks)"
     ),
+    depth_scale_error: float = typer.Option(
+        0.0, "--depth-scale-error", help="depth written (1 + E) times too long"
+    ),
+    depth_shift: str = typer.Option(
+        "0,0", "--depth-shift", help="DU,DV: depth misaligned against colour, pixels"
+    ),
+    focal_error: float = typer.Option(
+        0.0, "--focal-error", help="intrinsic.json's focal lengths (1 + E) times the true ones"
+    ),
+    lens: Optional[str] = typer.Option(
+        None, "--lens", help="K1,K2,P1,P2,K3: frames through a distorting lens (brown_conrady)"
+    ),
+    undeclared_lens: bool = typer.Option(
+        False, "--undeclared-lens", help="leave --lens's coefficients out of intrinsic.json"
+    ),
     out: Path = typer.Option(..., "--out", help="capture folder to write"),
 ) -> None:
     """Render a twin capture (capture folder + truth.json)."""
     from skincal.pipeline.progress import bars
     from skincal.pipeline.synth_jobs import Variant, parse_resolution, synth_capture
+    from skincal.synth.camera_errors import CameraErrors, parse_numbers
 
     try:
+        errors = CameraErrors(
+            depth_scale_error,
+            tuple(parse_numbers(depth_shift, 2, "--depth-shift")),
+            focal_error,
+            None if lens is None else tuple(parse_numbers(lens, 5, "--lens")),
+            not undeclared_lens,
+        )
         with bars() as progress:
             truth = synth_capture(
                 out,
@@ -289,6 +312,7 @@ def synth_capture_command(
                 progress,
                 skin_look,
                 wide_look,
+                errors,
             )
     except SkincalError as exc:
         _fail(exc)

@@ -74,6 +74,16 @@ def fit_rigid(
     return _kabsch(source, target, weights, allow_reflection=False)
 
 
+def fit_scale(source: np.ndarray, target: np.ndarray) -> float:
+    """The scale of the best similarity (rotation, translation, scale; Umeyama 1991) mapping
+    ``source`` (N, 3) onto ``target`` (N, 3): how many times larger ``target`` is."""
+    source = np.asarray(source, dtype=float)
+    target = np.asarray(target, dtype=float)
+    rotation = fit_rigid(source, target).rotation
+    spread = source - source.mean(axis=0)
+    return float(np.sum((target - target.mean(axis=0)) * (spread @ rotation.T)) / np.sum(spread**2))
+
+
 def fit_rigid_2d(
     source: np.ndarray,
     target: np.ndarray,

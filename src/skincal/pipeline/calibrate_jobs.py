@@ -13,10 +13,11 @@ from pathlib import Path
 import numpy as np
 
 from skincal.anchor.result import AnchorResult
-from skincal.capture.types import Capture
+from skincal.capture.types import Capture, Frame
 from skincal.errors import CaptureError, RegistrationError, SkincalError
 from skincal.identify.identify import Identification, layout_geometry
 from skincal.model.layout import SkinLayout
+from skincal.model.metric_scale import MetricScale, estimate_metric_scale
 from skincal.model.skin_model import SkinModel
 from skincal.recon.fuse import FusedTaxels
 from skincal.recon.register import ViewRegistration
@@ -44,6 +45,7 @@ class Calibration:
     link: str
     timings: dict[str, float] = field(default_factory=dict)
     findings: list[str] = field(default_factory=list)
+    metric_scale: MetricScale | None = None  # the capture's depth scale, from the pads' pitch
 
     @property
     def n_taxels(self) -> int:
@@ -92,6 +94,35 @@ def _module_proposals(lifted, geometry):
         return pose_proposals(of(i), a.points, a.kind, of(j), b.points, b.kind)
 
     return propose
+
+
+# known poses: a depth scale off by more than this is corrected before the views are placed
+# (the views' agreement measures it to about 0.15 %; below, exact captures stay untouched)
+POSE_SCALE_CORRECTED_ABOVE = 0.003
+
+
+def _depth_agreeing_with_poses(capture: Capture, detections, lifted):
+    """``(capture, lifted, findings)``: with known poses, the depth rescaled (and the
+    detections lifted again) when the views' taxels meet best at another depth scale
+    (``recon.depth_scale``); as given otherwise."""
+    from skincal.recon.depth_scale import depth_scale_from_poses
+    from skincal.recon.lift import lift_detections
+
+    taxels = [t.points[t.kind == "taxel"] for t in lifted]
+    scale = depth_scale_from_poses(taxels, [f.T_link_cam for f in capture.frames])
+    if scale is None or abs(scale - 1.0) <= POSE_SCALE_CORRECTED_ABOVE:
+        return capture, lifted, []
+    frames = [Frame(f.color, f.depth * scale, f.name, f.T_link_cam) for f in capture.frames]
+    capture = Capture(capture.intrinsics, frames, capture.source)
+    lifted = [
+        lift_detections(found.uv, frame.depth, capture.intrinsics, found.kind, found.score, i)
+        for i, (found, frame) in enumerate(zip(detections, frames, strict=True))
+    ]
+    line = (
+        f"depth scale from the known poses: the views meet with the depth times {scale:.4f}; "
+        "corrected"
+    )
+    return capture, lifted, [line]
 
 
 def _register(capture: Capture, lifted, reference: int, use_poses: bool, geometry):
@@ -198,12 +229,17 @@ def calibrate(
             if poses_known
             else "mesh"
         )
+    pose_findings = []
+    if anchor == "poses":
+        capture, lifted, pose_findings = _depth_agreeing_with_poses(capture, detections, lifted)
     start = time.perf_counter()
     report(progress, "register views", 0, 1)
     clouds, registrations = _register(
         capture, lifted, reference, anchor == "poses", layout_geometry(layout)
     )
-    findings = [f"view {r.view} left out: {r.reason}" for r in registrations if not r]
+    findings = pose_findings + [
+        f"view {r.view} left out: {r.reason}" for r in registrations if not r
+    ]
     observations = LiftedTaxels.concatenate(
         [t.transformed(r.T_ref_cam) for t, r in zip(lifted, registrations, strict=True) if r]
     )
@@ -344,6 +380,31 @@ def load_prior(prior: str, layout: SkinLayout, robot, link: str) -> SkinModel:
     return model_from_positions(positions, layout, mesh)
 
 
+# the pads' pitch tells the scale to +-0.5-1 % on curved or noisy skin (a module bent on a
+# shell is shorter chord-wise than its pattern): reported, and warned about beyond this
+SCALE_WARN = 0.02
+
+
+def _depth_scale_reported(calibration, layout) -> None:
+    """The capture's depth scale as the pads' pitch measures it (``model.metric_scale``) into
+    the calibration and its findings, with a warning when it is far from 1."""
+    estimate = estimate_metric_scale(calibration.model, layout)
+    calibration.metric_scale = estimate
+    if estimate is None:
+        calibration.findings.append("depth scale: too few modules measured to check it")
+        return
+    off = abs(estimate.scale - 1.0)
+    warn = off > SCALE_WARN + 3.0 * estimate.std_error
+    calibration.findings.append(
+        estimate.describe()
+        + (
+            f": {100 * off:.1f} % off; check depth_scale in intrinsic.json"
+            if warn
+            else " (curved modules read up to about 1 % small)"
+        )
+    )
+
+
 def _relabelled(calibration, capture, pattern, weights, forced, calibrate_with) -> Calibration:
     """The better of ``calibration`` and a second one from the network fine-tuned on its own
     labels (``pipeline.relabel``); run when ``forced`` or when the first pass needs it. What
@@ -364,7 +425,7 @@ def _relabelled(calibration, capture, pattern, weights, forced, calibrate_with) 
     try:
         detector = relabelled_detections(capture, labels, calibration.detections, pattern, weights)
         adapting = time.perf_counter() - start
-        second = calibrate_with(detector)
+        second = calibrate_with(detector, capture)
     except SkincalError as exc:
         calibration.findings.append(f"relabelled pass ({why}) gave nothing: {exc}")
         return calibration
@@ -504,7 +565,7 @@ def calibrate_job(
     if adapt:
         detector = adapted_frame_detections(detector, capture, pattern, weights, progress)
 
-    def calibrate_with(detector):
+    def calibrate_with(detector, capture):
         return calibrate(
             capture,
             layout,
@@ -520,9 +581,10 @@ def calibrate_job(
             progress,
         )
 
-    calibration = calibrate_with(detector)
+    calibration = calibrate_with(detector, capture)
     if adapt is not False:
         calibration = _relabelled(calibration, capture, pattern, weights, adapt, calibrate_with)
+    _depth_scale_reported(calibration, layout)
     protect = tuple(p for p in (ini, Path(prior) if prior and prior != "urdf" else None, urdf) if p)
     from skincal.fileio import atomic_write_text, published_together
     from skincal.pipeline.relabel import views_json, views_path

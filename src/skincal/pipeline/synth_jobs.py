@@ -44,10 +44,12 @@ def synth_capture(
     progress=None,
     skin_look: str = "twin",
     wide_look: bool = False,
+    camera_errors=None,
 ) -> dict:
     """Render a capture folder (design.md) plus ``truth.json`` into ``out``; returns truth.
     ``skin_look``: the skin's own look (``synth.skin_looks``), drawn widely with
-    ``wide_look``."""
+    ``wide_look``. ``camera_errors``: a ``synth.camera_errors.CameraErrors`` the folder is
+    written with (the truth stays the scene's)."""
     from skincal.model.urdf import RobotDescription
 
     if model_source not in (None, "urdf"):
@@ -69,6 +71,11 @@ def synth_capture(
         skin_look=skin_look,
         wide_look=wide_look,
     )
+    if camera_errors is not None:
+        from skincal.synth.camera_errors import with_camera_errors
+
+        capture = with_camera_errors(capture, camera_errors)
+        truth["camera_errors"] = camera_errors.to_json()
     jpeg = truth["look"]["jpeg_quality"]
     extra = {"truth.json": json.dumps(truth, indent=1).encode()}
     if truth["markers"]:

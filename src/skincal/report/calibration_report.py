@@ -249,6 +249,13 @@ def calibration_summary(calibration, distance: np.ndarray | None = None) -> dict
         "timings_s": calibration.timings,
         "findings": calibration.findings,
     }
+    scale = calibration.metric_scale
+    if scale is not None:
+        summary["depth_scale"] = {
+            "measured": scale.scale,
+            "std_error": scale.std_error,
+            "modules": scale.n_modules,
+        }
     if distance is not None and np.isfinite(distance[taxels]).any():
         d = distance[taxels][np.isfinite(distance[taxels])] * 1e3
         summary["to_prior_mm"] = {
