@@ -58,6 +58,9 @@ def run_condition(scene: Path, errors: CameraErrors, work: Path, ini: Path) -> d
         "absolute_mean_mm": summary["absolute"]["mean_mm"],
         "shape_mean_mm": summary["shape"]["mean_mm"],
         "measured": int((calibration.model.sources == "measured").sum()),
+        # the depth scale the pads' pitch reads (model.metric_scale); true: 1 + the error
+        "pitch_scale": calibration.metric_scale.scale,
+        "pitch_scale_se": calibration.metric_scale.std_error,
         "seconds": round(seconds, 1),
     }
 
@@ -90,8 +93,11 @@ def main() -> None:
                 rows[name].append({"seed": seed, **run_condition(scene, errors, work, ini)})
                 r = rows[name][-1]
                 print(f"{seed} {name}: {r}", flush=True)
-    print("| camera | coverage % | wrong ids | absolute mean mm | shape mean mm | s |")
-    print("|---|---|---|---|---|---|")
+    print(
+        "| camera | coverage % | wrong ids | absolute mean mm | shape mean mm "
+        "| depth scale read from the pads' pitch | s |"
+    )
+    print("|---|---|---|---|---|---|---|")
     table = {}
     for name, runs in rows.items():
         mean = {key: float(np.mean([r[key] for r in runs])) for key in runs[0] if key != "seed"}
@@ -104,7 +110,9 @@ def main() -> None:
         print(
             f"| {name} | {100 * mean['coverage']:.1f} | {sum(r['wrong_ids'] for r in runs)} | "
             f"{mean['absolute_mean_mm']:.2f} ({a[0]:.2f}-{a[1]:.2f}) | "
-            f"{mean['shape_mean_mm']:.2f} ({s[0]:.2f}-{s[1]:.2f}) | {mean['seconds']:.0f} |"
+            f"{mean['shape_mean_mm']:.2f} ({s[0]:.2f}-{s[1]:.2f}) | "
+            f"{' '.join(format(r['pitch_scale'], '.4f') for r in runs)} | "
+            f"{mean['seconds']:.0f} |"
         )
     if args.out:
         args.out.write_text(

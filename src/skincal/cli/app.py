@@ -280,16 +280,16 @@ def synth_capture_command(
 ) -> None:
     """Render a twin capture (capture folder + truth.json)."""
     from skincal.pipeline.progress import bars
-    from skincal.pipeline.synth_jobs import Variant, parse_resolution, synth_capture
-    from skincal.synth.camera_errors import CameraErrors, parse_numbers
+    from skincal.pipeline.synth_jobs import (
+        Variant,
+        camera_errors_of,
+        parse_resolution,
+        synth_capture,
+    )
 
     try:
-        errors = CameraErrors(
-            depth_scale_error,
-            tuple(parse_numbers(depth_shift, 2, "--depth-shift")),
-            focal_error,
-            None if lens is None else tuple(parse_numbers(lens, 5, "--lens")),
-            not undeclared_lens,
+        errors = camera_errors_of(
+            depth_scale_error, depth_shift, focal_error, lens, undeclared_lens
         )
         with bars() as progress:
             truth = synth_capture(

@@ -6,6 +6,11 @@ camera, and the registered views agree on it: the fused skin is the true skin sc
 ``1 + e`` (in the reference camera's frame). Each module's measured pads are fitted to its
 pattern by a similarity; the scale of that fit, over the modules, estimates ``1 + e``. A
 focal length error scales the image plane only, and shows up here too, in part.
+
+The estimate assumes flat modules: a module bent over a shell is shorter chord-wise than its
+pattern, so skin on small radii reads small (the demo part's cylinder: about 1 %); on the
+twin's lower legs it reads 1.0017 +- 0.0012 for an exact depth and 1.0106 +- 0.0012 for one
+1 % long. It is reported, not applied.
 """
 
 from __future__ import annotations

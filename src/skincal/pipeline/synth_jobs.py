@@ -24,6 +24,26 @@ def _mask_png(mask: np.ndarray) -> bytes:
     return data.tobytes()
 
 
+def camera_errors_of(
+    depth_scale_error: float,
+    depth_shift: str,
+    focal_error: float,
+    lens: str | None,
+    undeclared_lens: bool,
+):
+    """The ``synth.camera_errors.CameraErrors`` of ``synth capture``'s options (``DU,DV`` and
+    ``K1,K2,P1,P2,K3`` as text)."""
+    from skincal.synth.camera_errors import CameraErrors, parse_numbers
+
+    return CameraErrors(
+        depth_scale_error,
+        tuple(parse_numbers(depth_shift, 2, "--depth-shift")),
+        focal_error,
+        None if lens is None else tuple(parse_numbers(lens, 5, "--lens")),
+        not undeclared_lens,
+    )
+
+
 def synth_capture(
     out: Path,
     part: str = "demo",
