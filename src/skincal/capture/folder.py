@@ -45,13 +45,19 @@ PLAUSIBLE_DEPTH_M = (0.02, 20.0)
 MAX_IMAGE_SIDE = 20_000
 
 
-def read_intrinsics(path: Path) -> CameraIntrinsics:
+def read_intrinsics(path: Path) -> tuple[CameraIntrinsics, LensDistortion | None]:
     """``intrinsic.json``: width and height positive integers, a column-major 3x3 pinhole
     matrix of finite numbers (focal lengths > 0, principal point inside the image, no skew),
-    and a plausible ``depth_scale``; raises ``CaptureError`` naming the file and key."""
+    a plausible ``depth_scale``, and the optional lens distortion (``distortion_of``); raises
+    ``CaptureError`` naming the file and key."""
     if not path.is_file():
         raise CaptureError("missing intrinsic.json", path=path)
     data = check_object(load_json(path, error=CaptureError), path=path, field="intrinsic.json")
+    return pinhole_of(data, path), distortion_of(data, path)
+
+
+def pinhole_of(data: dict, path: Path) -> CameraIntrinsics:
+    """The pinhole camera of ``intrinsic.json``'s document ``data``."""
     size = {
         key: check_number(
             require(data, key, path=path, error=CaptureError),
@@ -96,10 +102,9 @@ def read_intrinsics(path: Path) -> CameraIntrinsics:
     return CameraIntrinsics(size["width"], size["height"], fx, fy, cx, cy, scale)
 
 
-def read_distortion(path: Path) -> LensDistortion | None:
+def distortion_of(data: dict, path: Path) -> LensDistortion | None:
     """``intrinsic.json``'s optional ``"distortion": {"model": ..., "coeffs": [...]}`` (the
     camera SDK's names, ``capture.distortion``); None when absent."""
-    data = check_object(load_json(path, error=CaptureError), path=path, field="intrinsic.json")
     if "distortion" not in data:
         return None
     entry = check_object(data["distortion"], path=path, field="distortion", error=CaptureError)
@@ -192,8 +197,7 @@ def read_capture(path: str | Path, undistort: bool = True) -> Capture:
     root = Path(path)
     if not root.is_dir():
         raise CaptureError("capture folder not found", path=root)
-    intrinsics = read_intrinsics(root / "intrinsic.json")
-    distortion = read_distortion(root / "intrinsic.json")
+    intrinsics, distortion = read_intrinsics(root / "intrinsic.json")
     colors = _image_files(root / "color", COLOR_SUFFIXES)
     depths = _image_files(root / "depth", (".png",))
     if not colors:

@@ -101,7 +101,7 @@ def _module_proposals(lifted, geometry):
 POSE_SCALE_CORRECTED_ABOVE = 0.003
 
 
-def _depth_agreeing_with_poses(capture: Capture, detections, lifted):
+def _depth_agreeing_with_poses(capture: Capture, detections, lifted, pitch_m: float):
     """``(capture, lifted, findings)``: with known poses, the depth rescaled (and the
     detections lifted again) when the views' taxels meet best at another depth scale
     (``recon.depth_scale``); as given otherwise."""
@@ -109,7 +109,7 @@ def _depth_agreeing_with_poses(capture: Capture, detections, lifted):
     from skincal.recon.lift import lift_detections
 
     taxels = [t.points[t.kind == "taxel"] for t in lifted]
-    scale = depth_scale_from_poses(taxels, [f.T_link_cam for f in capture.frames])
+    scale = depth_scale_from_poses(taxels, [f.T_link_cam for f in capture.frames], pitch_m)
     if scale is None or abs(scale - 1.0) <= POSE_SCALE_CORRECTED_ABOVE:
         return capture, lifted, []
     frames = [Frame(f.color, f.depth * scale, f.name, f.T_link_cam) for f in capture.frames]
@@ -231,7 +231,9 @@ def calibrate(
         )
     pose_findings = []
     if anchor == "poses":
-        capture, lifted, pose_findings = _depth_agreeing_with_poses(capture, detections, lifted)
+        capture, lifted, pose_findings = _depth_agreeing_with_poses(
+            capture, detections, lifted, layout_geometry(layout).pitch_m
+        )
     start = time.perf_counter()
     report(progress, "register views", 0, 1)
     clouds, registrations = _register(

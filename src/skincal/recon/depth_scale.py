@@ -11,15 +11,17 @@ from __future__ import annotations
 import numpy as np
 
 SCALES = np.linspace(0.95, 1.05, 201)  # candidate scales, 0.05 % apart
-MATCH_M = 2.5e-3  # beyond half a pad pitch a taxel has no counterpart: the cost saturates
 
 
 def depth_scale_from_poses(
-    points_cam: list[np.ndarray], T_link_cam: list[np.ndarray]
+    points_cam: list[np.ndarray], T_link_cam: list[np.ndarray], pitch_m: float
 ) -> float | None:
     """The factor (near 1) by which every view's depth must be multiplied for the taxels of
     the views, ``points_cam`` (N_i, 3) metres each placed by its ``T_link_cam`` (4, 4), to
-    coincide; None with fewer than two views of 10 taxels each."""
+    coincide; None with fewer than two views of 10 taxels each. ``pitch_m``: the pads' pitch;
+    a taxel further than half of it from any of another view's has no counterpart there, and
+    costs no more than that."""
+    match_m = pitch_m / 2
     from scipy.spatial import cKDTree
 
     views = [(p, T) for p, T in zip(points_cam, T_link_cam, strict=True) if len(p) >= 10]
@@ -32,7 +34,7 @@ def depth_scale_from_poses(
         for i in range(len(placed)):
             for j in range(i + 1, len(placed)):
                 d, _ = cKDTree(placed[j]).query(placed[i])
-                near = np.minimum(d, MATCH_M)
+                near = np.minimum(d, match_m)
                 total += float(np.sum(near * near))
         return total
 
