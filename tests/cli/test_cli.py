@@ -2,12 +2,13 @@
 
 import json
 
+import cv2
 import numpy as np
 import pytest
 from typer.testing import CliRunner
 
 from skincal.cli.app import app
-from skincal.model.demo import demo_layout_path
+from skincal.model.demo import demo_layout, demo_layout_path
 from skincal.model.positions import read_positions
 
 runner = CliRunner()
@@ -131,7 +132,13 @@ def test_model_show_and_plot(tmp_path):
     assert result.exit_code == 0 and "12 modules" in result.stdout
     for name in ("layout.png", "layout.html"):
         result = run("model", "plot", "--ini", demo_layout_path(), "--out", tmp_path / name)
-        assert result.exit_code == 0 and (tmp_path / name).stat().st_size > 10_000
+        assert result.exit_code == 0, result.output
+    image = cv2.imread(str(tmp_path / "layout.png"))
+    assert image is not None and min(image.shape[:2]) >= 300
+    page = (tmp_path / "layout.html").read_text()
+    layout = demo_layout()
+    labels = [f"taxel {m * 12 + 3} (module {m}, pad 3)" for m in layout.module_ids]
+    assert "plotly" in page and all(label in page for label in labels)
 
 
 def test_model_export_from_positions_and_refusal_to_overwrite_input(icub_data, tmp_path):

@@ -1,9 +1,11 @@
 """Calibrate end to end on twin captures, checked against the twin's truth, and the messages
 for the usual mistakes."""
 
+import csv
 import json
 import shutil
 
+import cv2
 import numpy as np
 import pytest
 from typer.testing import CliRunner
@@ -86,15 +88,22 @@ def test_demo_part_calibrated_with_known_poses_matches_the_truth(demo_capture, t
     assert np.allclose(np.linalg.norm(positions.normals[used], axis=1), 1.0, atol=1e-5)
     error = errors_against_truth(positions, demo_capture)
     assert np.mean(error) < 1.0e-3 and np.max(error) < 3.0e-3
-    assert (out.with_name("demo.taxels.csv")).exists()
-    for name in (
-        "summary.json",
-        "modules.csv",
-        "taxels_3d.html",
-        "taxels_3d.png",
-        "views/000000.png",
-    ):
-        assert (report / name).exists(), name
+    # the sidecar holds the positions file's taxels, row for row (they are published together)
+    sidecar = list(csv.DictReader(out.with_name("demo.taxels.csv").open()))
+    ids = np.array([int(r["taxel_id"]) for r in sidecar])
+    xyz = np.array([[float(r[k]) for k in "xyz"] for r in sidecar])
+    assert set(ids) == set(used) and np.allclose(xyz, positions.positions[ids], atol=2e-6)
+    # the report tells the same calibration: counts, modules, every taxel in the 3D view
+    summary = json.loads((report / "summary.json").read_text())
+    assert summary["taxels"] == len(sidecar) and summary["link"] == "demo_link"
+    modules = list(csv.DictReader((report / "modules.csv").open()))
+    assert len(modules) == summary["modules_identified"]
+    assert {int(r["module"]) for r in modules} == {int(r["module_id"]) for r in sidecar}
+    page = (report / "taxels_3d.html").read_text()
+    assert all(f"taxel {t} (module {t // 12})" in page for t in ids)
+    for name in ("taxels_3d.png", "views/000000.png"):
+        image = cv2.imread(str(report / name))
+        assert image is not None and min(image.shape[:2]) >= 200, name
     # compare against the truth, from the command line, with a threshold
     compared = run(
         "compare",

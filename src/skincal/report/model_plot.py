@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from skincal.fileio import atomic_write_text
+from skincal.fileio import atomic_write_bytes, atomic_write_text
 from skincal.model.layout import SkinLayout
 from skincal.model.module_geometry import placed_offsets
 from skincal.model.skin_model import SkinModel
@@ -114,13 +114,13 @@ def plot_model_png(model: SkinModel, layout: SkinLayout, out: Path) -> Path:
         ax3 = fig.add_subplot(1, 2, 2, projection="3d")
         draw_model_3d(ax3, model)
         ax3.set_title(f"3D model in {model.frame}")
+    import io
+
     fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp.png")
-    fig.savefig(tmp)
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format=out.suffix.lstrip(".") or "png")
     plt.close(fig)
-    tmp.replace(out)
-    return out
+    return atomic_write_bytes(out, buffer.getvalue())
 
 
 def plot_model_html(model: SkinModel, out: Path) -> Path:
