@@ -25,7 +25,8 @@ import torch
 from skincal.detect.baseline import log_blobs
 from skincal.detect.dense import sliding_window
 from skincal.detect.detector import TaxelDetector
-from skincal.pipeline.detect_jobs import HELD_OUT_PARTS, evaluate_frame, match
+from skincal.evaluate.detection import evaluate_frame, match
+from skincal.pipeline.detect_jobs import HELD_OUT_PARTS
 from skincal.synth.parts import load_part
 from skincal.synth.twin import Variant, render_capture
 

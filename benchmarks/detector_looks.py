@@ -23,9 +23,9 @@ import numpy as np
 
 from skincal.detect.adapt import AdaptFrame, adapt_network, adapted_detector, detect_adapted
 from skincal.detect.detector import TaxelDetector
+from skincal.evaluate.detection import evaluate_frame
 from skincal.pipeline.detect_jobs import (
     HELD_OUT_PARTS,
-    evaluate_frame,
     pad_pattern_of,
     pattern_detections,
 )

@@ -53,7 +53,7 @@ def render(folder: Path, seed: int, look: str) -> None:
 def scores(weights: Path | None, folders: list[Path]) -> dict:
     from skincal.capture.folder import read_capture
     from skincal.detect.detector import TaxelDetector
-    from skincal.pipeline.detect_jobs import evaluate_frame
+    from skincal.evaluate.detection import evaluate_frame
 
     detector = TaxelDetector.load(weights)
     totals = np.zeros(4)

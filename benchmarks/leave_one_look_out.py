@@ -35,8 +35,8 @@ from detector_looks import held_out_frame
 from skincal.detect.adapt import AdaptFrame, adapt_network, adapted_detector, detect_adapted
 from skincal.detect.detector import TaxelDetector
 from skincal.detect.training import TrainConfig
+from skincal.evaluate.detection import evaluate_frame
 from skincal.pipeline.detect_jobs import (
-    evaluate_frame,
     make_twin_cutouts,
     pad_pattern_of,
     pattern_detections,

@@ -17,7 +17,7 @@ from skincal.detect.labelling import apply_clicks
 from skincal.detect.networks import VERIFIER_OUTPUTS
 from skincal.detect.training import TrainConfig, save_weights, train
 from skincal.errors import SkincalError
-from skincal.pipeline.detect_jobs import evaluate_frame
+from skincal.evaluate.detection import evaluate_frame
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from skincal.detect.glare import PAD_RADIUS_PITCHES, clipped_pads, roundness
-from skincal.pipeline.detect_jobs import match
+from skincal.evaluate.detection import match
 
 PITCH = 16.0
 SUBSTRATE = (215, 205, 190)  # soldermask washed pale by a highlight, not yet clipped

@@ -7,7 +7,7 @@ from test_glare import PITCH, draw
 
 from skincal.detect import lattice as lattice_module
 from skincal.detect.lattice import lattice_predictions, washed_out_taxels
-from skincal.pipeline.detect_jobs import match
+from skincal.evaluate.detection import match
 
 WHITE = {"substrate": (252, 252, 252), "disc": (252, 252, 252)}  # clipped: no pad shows
 SHAPE = (170, 200)

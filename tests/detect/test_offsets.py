@@ -75,6 +75,7 @@ def test_a_verifier_learns_where_the_pad_is():
 def test_verifier_cutouts_carry_offsets_and_shifted_copies(monkeypatch):
     import skincal.pipeline.detect_jobs as jobs
     from skincal.capture.types import Frame
+    from skincal.evaluate.detection import MATCH_PX
 
     color = np.random.default_rng(0).integers(0, 255, (200, 300, 3), dtype=np.uint8)
     seen = {
@@ -110,7 +111,7 @@ def test_verifier_cutouts_carry_offsets_and_shifted_copies(monkeypatch):
     for label, distance in zip(shifted.taxel[3:], np.linalg.norm(copies, axis=1), strict=True):
         if distance < jobs.MATCH_SHIFTED_PX:
             assert label == 1.0
-        elif distance > jobs.MATCH_PX + 1:
+        elif distance > MATCH_PX + 1:
             assert label == 0.0
         else:
             assert np.isnan(label)

@@ -11,8 +11,8 @@ from typer.testing import CliRunner
 from skincal.capture.folder import read_capture
 from skincal.cli.app import app
 from skincal.detect.detector import Detections, TaxelDetector
+from skincal.evaluate.detection import evaluate_frame
 from skincal.model.demo import demo_layout_path
-from skincal.pipeline.detect_jobs import evaluate_frame
 from skincal.pipeline.relabel import calibration_labels, missed_share, views_path
 from skincal.pipeline.synth_jobs import synth_capture
 

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from skincal.errors import SkincalError
-from skincal.pipeline.detect_jobs import evaluate_frame, pad_pattern_of, pattern_detections
+from skincal.evaluate.detection import evaluate_frame
+from skincal.pipeline.detect_jobs import pad_pattern_of, pattern_detections
 from skincal.synth.parts import load_part
 from skincal.synth.skin_looks import SKIN_LOOKS, draw_skin_look, look_rng
 from skincal.synth.twin import Variant, render_capture

@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from skincal.errors import SkincalError
+from skincal.evaluate.detection import MATCH_PX, evaluate_frame, match
 from skincal.fileio import atomic_write_bytes, atomic_write_text
 
 if TYPE_CHECKING:
@@ -32,7 +33,6 @@ HELD_OUT_PARTS = ("left_leg_lower", "right_leg_upper", "left_forearm", "right_fo
 # the skin looks (``synth.skin_looks``) training scenes take in turn, each drawn widely; the
 # shipped weights saw the twin's own only
 TWIN_LOOK = ("twin",)
-MATCH_PX = 3.0
 HARD_REPEAT = 3
 # the dense pass's peak threshold for the candidates a verifier is trained on, and that the
 # choice of the dense pass's seed counts: low, so that the verifier sees nearly every taxel
@@ -85,42 +85,6 @@ def make_twin_cutouts(
         skin_looks=list(skin_looks),
         wide_looks=wide_looks,
     )
-
-
-def match(detected_uv: np.ndarray, truth_uv: np.ndarray, radius: float = MATCH_PX):
-    """One-to-one greedy matching by distance: (detection index, truth index, distance)."""
-    from scipy.spatial import cKDTree
-
-    if not len(detected_uv) or not len(truth_uv):
-        return np.zeros((0, 3))
-    pairs = []
-    tree = cKDTree(truth_uv)
-    for i, (d, j) in enumerate(
-        zip(*tree.query(detected_uv, k=3, distance_upper_bound=radius), strict=True)
-    ):
-        for dist, idx in zip(np.atleast_1d(d), np.atleast_1d(j), strict=True):
-            if np.isfinite(dist):
-                pairs.append((i, idx, dist))
-    pairs.sort(key=lambda p: p[2])
-    used_d, used_t, out = set(), set(), []
-    for i, j, dist in pairs:
-        if i not in used_d and j not in used_t:
-            used_d.add(i)
-            used_t.add(j)
-            out.append((i, j, dist))
-    return np.array(out).reshape(-1, 3)
-
-
-def evaluate_frame(uv: np.ndarray, seen: dict, max_incidence_deg: float = 60.0):
-    """Detections ``uv`` (N, 2) against one truth frame: (matched good, good, matched any,
-    detections, centre errors). Recall counts visible taxels up to ``max_incidence_deg``;
-    precision counts a detection right when it matches any visible taxel."""
-    good = np.array(
-        [[v["u"], v["v"]] for v in seen["visible"] if v["incidence_deg"] <= max_incidence_deg]
-    ).reshape(-1, 2)
-    everything = np.array([[v["u"], v["v"]] for v in seen["visible"]]).reshape(-1, 2)
-    pairs = match(uv, good)
-    return len(pairs), len(good), len(match(uv, everything)), len(uv), list(pairs[:, 2])
 
 
 def _training_frames(seed: int, scenes: int, parts=TRAINING_PARTS, skin_looks=TWIN_LOOK):
