@@ -28,6 +28,8 @@ synth_app = typer.Typer(
     no_args_is_help=True, help="The digital twin: rendered captures with truth."
 )
 app.add_typer(synth_app, name="synth")
+robot_app = typer.Typer(no_args_is_help=True, help="Every skin part of a robot at once.")
+app.add_typer(robot_app, name="robot")
 
 console = Console()
 err_console = Console(stderr=True)
@@ -228,6 +230,75 @@ def lint_command(
             f"{counts['error']} error(s), {counts['warning']} warning(s), {counts['info']} info"
         )
     if strict and report.errors:
+        raise typer.Exit(1)
+
+
+@robot_app.command("lint")
+def robot_lint_command(
+    robot: Optional[str] = RobotOpt,
+    urdf: Optional[Path] = UrdfOpt,
+    files: Optional[Path] = typer.Option(
+        None, "--files", help="the robot's skinGui conf folder (default: the iCub reference files)"
+    ),
+    manager: str = typer.Option(
+        "skinManAll.ini", "--manager", help="the skinManager configuration listing the parts"
+    ),
+    as_json: bool = typer.Option(False, "--json", help="one JSON document on stdout"),
+    strict: bool = typer.Option(False, "--strict", help="exit 1 when any error is found"),
+    no_mesh: bool = typer.Option(False, "--no-mesh", help="do not load the links' meshes"),
+) -> None:
+    """Lint every part the skinManager configuration lists: positions file, layout, URDF
+    frames; one table for the robot."""
+    from skincal.pipeline.robot_jobs import default_files, robot_lint_job
+
+    try:
+        parts, overall = robot_lint_job(
+            files or default_files(), robot, urdf, manager, use_mesh=not no_mesh
+        )
+    except SkincalError as exc:
+        _fail(exc)
+    if as_json:
+        document = {
+            "findings": [f.to_json() for f in overall.findings],
+            "parts": [
+                {
+                    "part": p.part,
+                    "positions": str(p.positions),
+                    "layout": None if p.layout is None else str(p.layout),
+                    "link": p.link,
+                    "error": p.error,
+                    "findings": [] if p.report is None else p.report.to_json()["findings"],
+                    "seconds": round(p.seconds, 2),
+                }
+                for p in parts
+            ],
+        }
+        sys.stdout.write(json.dumps(document, indent=2) + "\n")
+    else:
+        table = Table(title=f"{len(parts)} parts")
+        for column in ("part", "layout", "link", "errors", "warnings", "info", "s"):
+            table.add_column(column, overflow="fold")
+        for p in parts:
+            counts = {
+                s: sum(f.severity.value == s for f in (p.report.findings if p.report else []))
+                for s in ("error", "warning", "info")
+            }
+            table.add_row(
+                p.part,
+                p.layout.name if p.layout else "-",
+                p.link or "-",
+                f"[red]{p.error}[/]" if p.error else str(counts["error"]),
+                str(counts["warning"]),
+                str(counts["info"]),
+                f"{p.seconds:.1f}",
+            )
+        console.print(table)
+        _print_findings(list(overall.findings), str(files or default_files()))
+        for p in parts:
+            if p.report is not None and p.report.findings:
+                _print_findings(p.report.findings, p.part)
+    failed = any(p.error for p in parts) or bool(overall.errors)
+    if strict and (failed or any(p.report.errors for p in parts if p.report)):
         raise typer.Exit(1)
 
 
