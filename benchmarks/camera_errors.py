@@ -8,8 +8,8 @@ The right lower leg, remounted (1.5 mm, 2 degrees rms per module), 3 views of 12
 ``lab`` style, calibrated with ``--prior urdf`` and the shipped detector, then compared with the
 twin's truth over the taxels seen at incidence <= 60 degrees (``compare --ids-from``).
 Errors (``synth.camera_errors``): depth scale +-1 %, depth shifted 2 px against colour, focal
-length +1 %, a lens (brown_conrady k1 -0.12, k2 0.05: 14 px at the corners) with its
-coefficients in intrinsic.json, and the same lens left undeclared.
+length +1 %, a smooth depth warp of up to 1 mm, a lens (brown_conrady k1 -0.12, k2 0.05: 14 px
+at the corners) with its coefficients in intrinsic.json, and the same lens left undeclared.
 """
 
 from __future__ import annotations
@@ -36,6 +36,7 @@ CONDITIONS = {
     "depth scale -1 %": CameraErrors(depth_scale_error=-0.01),
     "depth 2 px off colour": CameraErrors(depth_shift_px=(2.0, 0.0)),
     "focal length +1 %": CameraErrors(focal_error=0.01),
+    "depth warp, 1 mm": CameraErrors(depth_warp_mm=1.0),
     "lens, declared": CameraErrors(lens=LENS),
     "lens, undeclared": CameraErrors(lens=LENS, declare_lens=False),
 }

@@ -32,6 +32,9 @@ def test_each_error_does_what_it_says():
     through = with_camera_errors(exact, CameraErrors(lens=lens))
     assert through.distortion.model == "brown_conrady" and through.distortion.coeffs == lens
     assert with_camera_errors(exact, CameraErrors(lens=lens, declare_lens=False)).distortion is None
+    warped = with_camera_errors(exact, CameraErrors(depth_warp_mm=1.0)).frames[0].depth
+    change = (warped - frame.depth) * 1e3
+    assert abs(np.abs(change).max() - 1.0) < 1e-3 and np.abs(np.diff(change, axis=1)).max() < 0.2
 
 
 def test_out_of_range_errors_are_named():

@@ -347,6 +347,9 @@ def synth_capture_command(
     undeclared_lens: bool = typer.Option(
         False, "--undeclared-lens", help="leave --lens's coefficients out of intrinsic.json"
     ),
+    depth_warp_mm: float = typer.Option(
+        0.0, "--depth-warp-mm", help="a smooth depth error field up to this many mm"
+    ),
     out: Path = typer.Option(..., "--out", help="capture folder to write"),
 ) -> None:
     """Render a twin capture (capture folder + truth.json)."""
@@ -360,7 +363,7 @@ def synth_capture_command(
 
     try:
         errors = camera_errors_of(
-            depth_scale_error, depth_shift, focal_error, lens, undeclared_lens
+            depth_scale_error, depth_shift, focal_error, lens, undeclared_lens, depth_warp_mm, seed
         )
         with bars() as progress:
             truth = synth_capture(

@@ -30,6 +30,8 @@ def camera_errors_of(
     focal_error: float,
     lens: str | None,
     undeclared_lens: bool,
+    depth_warp_mm: float = 0.0,
+    seed: int = 0,
 ):
     """The ``synth.camera_errors.CameraErrors`` of ``synth capture``'s options (``DU,DV`` and
     ``K1,K2,P1,P2,K3`` as text)."""
@@ -41,6 +43,8 @@ def camera_errors_of(
         focal_error,
         None if lens is None else tuple(parse_numbers(lens, 5, "--lens")),
         not undeclared_lens,
+        depth_warp_mm,
+        seed,
     )
 
 

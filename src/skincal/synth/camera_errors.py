@@ -5,6 +5,8 @@ scene looks like, but the capture folder describes them imperfectly, as a real c
 - ``depth_shift_px``: depth misaligned against colour by ``(du, dv)`` pixels (an extrinsic
   error between the depth and colour cameras);
 - ``focal_error``: ``intrinsic.json``'s focal lengths ``(1 + e)`` times the true ones;
+- ``depth_warp_mm``: a smooth error field over the image (0.5-2 cycles across it), up to this
+  many millimetres, added to the depth (a stereo camera's low-frequency bias);
 - ``lens``: the frames as a distorting lens takes them (``brown_conrady`` coefficients), with
   the coefficients written beside them, so a reader that undistorts gets the scene back;
   ``declare_lens=False`` leaves them out, as a folder that forgot them would.
@@ -29,12 +31,15 @@ class CameraErrors:
     focal_error: float = 0.0
     lens: tuple[float, ...] | None = None  # brown_conrady k1 k2 p1 p2 k3
     declare_lens: bool = True
+    depth_warp_mm: float = 0.0
+    seed: int = 0  # draws the warp's field
 
     def __post_init__(self):
         for name, value, limit in (
             ("--depth-scale-error", self.depth_scale_error, 0.2),
             ("--focal-error", self.focal_error, 0.2),
             ("--depth-shift", max(abs(v) for v in self.depth_shift_px), 20.0),
+            ("--depth-warp-mm", self.depth_warp_mm, 10.0),
         ):
             if not np.isfinite(value) or abs(value) > limit:
                 raise SkincalError(f"must be within ±{limit:g}, got {value}", field=name)
@@ -48,6 +53,8 @@ class CameraErrors:
             "focal_error": self.focal_error,
             "lens": None if self.lens is None else list(self.lens),
             "declare_lens": self.declare_lens,
+            "depth_warp_mm": self.depth_warp_mm,
+            "seed": self.seed,
         }
 
 
@@ -61,14 +68,28 @@ def parse_numbers(text: str, n: int, option: str) -> list[float]:
     return [parse_number(p, path=None, field=option) for p in parts]
 
 
+def warp_field(intrinsics, amplitude_mm: float, rng: np.random.Generator) -> np.ndarray:
+    """(H, W) float32 millimetres: four random plane waves of 0.5-2 cycles across the image,
+    scaled so that the largest value is ``amplitude_mm``."""
+    v, u = np.mgrid[: intrinsics.height, : intrinsics.width] / max(intrinsics.width, 1)
+    field = np.zeros(u.shape)
+    for _ in range(4):
+        angle, cycles, phase = rng.uniform(0, np.pi), rng.uniform(0.5, 2.0), rng.uniform(0, 6.3)
+        field += np.cos(2 * np.pi * cycles * (np.cos(angle) * u + np.sin(angle) * v) + phase)
+    return (amplitude_mm * field / np.abs(field).max()).astype(np.float32)
+
+
 def with_camera_errors(capture: Capture, errors: CameraErrors) -> Capture:
     """``capture`` (pinhole, exact) as a camera with ``errors`` would record it."""
     import cv2
 
     K = capture.intrinsics
     frames = []
+    rng = np.random.default_rng(errors.seed)
     for frame in capture.frames:
         color, depth = frame.color, frame.depth * (1.0 + errors.depth_scale_error)
+        if errors.depth_warp_mm:
+            depth = np.where(depth > 0, depth + 1e-3 * warp_field(K, errors.depth_warp_mm, rng), 0)
         du, dv = errors.depth_shift_px
         if du or dv:
             shift = np.float32([[1, 0, du], [0, 1, dv]])
