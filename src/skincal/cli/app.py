@@ -321,6 +321,9 @@ def synth_capture_command(
     remount_deg: float = typer.Option(0.0, "--remount-deg", help="rms in-plane rotation"),
     missing: int = typer.Option(0, "--missing", help="modules taken off"),
     dead: int = typer.Option(0, "--dead", help="modules mounted but silent"),
+    skin_thickness_mm: float = typer.Option(
+        0.6, "--skin-thickness-mm", help="the skin's height above the shell (0: painted on it)"
+    ),
     masks: bool = typer.Option(False, "--masks", help="write masks/NNNNNN_taxels.png (id + 1)"),
     poses: bool = typer.Option(False, "--poses", help="write poses.json (known camera poses)"),
     markers: int = typer.Option(
@@ -379,7 +382,7 @@ def synth_capture_command(
                 parse_resolution(resolution),
                 seed,
                 style,
-                Variant(remount_mm, remount_deg, missing, dead),
+                Variant(remount_mm, remount_deg, missing, dead, skin_thickness_mm),
                 masks,
                 poses,
                 markers,

@@ -79,9 +79,15 @@ def _drape(points: np.ndarray, scene) -> tuple[np.ndarray, np.ndarray]:
 
 
 def build_skin_sheet(
-    model: SkinModel, layout, shell, rng: np.random.Generator, module_rgb: dict | None = None
+    model: SkinModel,
+    layout,
+    shell,
+    rng: np.random.Generator,
+    module_rgb: dict | None = None,
+    thickness_m: float = PCB_THICKNESS_M,
 ) -> SkinSheet:
-    """Drape every module of ``model`` on ``shell`` (a trimesh with outward face normals)."""
+    """Drape every module of ``model`` on ``shell`` (a trimesh with outward face normals),
+    ``thickness_m`` above it (0: painted on the shell's facets)."""
     import open3d as o3d
 
     scene = o3d.t.geometry.RaycastingScene()
@@ -110,7 +116,7 @@ def build_skin_sheet(
         closest, normals = _drape(flat, scene)
         # keep the shell's side facing like the module's normal
         sign = np.where(np.einsum("ij,j->i", normals, T[:3, 2]) < 0, -1.0, 1.0)[:, None]
-        draped = closest + sign * normals * PCB_THICKNESS_M
+        draped = closest + sign * normals * thickness_m
         faces.append(grid_faces + sum(len(v) for v in vertices))
         vertices.append(draped)
         uvs.append(uv)

@@ -30,6 +30,13 @@ class Variant:
     remount_deg: float = 0.0
     missing: int = 0
     dead: int = 0
+    skin_thickness_mm: float = 0.6  # the PCB above the shell; 0: painted on its facets
+
+    def __post_init__(self):
+        if not (np.isfinite(self.skin_thickness_mm) and 0 <= self.skin_thickness_mm <= 5):
+            raise SkincalError(
+                f"must be 0-5 mm, got {self.skin_thickness_mm}", field="--skin-thickness-mm"
+            )
 
 
 def parse_resolution(text: str) -> tuple[int, int]:
@@ -103,7 +110,9 @@ def render_capture(
     if skin is not None:
         board_rng = look_rng(seed + 1)
         boards = {int(m): skin.board_albedo(board_rng) for m in model.modules}
-    sheet = build_skin_sheet(model, part.layout, part.shell, rng, boards)
+    sheet = build_skin_sheet(
+        model, part.layout, part.shell, rng, boards, variant.skin_thickness_mm * 1e-3
+    )
     scene = build_scene(part, sheet, look, rng, markers)
     scene.skin_look = skin
     intrinsics = CameraIntrinsics.from_fov(resolution[0], resolution[1], HFOV_DEG)
