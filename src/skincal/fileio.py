@@ -115,7 +115,11 @@ def recover(folder: str | Path) -> None:
             continue
         if _alive(int(match["pid"])):
             continue
-        for tmp, target in json.loads(journal.read_text())["renames"]:
+        try:
+            renames = json.loads(journal.read_text())["renames"]
+        except (ValueError, KeyError, TypeError):
+            continue  # not one of ours (a journal is written whole, then renamed)
+        for tmp, target in renames:
             if Path(tmp).exists():
                 os.replace(tmp, target)
                 _fsync_folder(Path(target).parent)
