@@ -157,6 +157,13 @@ def test_model_export_from_positions_and_refusal_to_overwrite_input(icub_data, t
     assert export(out).exit_code == 0
     written = read_positions(out)
     np.testing.assert_array_equal(written.positions, read_positions(source).positions)
+    # thermal pads (pads 6 and 10 of every module) are -2 in taxel2Repr, with zero rows
+    modules = written.module_ids
+    thermal = np.r_[modules * 12 + 6, modules * 12 + 10]
+    assert (written.taxel2repr[thermal] == -2).all()
+    assert not written.used_rows[thermal].any()
+    linted = run("lint", "--positions", out, "--json")
+    assert "taxel2repr-content" not in {f["check"] for f in json.loads(linted.stdout)["findings"]}
 
 
 BAD_INI = {

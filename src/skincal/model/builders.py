@@ -339,6 +339,49 @@ def model_from_positions(
     return replace(model, normals=normals, sources=sources, placements=placements)
 
 
+def with_thermal_pads(model: SkinModel, layout: SkinLayout) -> SkinModel:
+    """``model`` plus the thermal pads its placed modules lack, flagged ``thermal``, where the
+    module's pattern puts them (``T_frame_module`` of its placement). A positions file gives
+    thermal pads zero rows, so a model read from one has none, and a file written from it
+    would mark them -1 (unused) in ``taxel2Repr`` where the robot's files say -2."""
+    by_id = layout.by_id()
+    extra = []
+    for module, placement in sorted(model.placements.items()):
+        sensor = by_id.get(int(module))
+        if sensor is None or sensor.geometry is None:
+            continue
+        have = set(model.pads[model.module_ids == module].tolist())
+        pads = np.array([p for p in sensor.geometry.thermal_pads if p not in have], dtype=int)
+        if not len(pads):
+            continue
+        T = placement.T_frame_module
+        offsets = np.c_[sensor.geometry.offsets_m[pads], np.zeros(len(pads))]
+        extra.append(
+            (
+                module * PADS_PER_MODULE + pads,
+                np.full(len(pads), module),
+                pads,
+                offsets @ T[:3, :3].T + T[:3, 3],
+                np.tile(T[:3, 2], (len(pads), 1)),
+                np.ones(len(pads), bool),
+                np.full(len(pads), "thermal pad: module pattern"),
+            )
+        )
+    if not extra:
+        return model
+    columns = list(zip(*extra, strict=True))
+    return replace(
+        model,
+        taxel_ids=np.r_[model.taxel_ids, np.concatenate(columns[0])],
+        module_ids=np.r_[model.module_ids, np.concatenate(columns[1])],
+        pads=np.r_[model.pads, np.concatenate(columns[2])],
+        positions=np.vstack([model.positions, *columns[3]]),
+        normals=np.vstack([model.normals, *columns[4]]),
+        thermal=np.r_[model.thermal, np.concatenate(columns[5])],
+        sources=np.r_[model.sources, np.concatenate(columns[6]).astype(object)],
+    )
+
+
 def fit_modules(model: SkinModel, by_id, geometry: ModuleGeometry, mesh=None) -> dict:
     """Module id -> ``ModuleFit`` of the pattern onto the model's rows (>= 3 pads)."""
     from skincal.model.module_fit import fit_module

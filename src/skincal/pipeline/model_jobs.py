@@ -6,7 +6,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from skincal.errors import ModelError
-from skincal.model.builders import flat_model_from_layout, model_from_positions, model_from_urdf
+from skincal.model.builders import (
+    flat_model_from_layout,
+    model_from_positions,
+    model_from_urdf,
+    with_thermal_pads,
+)
 from skincal.model.layout import SkinLayout, read_layout
 from skincal.model.lint import LintReport, lint
 from skincal.model.mirror import mirror_model, sagittal_mirror
@@ -64,7 +69,8 @@ def build_model(request: ModelRequest) -> tuple[SkinModel, SkinLayout]:
         pf = read_positions(request.positions, request.link)
         link = request.link or pf.name
         mesh = _link_mesh(robot, link) if request.use_mesh and robot else None
-        return model_from_positions(pf, layout, mesh), layout
+        # the file's thermal pads are zero rows: put them back, as the other models have them
+        return with_thermal_pads(model_from_positions(pf, layout, mesh), layout), layout
     if request.mirror_from is not None:
         if request.mirror_ini is None or request.link is None:
             raise ModelError(
