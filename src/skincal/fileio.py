@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import functools
 import json
 import os
 import re
@@ -215,6 +216,18 @@ def staged_folder(out: str | Path):
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+def into_staged_folder(function):
+    """``function(out, ...)`` made to fill a ``staged_folder`` that replaces ``out`` once it
+    returns (on an exception ``out`` stays as it was)."""
+
+    @functools.wraps(function)
+    def wrapper(out, *args, **kwargs):
+        with staged_folder(out) as folder:
+            return function(folder, *args, **kwargs)
+
+    return wrapper
 
 
 def atomic_write_text(path: str | Path, text: str, *, protect: tuple[Path, ...] = ()) -> Path:

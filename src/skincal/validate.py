@@ -137,14 +137,12 @@ def parse_number(
     field: str,
     line: int | None = None,
     error: type[SkincalError] = SkincalError,
-    integer: bool = False,
-    minimum: float | None = None,
-    maximum: float | None = None,
+    **checks,
 ) -> float | int:
-    """A finite number (an integer within 32 bits with ``integer``) from its text, within
-    ``[minimum, maximum]`` when given."""
+    """A number from its text, checked by ``check_number`` (``checks``: its ``integer``,
+    ``minimum``, ``maximum``, ``positive``)."""
     try:
-        value = int(text) if integer else float(text)
+        value = int(text) if checks.get("integer") else float(text)
     except ValueError:
         try:
             value = float(text)  # an integer written 1e3 or 3.0: checked whole below
@@ -152,16 +150,7 @@ def parse_number(
             raise error(
                 f"expected a number, got '{text[:40]}'", path=path, line=line, field=field
             ) from None
-    return check_number(
-        value,
-        path=path,
-        field=field,
-        line=line,
-        error=error,
-        integer=integer,
-        minimum=minimum,
-        maximum=maximum,
-    )
+    return check_number(value, path=path, field=field, line=line, error=error, **checks)
 
 
 def check_number(

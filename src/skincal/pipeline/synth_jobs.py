@@ -11,6 +11,7 @@ import numpy as np
 
 from skincal.capture.folder import write_capture
 from skincal.errors import SkincalError
+from skincal.fileio import into_staged_folder
 from skincal.synth.parts import load_part
 from skincal.synth.twin import Variant, parse_resolution, render_capture
 
@@ -143,6 +144,7 @@ def cutout(image: np.ndarray, u: float, v: float, size: int) -> np.ndarray | Non
     return cv2.getRectSubPix(image, (size, size), (float(u), float(v)))
 
 
+@into_staged_folder  # the whole dataset, or the old one left as it was
 def synth_cutouts(
     out: Path,
     parts: list[str],
@@ -163,41 +165,6 @@ def synth_cutouts(
 
     ``skin_looks``: the skin looks the scenes take in turn (``synth.skin_looks``; default the
     twin's own), each drawn widely unless ``wide_looks`` is false."""
-    from skincal.fileio import staged_folder
-
-    with staged_folder(out) as folder:  # the whole dataset, or the old one left as it was
-        return _cutouts_into(
-            out=folder,
-            parts=parts,
-            scenes_per_part=scenes_per_part,
-            views=views,
-            resolution=resolution,
-            size=size,
-            seed=seed,
-            styles=styles,
-            negatives_per_positive=negatives_per_positive,
-            validation_fraction=validation_fraction,
-            max_incidence_deg=max_incidence_deg,
-            skin_looks=skin_looks,
-            wide_looks=wide_looks,
-        )
-
-
-def _cutouts_into(
-    out: Path,
-    parts: list[str],
-    scenes_per_part: int = 2,
-    views: int = 2,
-    resolution: tuple[int, int] | list[tuple[int, int]] = (848, 480),
-    size: int = 16,
-    seed: int = 0,
-    styles: list[str] | None = None,
-    negatives_per_positive: float = 3.0,
-    validation_fraction: float = 0.25,
-    max_incidence_deg: float = 60.0,
-    skin_looks: list[str] | None = None,
-    wide_looks: bool = True,
-) -> dict:
     import cv2
 
     from skincal.fileio import atomic_write_text
