@@ -11,8 +11,8 @@ noise). The cutouts it is tuned on:
   that do not look like a seed (``like_the_seeds``); then the network's own detections
   that do not look like a seed (hard negatives).
 
-Images are resampled so that the pitch is ``NETWORK_PITCH_PX``, the scale the shipped
-network was trained at; detections are mapped back. Labels projected from a finished
+Images are resampled so that the pitch is ``NETWORK_PITCH_PX`` (``detect.scale``), the scale
+the shipped network was trained at; detections are mapped back. Labels projected from a finished
 calibration can be seeds just as well (``seed_uv`` is any (N, 2) array of pad centres).
 """
 
@@ -22,11 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from skincal.detect.scale import NETWORK_PITCH_PX, from_resampled, resampled, to_resampled
 from skincal.errors import SkincalError
 
-# The pad pitch, in pixels, of the twin frames the shipped network learnt from (1280x720
-# RealSense, fx about 930, skin at 0.3-0.5 m: 12-20 px)
-NETWORK_PITCH_PX = 15.0
 # Adapted detections count only this many pitches or less from a seed pad: the skin region
 # the seeds show (a module is about 4 pitches across)
 SKIN_PITCHES = 2.0
@@ -76,26 +74,6 @@ class AdaptFrame:
     def tuned_pitch_px(self) -> float:
         """The pitch in the image the network is tuned and run on."""
         return self.pitch_px * self.scale
-
-
-def resampled(color: np.ndarray, scale: float) -> np.ndarray:
-    """``color`` resized by ``scale`` (area averaging when shrinking)."""
-    import cv2
-
-    if abs(scale - 1.0) < 1e-3:
-        return color
-    interpolation = cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR
-    return cv2.resize(color, None, fx=scale, fy=scale, interpolation=interpolation)
-
-
-def to_resampled(uv: np.ndarray, scale: float) -> np.ndarray:
-    """Pixel coordinates (N, 2) in an image resized by ``scale`` (OpenCV's pixel centres)."""
-    return (uv + 0.5) * scale - 0.5
-
-
-def from_resampled(uv: np.ndarray, scale: float) -> np.ndarray:
-    """Pixel coordinates (N, 2) back from an image resized by ``scale``."""
-    return (uv + 0.5) / scale - 0.5
 
 
 def _windows(image: np.ndarray, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -191,7 +169,9 @@ def adapt_network(
         hard = []
         for frame in frames:
             image = resampled(frame.color, frame.scale)
-            found = detector.detect(np.ascontiguousarray(image), pitch_px=frame.tuned_pitch_px)
+            found = detector.detect(
+                np.ascontiguousarray(image), pitch_px=frame.tuned_pitch_px, rescale=False
+            )
             # unlike the seeds in colour or rings: not pads, wherever they are (a detection
             # far from the seeds may be a pad of a module the seeds missed)
             _, alike = like_the_seeds(frame, from_resampled(found.uv, frame.scale))
@@ -280,7 +260,9 @@ def detect_adapted(detector, frame: AdaptFrame):
     from skincal.detect.detector import Detections
 
     found = detector.detect(
-        np.ascontiguousarray(resampled(frame.color, frame.scale)), pitch_px=frame.tuned_pitch_px
+        np.ascontiguousarray(resampled(frame.color, frame.scale)),
+        pitch_px=frame.tuned_pitch_px,
+        rescale=False,
     ).of_kind("taxel")
     seeds = np.asarray(frame.seed_uv, float).reshape(-1, 2)
     uv, alike = like_the_seeds(frame, from_resampled(found.uv, frame.scale))

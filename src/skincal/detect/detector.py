@@ -346,17 +346,27 @@ class TaxelDetector:
             )
         return scores, mask
 
-    def nms_radius(self, depth: np.ndarray | None, fx: float | None, mask: np.ndarray) -> float:
-        """``NMS_PITCH_FRACTION`` of the pad pitch in pixels at the skin's distance."""
+    def skin_pitch_px(
+        self, depth: np.ndarray | None, fx: float | None, mask: np.ndarray
+    ) -> float | None:
+        """The pad pitch in pixels at the skin's distance (the median depth under ``mask``, or
+        the middle of the depth's range), None without depth or a focal length."""
         if depth is None or fx is None:
-            return DEFAULT_NMS_PX
+            return None
         valid = depth[mask & (depth > 0)]
         if valid.size < 10:
             low, high = depth_range_auto(depth)
             z = (low + high) / 2
         else:
             z = float(np.median(valid))
-        return float(np.clip(NMS_PITCH_FRACTION * fx * PAD_PITCH_M / z, 2.0, 12.0))
+        return float(fx * PAD_PITCH_M / z) if z > 0 else None
+
+    def nms_radius(self, depth: np.ndarray | None, fx: float | None, mask: np.ndarray) -> float:
+        """``NMS_PITCH_FRACTION`` of the pad pitch in pixels at the skin's distance."""
+        pitch = self.skin_pitch_px(depth, fx, mask)
+        if pitch is None:
+            return DEFAULT_NMS_PX
+        return float(np.clip(NMS_PITCH_FRACTION * pitch, 2.0, 12.0))
 
     def pitch_px(self, depth: np.ndarray | None, fx: float | None, mask: np.ndarray) -> float:
         """The pad pitch in pixels at the skin's distance (as the NMS radius sees it)."""
@@ -405,11 +415,41 @@ class TaxelDetector:
         depth: np.ndarray | None = None,
         fx: float | None = None,
         pitch_px: float | None = None,
+        rescale: bool = True,
     ) -> Detections:
-        """Taxels and thermal pads in one colour image (with aligned depth when given).
-        ``pitch_px``: the pad pitch in pixels where it is known otherwise (it then sets the
-        NMS radius in place of the depth's)."""
+        """Taxels and thermal pads in one colour image (H, W, 3) uint8 RGB, with aligned depth
+        (H, W) metres and the focal length ``fx`` (pixels) when given. ``pitch_px``: the pad
+        pitch in pixels where it is known otherwise (it then stands for the depth's). With
+        ``rescale``, a frame whose pitch is known and outside the span the networks learnt is
+        resampled to their pitch and the detections mapped back (``detect.scale``)."""
+        from skincal.detect.scale import (
+            from_resampled,
+            network_scale,
+            resampled,
+            resampled_depth,
+        )
+
         check_rgb(color, error=SkincalError)
+        if depth is not None and np.shape(depth) != color.shape[:2]:
+            raise SkincalError(
+                f"depth {np.shape(depth)} is not the colour image's {color.shape[:2]}",
+                field="depth",
+            )
+        pitch = pitch_px
+        if pitch is None and rescale:
+            pitch = self.skin_pitch_px(depth, fx, self.gate_mask(color, depth))
+        scale = network_scale(pitch) if rescale else 1.0
+        if scale == 1.0:
+            return self._detect_as_seen(color, depth, fx, pitch_px)
+        small = np.ascontiguousarray(resampled(color, scale))
+        small_depth = None if depth is None else resampled_depth(depth, small.shape[:2])
+        found = self._detect_as_seen(
+            small, small_depth, None if fx is None else fx * scale, pitch * scale
+        )
+        return Detections(from_resampled(found.uv, scale), found.score, found.kind)
+
+    def _detect_as_seen(self, color, depth, fx, pitch_px) -> Detections:
+        """``detect`` on the frame at its own scale."""
         scores, mask = self.score_maps(color, depth)
         if pitch_px is not None:
             radius = float(np.clip(NMS_PITCH_FRACTION * pitch_px, 2.0, 12.0))

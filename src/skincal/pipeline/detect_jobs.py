@@ -585,6 +585,8 @@ def detect_job(
     ``method``: ``network`` (the trained detector, ``weights``) or ``geometry`` (pads as
     round blobs alike and on a lattice, ``detect.pattern``: no training, any look; the pad
     pattern from ``ini``'s modules, the pad size from ``pad_px``, the depth, or a search).
+    With the network, ``pad_px`` (or the depth) sets the scale the frame is read at
+    (``detect.scale``).
     ``adapt``: the method's pads are seeds on which the network (``weights``, dense pass) is
     fine-tuned to these frames' look (``detect.adapt``), and the adapted network detects."""
 
@@ -604,7 +606,9 @@ def detect_job(
         if progress is not None:
             progress("detect taxels", index, len(frames))
         if method == "network":
-            found_per_frame.append(detector.detect(color, depth, fx))
+            # a pad's diameter given: the pitch the network's frame is resampled from
+            pitch_px = None if pad_px is None else pad_px / 2 / pattern.radius_pitches
+            found_per_frame.append(detector.detect(color, depth, fx, pitch_px=pitch_px))
         else:
             found_per_frame.append(pattern_detections(color, depth, fx, pattern, pad_px))
     if adapt:

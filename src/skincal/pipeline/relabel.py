@@ -147,12 +147,12 @@ def _added_pads(detector, frame, first):
     import cv2
     from scipy.spatial import cKDTree
 
-    from skincal.detect.adapt import from_resampled, resampled
     from skincal.detect.detector import Detections
     from skincal.detect.pattern import centred_on_rings
+    from skincal.detect.scale import from_resampled, resampled
 
     image = np.ascontiguousarray(resampled(frame.color, frame.scale))
-    found = detector.detect(image, pitch_px=frame.tuned_pitch_px).of_kind("taxel")
+    found = detector.detect(image, pitch_px=frame.tuned_pitch_px, rescale=False).of_kind("taxel")
     gray = cv2.cvtColor(np.ascontiguousarray(frame.color), cv2.COLOR_RGB2GRAY)
     uv = centred_on_rings(
         gray.astype(np.float32) / 255, from_resampled(found.uv, frame.scale), frame.radius_px

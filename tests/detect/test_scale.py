@@ -1,0 +1,82 @@
+"""The scale the networks read: frames outside the pitch they learnt are resampled to it."""
+
+import numpy as np
+import pytest
+
+from skincal.detect.scale import (
+    NETWORK_PITCH_PX,
+    TRAINED_PITCH_PX,
+    from_resampled,
+    network_scale,
+    resampled,
+    resampled_depth,
+    to_resampled,
+)
+
+
+def test_frames_inside_the_trained_pitches_are_read_as_they_are():
+    low, high = TRAINED_PITCH_PX
+    for pitch in (low, NETWORK_PITCH_PX, high, None, float("nan"), 0.0, -3.0):
+        assert network_scale(pitch) == 1.0
+    assert network_scale(3 * NETWORK_PITCH_PX) == pytest.approx(1 / 3)
+    assert network_scale(NETWORK_PITCH_PX / 2) == pytest.approx(2.0)
+
+
+def test_a_disc_resampled_lands_where_the_coordinates_say():
+    import cv2
+
+    image = np.zeros((90, 120, 3), np.uint8)
+    cv2.circle(image, (61, 37), 9, (255, 255, 255), -1)
+    for scale in (0.4, 2.5):
+        small = resampled(image, scale)
+        gray = small[:, :, 0].astype(float)
+        ys, xs = np.mgrid[: gray.shape[0], : gray.shape[1]]
+        centre = np.array([(gray * xs).sum(), (gray * ys).sum()]) / gray.sum()
+        assert np.allclose(centre, to_resampled(np.array([61.0, 37.0]), scale), atol=0.3)
+        assert np.allclose(from_resampled(centre, scale), [61, 37], atol=0.3 / scale)
+
+
+def test_depth_is_resampled_without_mixing_skin_and_background():
+    depth = np.zeros((40, 60), np.float32)
+    depth[10:30, 20:40] = 0.4
+    depth[:, 50:] = 2.0
+    small = resampled_depth(depth, (16, 24))
+    assert small.shape == (16, 24)
+    assert set(np.unique(small).tolist()) <= set(np.unique(depth).tolist())
+
+
+def test_the_shipped_network_finds_the_twins_pads_in_a_close_up():
+    """A twin frame enlarged 2.5 times (a pitch of about 40 px, as a camera 2.5 times closer
+    sees it) is resampled to the network's pitch from its depth: the pads are found where
+    the truth, enlarged, puts them; read as it is, the network misses a third of them."""
+    import cv2
+
+    from skincal.detect.detector import TaxelDetector
+    from skincal.evaluate.detection import evaluate_frame
+    from skincal.synth.parts import load_part
+    from skincal.synth.twin import render_capture
+
+    capture, truth, _ = render_capture(load_part("demo"), 1, (1280, 720), seed=9001, style="mixed")
+    frame, seen = capture.frames[0], truth["frames"][0]
+    uv = np.array([[t["u"], t["v"]] for t in seen["visible"]])
+    x0, y0 = np.maximum(np.floor(np.median(uv, axis=0)).astype(int) - [160, 120], 0)
+    crop = (slice(y0, y0 + 240), slice(x0, x0 + 320))
+    scale = 2.5
+    color = cv2.resize(frame.color[crop], None, fx=scale, fy=scale, interpolation=cv2.INTER_CUBIC)
+    depth = resampled_depth(frame.depth[crop], color.shape[:2])
+    inside = [
+        dict(t, u=(t["u"] - x0 + 0.5) * scale - 0.5, v=(t["v"] - y0 + 0.5) * scale - 0.5)
+        for t in seen["visible"]
+        if x0 + 8 <= t["u"] < x0 + 312 and y0 + 8 <= t["v"] < y0 + 232
+    ]
+    assert len(inside) > 30
+    close_up = {"visible": inside}
+    detector = TaxelDetector.load()
+    fx = capture.intrinsics.fx * scale
+    found = detector.detect(color, depth, fx).of_kind("taxel")
+    hits, good, right, n_found, errors = evaluate_frame(found.uv, close_up)
+    assert hits / good > 0.85 and right / max(n_found, 1) > 0.9
+    assert np.median(errors) < 0.8 * scale
+    as_seen = detector.detect(color, depth, fx, rescale=False).of_kind("taxel")
+    seen_hits, _, seen_right, seen_found, _ = evaluate_frame(as_seen.uv, close_up)
+    assert seen_hits < 0.75 * hits and seen_right / max(seen_found, 1) < right / n_found
