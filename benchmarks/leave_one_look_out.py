@@ -60,6 +60,7 @@ def train_without(look: str, args, path: Path) -> dict:
             optimizer="adam",
             schedule="cosine",
             seed=args.train_seed,
+            colour_maps=args.colour_maps,
         )
         summary = train_job(
             [cutouts],
@@ -87,6 +88,12 @@ def main() -> None:
     parser.add_argument("--epochs", type=int, default=6)
     parser.add_argument("--weights-dir", default="work/lolo")
     parser.add_argument("--retrain", action="store_true")
+    parser.add_argument(
+        "--colour-maps",
+        type=float,
+        default=0.0,
+        help="share of training windows recoloured at random (TrainConfig.colour_maps)",
+    )
     parser.add_argument("--threads", type=int, default=0, help="torch threads (0: its default)")
     parser.add_argument("--out", default=str(RESULTS / "leave_one_look_out.json"))
     args = parser.parse_args()
@@ -170,6 +177,7 @@ def main() -> None:
                 "train_seed": args.train_seed,
                 "twin_scenes": args.twin_scenes,
                 "epochs": args.epochs,
+                "colour_maps": args.colour_maps,
                 "training": training,
                 "rows": rows,
             },

@@ -2,7 +2,9 @@
 
 The photos are ../shared/data/photos (public iCub documentation photos, BSD-3); the labels
 are tests/data/photos/NAME.csv (u,v of every pad centre, checked by eye). Each detector is run
-as the command runs it: the shipped network (``skincal detect``), and the geometry stage
+as the command runs it: the shipped network (``skincal detect``, as it is and with the pad size
+given, ``--pad-px``, which resamples the photo to the network's pitch), any other network
+given (``--weights NAME=PATH``, with ``--pad-px``), and the geometry stage
 (``skincal detect --method geometry``) with the pad size given (``--pad-px``, from the
 photos' README) and searched (no hint). A detection matches a labelled pad within a third of
 the labels' pitch (the median distance between neighbouring labels).
@@ -77,18 +79,43 @@ def main() -> None:
 
     parser = argparse.ArgumentParser()
     parser.add_argument("--out", default=str(REPO / "benchmarks" / "results" / "real_photos.json"))
+    parser.add_argument(
+        "--weights",
+        action="append",
+        default=[],
+        metavar="NAME=PATH",
+        help="another network to run with --pad-px (repeat for more)",
+    )
+    parser.add_argument(
+        "--tuning",
+        action="store_true",
+        help="only the photos not held out (for building and tuning; held-out ones are a test)",
+    )
     args = parser.parse_args()
     network = TaxelDetector.load()
     pattern = pad_pattern_of(None)
+    others = {}
+    for item in args.weights:
+        label, _, path = item.partition("=")
+        others[label] = TaxelDetector.load(path)
     rows = []
     for label_file in sorted(LABELS.glob("*.csv")):
         name = label_file.stem
-        if name.endswith(".ignore"):
+        if name.endswith(".ignore") or (args.tuning and name in HELD_OUT):
             continue
         labels = np.loadtxt(label_file, delimiter=",", skiprows=1).reshape(-1, 2)
         color = cv2.imread(str(PHOTOS / f"{name}.png"))[:, :, ::-1].copy()
         methods = {
             "network (shipped weights)": lambda c: network.detect(c).of_kind("taxel").uv,
+            f"network (shipped weights), --pad-px {PAD_PX[name]:g}": lambda c, pad=PAD_PX[name]: (
+                network.detect(c, pitch_px=pad / 2 / pattern.radius_pitches).of_kind("taxel").uv
+            ),
+            **{
+                f"network ({label}), --pad-px {PAD_PX[name]:g}": lambda c, d=d, pad=PAD_PX[name]: (
+                    d.detect(c, pitch_px=pad / 2 / pattern.radius_pitches).of_kind("taxel").uv
+                )
+                for label, d in others.items()
+            },
             f"geometry, --pad-px {PAD_PX[name]:g}": lambda c, pad=PAD_PX[name]: (
                 pattern_detections(c, None, None, pattern, pad).uv
             ),

@@ -250,6 +250,29 @@ def test_photometric_augmentation_stays_in_range_and_draws_highlights():
     assert plain.std(dim=(1, 2, 3)).max() < 1e-3  # only a gain: a flat window stays flat
 
 
+def test_colour_maps_recolour_a_window_but_keep_its_pattern():
+    """A grey disc recoloured: each channel is the disc's contrast again (lighter or darker,
+    scaled) on a mean of any colour; share 0 leaves the batch alone."""
+    from skincal.detect.training import colour_maps
+
+    ys, xs = np.mgrid[:16, :16]
+    disc = np.where((xs - 7.5) ** 2 + (ys - 7.5) ** 2 < 16, 10.0, -10.0)
+    x = torch.from_numpy(128 + np.broadcast_to(disc, (200, 3, 16, 16)).copy()).float()
+    generator = torch.Generator().manual_seed(3)
+    assert torch.equal(colour_maps(x, generator, 0.0), x)
+    out = colour_maps(x, generator, 1.0)
+    assert out.shape == x.shape and out.min() >= 0 and out.max() <= 255
+    centred = (out - out.mean(dim=(2, 3), keepdim=True)).flatten(2).numpy()
+    pattern = (disc - disc.mean()).ravel()
+    correlation = centred @ pattern / (np.linalg.norm(centred, axis=2) * np.linalg.norm(pattern))
+    assert np.all(np.abs(correlation) > 0.99)  # the disc in every channel
+    darker = (correlation < 0).mean()
+    assert 0.3 < darker < 0.7  # lighter and darker pads both
+    means = out.mean(dim=(2, 3)).numpy()
+    assert means.min() < 60 and means.max() > 200  # boards of any brightness and hue
+    assert np.ptp(means[:, 0] - means[:, 1]) > 100
+
+
 def test_bootstrap_mines_false_detections_and_missed_taxels(monkeypatch):
     import skincal.pipeline.detect_jobs as jobs
     from skincal.capture.types import Frame

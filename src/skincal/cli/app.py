@@ -446,10 +446,12 @@ def detect_command(
         help="network (trained weights) or geometry (round pads on a lattice, any look)",
     ),
     pad_px: Optional[float] = typer.Option(
-        None, "--pad-px", help="geometry: a pad's diameter in pixels (default: depth or search)"
+        None,
+        "--pad-px",
+        help="a pad's diameter in pixels (default: from depth; geometry searches without)",
     ),
     ini: Optional[Path] = typer.Option(
-        None, "--ini", help="geometry: the part's skinGui layout, for its pad pattern"
+        None, "--ini", help="the part's skinGui layout, for its pad pattern"
     ),
     adapt: bool = typer.Option(
         False, "--adapt", help="fine-tune the network on the method's pads, then detect with it"
@@ -530,6 +532,13 @@ def train_command(
         "--dense-seeds",
         help="train the dense pass with this many seeds; keep the one finding most taxels",
     ),
+    colour_maps: float = typer.Option(
+        0.0,
+        "--colour-maps",
+        help="share of training windows recoloured at random (hue, polarity, contrast), 0-1",
+        min=0.0,
+        max=1.0,
+    ),
     seed: int = typer.Option(0, "--seed"),
 ) -> None:
     """Train the taxel classifier from cutout folders (the twin's or labelled photos), or
@@ -579,6 +588,7 @@ def train_command(
             optimizer=optimizer,
             seed=seed,
             schedule=schedule,
+            colour_maps=colour_maps,
         )
         with tempfile.TemporaryDirectory(prefix="skincal-cutouts-") as scratch:
             if twin:

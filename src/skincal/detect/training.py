@@ -29,6 +29,10 @@ class TrainConfig:
     # specular highlights (used for the verifier; off, only a gain of 0.8-1.2 is drawn)
     photometric: bool = False
     glare_probability: float = 0.15
+    # the share of windows whose colours are remapped at random (``colour_maps``): each
+    # channel's contrast about the window's mean permuted, sign-flipped and rescaled, the mean
+    # moved anywhere, so the network learns pads by shape and contrast, not by hue or polarity
+    colour_maps: float = 0.0
     thermal_weight: float = 0.5
     # "constant" (thesis) or "cosine": the rate falls to zero over the run, so the network
     # kept is not wherever the last noisy step of a constant rate left it
@@ -84,6 +88,36 @@ def _turn(
     return x, torch.cat([y[:, :2], du[:, None], dv[:, None]], dim=1)
 
 
+def colour_maps(x: torch.Tensor, generator: torch.Generator, share: float) -> torch.Tensor:
+    """A batch (B, 3, h, w) in 0-255 with a random ``share`` of its windows recoloured: each
+    window's contrast about its own mean, ``c = x - mean``, mapped by a random matrix (a
+    channel permutation, a polarity for the whole window flipped half the time and for each
+    channel 15 % of the time, gains from 0.4 to 2.5, a random part of grey mixed in) and put
+    back on a mean of any colour. Skin looks differ by exactly such maps (board hue, lighter or
+    darker pads, white balance), so the network is taught to read the shape of the contrast."""
+    n = x.shape[0]
+    chosen = torch.rand(n, generator=generator) < share
+    m = int(chosen.sum())
+    if m == 0:
+        return x
+    xs = x[chosen]
+    mean = xs.mean(dim=(2, 3), keepdim=True)
+    order = torch.argsort(torch.rand((m, 3), generator=generator), dim=1)
+    permutation = torch.zeros((m, 3, 3)).scatter_(2, order[:, :, None], 1.0)
+    polarity = torch.where(torch.rand((m, 1), generator=generator) < 0.5, -1.0, 1.0)
+    polarity = polarity * torch.where(torch.rand((m, 3), generator=generator) < 0.15, -1.0, 1.0)
+    gain = torch.exp(np.log(0.4) + np.log(2.5 / 0.4) * torch.rand((m, 3), generator=generator))
+    matrix = permutation * (polarity * gain)[:, :, None]
+    mixed = torch.rand((m, 1, 1), generator=generator) < 0.3
+    grey = torch.rand((m, 1, 1), generator=generator) * mixed
+    matrix = (1 - grey) * matrix + grey * matrix.sum(dim=1, keepdim=True).expand(-1, 3, -1) / 3
+    centred = torch.einsum("bij,bjhw->bihw", matrix, xs - mean)
+    new_mean = 30 + 195 * torch.rand((m, 3, 1, 1), generator=generator)
+    x = x.clone()
+    x[chosen] = (centred + new_mean).clamp(0, 255)
+    return x
+
+
 def _augment(x: torch.Tensor, generator: torch.Generator, config: TrainConfig) -> torch.Tensor:
     """Photometric changes of a batch (B, 3, h, w) in 0-255 (labels stay)."""
     n = x.shape[0]
@@ -91,6 +125,8 @@ def _augment(x: torch.Tensor, generator: torch.Generator, config: TrainConfig) -
     def uniform(low, high, *shape):
         return low + (high - low) * torch.rand((n, *shape), generator=generator)
 
+    if config.colour_maps > 0:
+        x = colour_maps(x, generator, config.colour_maps)
     if not config.photometric:
         return (x * uniform(0.8, 1.2, 1, 1, 1)).clamp(0, 255)
     exposure = torch.exp(uniform(np.log(0.55), np.log(1.45), 1, 1, 1))
