@@ -5,11 +5,13 @@ skin look of ``synth.skin_looks`` (the twin's own, on which the network was trai
 ``plain``, ``gold``, ``copper``, ``dark``, which it never saw), lighting style ``mixed``.
 Methods: the shipped network (dense pass, verifier and the glare steps); the geometry stage
 (``detect.pattern``, pad size from depth); the shipped network adapted to each frame on the
-geometry stage's pads (``detect.adapt``). Recall of visible taxels at incidence <= 60 degrees,
-precision against all visible taxels, within 3 px, as ``benchmarks/detector.py`` counts.
+geometry stage's pads (``detect.adapt``); any other network given (``--weights NAME=PATH``,
+e.g. ``any-look=any-look`` for the shipped any-look weights). Recall of visible taxels at
+incidence <= 60 degrees, precision against all visible taxels, within 3 px, as
+``benchmarks/detector.py`` counts.
 
     .venv/bin/python benchmarks/detector_looks.py [--frames-per-look 4] [--seed-base 900000]
-        [--out benchmarks/results/detector_looks.json]
+        [--weights NAME=PATH] [--out benchmarks/results/detector_looks.json]
 """
 
 from __future__ import annotations
@@ -52,8 +54,19 @@ def main() -> None:
     parser.add_argument("--frames-per-look", type=int, default=4)
     parser.add_argument("--seed-base", type=int, default=900_000)
     parser.add_argument("--out", default=str(RESULTS / "detector_looks.json"))
+    parser.add_argument(
+        "--weights",
+        action="append",
+        default=[],
+        metavar="NAME=PATH",
+        help="another network to run on the same frames (a file or a shipped name; repeat)",
+    )
     args = parser.parse_args()
     network = TaxelDetector.load()
+    others = {}
+    for item in args.weights:
+        label, _, path = item.partition("=")
+        others[f"network ({label})"] = TaxelDetector.load(path)
     base = TaxelDetector.load(use_verifier=False)
     pattern = pad_pattern_of(None)
     totals: dict = {}
@@ -65,6 +78,10 @@ def main() -> None:
             start = time.perf_counter()
             found["network"] = network.detect(frame.color, frame.depth, fx).of_kind("taxel").uv
             seconds = {"network": time.perf_counter() - start}
+            for label, other in others.items():
+                start = time.perf_counter()
+                found[label] = other.detect(frame.color, frame.depth, fx).of_kind("taxel").uv
+                seconds[label] = time.perf_counter() - start
             start = time.perf_counter()
             pads = pattern_detections(frame.color, frame.depth, fx, pattern)
             seconds["geometry"] = time.perf_counter() - start

@@ -96,16 +96,18 @@ def demo_cutouts(tmp_path_factory):
     return folder
 
 
+@pytest.mark.parametrize("without_depth", [False, True])
 def test_mining_sees_the_dense_pass_as_the_shipped_weights_were_made(
-    tmp_path, monkeypatch, demo_cutouts
+    tmp_path, monkeypatch, demo_cutouts, without_depth
 ):
     from skincal.pipeline import detect_jobs as jobs
 
-    mined = []
+    mined, depth_gated = [], []
     real_hard_examples = jobs.hard_examples
 
     def hard_examples(detector, *args, **kwargs):
         mined.append((detector.clipped_pads, detector.lattice_rules, detector.peak_centring))
+        depth_gated.append(detector.use_depth_gate)
         return real_hard_examples(detector, *args, **kwargs)
 
     monkeypatch.setattr(jobs, "hard_examples", hard_examples)
@@ -118,9 +120,12 @@ def test_mining_sees_the_dense_pass_as_the_shipped_weights_were_made(
         bootstrap_scenes=1,
         bootstrap_epochs=1,
         gate_name="hsv",
+        mine_without_depth=without_depth,
     )
     # steps 8-10 came after the shipped weights: mining with them would mine other examples
     assert mined == [(False, False, False)]
+    # for weights meant for photos, the whole frame is mined, not only the depth gate
+    assert depth_gated == [not without_depth]
 
 
 def test_training_with_a_verifier_saves_and_loads_the_cascade(tmp_path, monkeypatch, demo_cutouts):

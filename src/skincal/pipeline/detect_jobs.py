@@ -301,12 +301,15 @@ def train_job(
     verifier_epochs: int = 20,
     dense_seeds: int = 1,
     skin_looks=TWIN_LOOK,
+    mine_without_depth: bool = False,
 ) -> dict:
     """Train (``dense_seeds`` > 1: that many seeds, keeping the network whose candidates find
     most taxels on fresh frames), mine hard examples ``bootstrap_rounds`` times, retrain, and
     save weights with their colour gate and settings. Returns a summary (numbers for the note
     and docs). The scenes that mining, the verifier and the thresholds see take
-    ``skin_looks`` in turn, as the cutouts' scenes should."""
+    ``skin_looks`` in turn, as the cutouts' scenes should. ``mine_without_depth``: hard
+    negatives are mined over the whole frame, not only where the depth gate lets the dense
+    pass look (for weights meant for photos without depth, where nothing else confines it)."""
     from dataclasses import replace
 
     from skincal.detect.dataset import Cutouts, load_cutouts
@@ -335,6 +338,7 @@ def train_job(
         "val": len(val_set),
         "gate": gate.__dict__,
         "skin_looks": list(skin_looks),
+        "mined_without_depth": mine_without_depth,
         "rounds": [],
     }
     frames = threshold_frames(config.seed + 2000, THRESHOLD_SCENES, skin_looks)
@@ -373,6 +377,7 @@ def train_job(
             config.network,
             threshold=mining_threshold,
             gate=mining_gate,
+            use_depth_gate=not mine_without_depth,
             neighbour_rule=False,
             clipped_pads=False,
             lattice_rules=False,
