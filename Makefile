@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint weights setup system-deps clean
+.PHONY: demo test lint weights weights-any-look setup system-deps clean
 
 setup: $(STAMP)
 
@@ -46,6 +46,15 @@ weights: $(STAMP)
 	  --bootstrap 3 --bootstrap-scenes 10 --bootstrap-epochs 6 --gate hsv \
 	  --verifier-scenes 320 --verifier-epochs 20 --seed 0 \
 	  --out src/skincal/detect/weights/default.pt
+
+# The shipped any-look weights: every skin look of the twin, drawn widely, recoloured at random,
+# no colour gate, hard negatives mined over the whole frame (seeded; about 20 minutes on 2 cores).
+weights-any-look: $(STAMP)
+	$(BIN)/skincal train --twin --twin-scenes 6 --skin-looks twin,plain,gold,copper,dark \
+	  --gate any --colour-maps 0.7 --mine-without-depth --network cnn4 --optimizer adam \
+	  --schedule cosine --epochs 16 --bootstrap 2 --bootstrap-scenes 8 --bootstrap-epochs 3 \
+	  --verifier-scenes 40 --verifier-epochs 12 --seed 0 \
+	  --out src/skincal/detect/weights/any_look.pt
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks scripts

@@ -80,3 +80,47 @@ def test_the_shipped_network_finds_the_twins_pads_in_a_close_up():
     as_seen = detector.detect(color, depth, fx, rescale=False).of_kind("taxel")
     seen_hits, _, seen_right, seen_found, _ = evaluate_frame(as_seen.uv, close_up)
     assert seen_hits < 0.75 * hits and seen_right / max(seen_found, 1) < right / n_found
+
+
+def test_the_any_look_network_reads_drawn_pads_of_any_colour_at_any_scale():
+    """Pads drawn lighter, darker or outlined on a board of a random hue, at the networks'
+    pitch and at 40 px: the any-look weights find them where the default (green) ones do
+    not, given the pitch (``--pad-px``)."""
+    from drawn_pads import drawn_skin, matched
+
+    from skincal.detect.detector import TaxelDetector
+
+    any_look = TaxelDetector.load("any-look")
+    default = TaxelDetector.load()
+    recalls, precisions, default_recalls = [], [], []
+    for look in ("lighter", "darker", "outlined"):
+        for pitch, shape in ((15.0, (300, 320)), (40.0, (700, 760))):
+            image, centres, _ = drawn_skin(look, pitch, seed=11, shape=shape)
+            found = any_look.detect(image, pitch_px=pitch).of_kind("taxel").uv
+            recall, precision, _ = matched(found, centres, pitch)
+            recalls.append(recall)
+            precisions.append(precision)
+            theirs = default.detect(image, pitch_px=pitch).of_kind("taxel").uv
+            default_recalls.append(matched(theirs, centres, pitch)[0])
+    assert min(recalls) > 0.8 and np.mean(precisions) > 0.5
+    assert np.mean(default_recalls) < 0.5
+
+
+def test_shipped_weights_by_name():
+    from skincal.detect.detector import (
+        SHIPPED_WEIGHTS,
+        TaxelDetector,
+        default_weights_path,
+        shipped_weights_path,
+        weights_path,
+    )
+    from skincal.errors import SkincalError
+
+    assert weights_path(None) == default_weights_path() == shipped_weights_path("default")
+    for name in SHIPPED_WEIGHTS:
+        assert weights_path(name).is_file() and weights_path(name).stat().st_size < 1_000_000
+    any_look = TaxelDetector.load("any-look")
+    # no colour assumed: only the depth (where there is one) confines the dense pass
+    assert (any_look.gate.low, any_look.gate.high) == ((0, 0, 0), (255, 255, 255))
+    with pytest.raises(SkincalError, match="no shipped weights called 'green'"):
+        shipped_weights_path("green")

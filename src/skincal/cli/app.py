@@ -438,7 +438,9 @@ def detect_command(
     inputs: list[Path] = typer.Argument(
         ..., help="capture folders, RealSense recordings (.bag, .db3) and/or image files"
     ),
-    weights: Optional[Path] = typer.Option(None, "--weights", help="default: shipped weights"),
+    weights: Optional[Path] = typer.Option(
+        None, "--weights", help="weights file, or shipped: default, any-look (docs/detector.md)"
+    ),
     out: Path = typer.Option(..., "--out", help="folder for NNNNNN.csv and NNNNNN.png"),
     method: str = typer.Option(
         "network",
@@ -531,6 +533,11 @@ def train_command(
         1,
         "--dense-seeds",
         help="train the dense pass with this many seeds; keep the one finding most taxels",
+    ),
+    mine_without_depth: bool = typer.Option(
+        False,
+        "--mine-without-depth",
+        help="mine hard negatives over the whole frame, not only inside the depth gate",
     ),
     colour_maps: float = typer.Option(
         0.0,
@@ -627,6 +634,7 @@ def train_command(
                     verifier_epochs=verifier_epochs,
                     dense_seeds=dense_seeds,
                     skin_looks=looks,
+                    mine_without_depth=mine_without_depth,
                 )
     except SkincalError as exc:
         _fail(exc)
@@ -747,7 +755,9 @@ def calibrate_command(
     skin_thickness_mm: Optional[float] = typer.Option(
         None, "--skin-thickness-mm", help="skin above the link's CAD surface (default 0.6)"
     ),
-    weights: Optional[Path] = typer.Option(None, "--weights", help="detector weights"),
+    weights: Optional[Path] = typer.Option(
+        None, "--weights", help="detector weights file, or shipped: default, any-look"
+    ),
     method: str = typer.Option(
         "network",
         "--method",

@@ -97,8 +97,33 @@ class FrameDetections:
         raise SkincalError("detections asked for a frame not in the capture")
 
 
+# The weights shipped in the package, by the name ``--weights`` takes: ``default`` (the twin's
+# own look, with a colour gate and a verifier) and ``any-look`` (every look of the twin drawn
+# widely and recoloured, no colour gate, no verifier; ``make weights-any-look``)
+SHIPPED_WEIGHTS = {"default": "default.pt", "any-look": "any_look.pt"}
+
+
 def default_weights_path() -> Path:
-    return Path(str(resources.files("skincal.detect") / "weights" / "default.pt"))
+    return shipped_weights_path("default")
+
+
+def shipped_weights_path(name: str) -> Path:
+    """The file of the shipped weights called ``name`` (``SHIPPED_WEIGHTS``)."""
+    if name not in SHIPPED_WEIGHTS:
+        raise SkincalError(
+            f"no shipped weights called '{name}' ({', '.join(SHIPPED_WEIGHTS)})", field="--weights"
+        )
+    return Path(str(resources.files("skincal.detect") / "weights" / SHIPPED_WEIGHTS[name]))
+
+
+def weights_path(path: str | Path | None) -> Path:
+    """``path`` as a weights file: None is the default weights; a shipped name
+    (``SHIPPED_WEIGHTS``) that is no file here is the shipped file of that name."""
+    if path is None or str(path) == "":
+        return default_weights_path()
+    if str(path) in SHIPPED_WEIGHTS and not Path(path).exists():
+        return shipped_weights_path(str(path))
+    return Path(path)
 
 
 def regions(
@@ -287,13 +312,14 @@ class TaxelDetector:
 
     @classmethod
     def load(cls, path: str | Path | None = None, **kwargs) -> TaxelDetector:
-        """Weights from ``path`` (default: the ones shipped in the package); local files only.
+        """Weights from ``path`` (default: the ones shipped in the package; a shipped name,
+        ``SHIPPED_WEIGHTS``, for the others); local files only.
         ``use_verifier=False`` leaves the verifier out (the dense pass alone, at its own
         threshold); other keywords override the file's settings."""
         from skincal.detect.networks import build_network
         from skincal.detect.weights_file import read_weights
 
-        path = Path(path) if path else default_weights_path()
+        path = weights_path(path)
         data = read_weights(path)
         network = build_network(data["network"])
         network.load_state_dict(data["state_dict"])

@@ -280,11 +280,11 @@ def save_fine_tuned(
     file (its verifier otherwise, thresholds), ``meta`` updating the base's."""
     import io
 
-    from skincal.detect.detector import default_weights_path
+    from skincal.detect.detector import weights_path
     from skincal.detect.weights_file import read_weights
     from skincal.fileio import atomic_write_bytes
 
-    content = read_weights(base_path or default_weights_path())
+    content = read_weights(weights_path(base_path))
     content["state_dict"] = network.state_dict()
     if verifier is not None and "verifier" in content:
         content["verifier"]["state_dict"] = verifier.state_dict()
