@@ -87,7 +87,6 @@ def test_the_any_look_network_reads_drawn_pads_of_any_colour_at_any_scale():
     pitch and at 40 px: the any-look weights find them where the default (green) ones do
     not, given the pitch (``--pad-px``)."""
     from drawn_pads import drawn_skin, matched
-
     from skincal.detect.detector import TaxelDetector
 
     any_look = TaxelDetector.load("any-look")
