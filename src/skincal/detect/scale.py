@@ -1,7 +1,7 @@
 """The scale the networks read: images resampled so that the pad pitch is the one they learnt.
 
 The shipped networks learnt from the twin's 1280x720 frames (a RealSense, fx about 930, the
-skin 0.3-0.5 m away), where the pad pitch is 12-20 px. A 16 px window sees a pad and its
+camera 0.3-0.5 m from the part's axis), where the pad pitch is 9-20 px. A 16 px window sees a pad and its
 neighbours at that scale only: a phone photo with a 40 px pitch, or a camera at 1 m, shows
 the networks pads they never saw. So a frame whose pitch is known (from depth and the focal
 length, or the user's pad size) and lies outside that span is resampled to
@@ -16,8 +16,12 @@ import numpy as np
 # The pad pitch in pixels the networks are run at when a frame is resampled (the middle of
 # the span they learnt)
 NETWORK_PITCH_PX = 15.0
-# The pitches of the frames the networks learnt from: a frame inside is read as it is
-TRAINED_PITCH_PX = (11.0, 24.0)
+# The pitches of the frames the networks learnt from: a frame inside is read as it is. The
+# pitch from the depth (``TaxelDetector.skin_pitch_px``) of 20 training frames spans 8.7-18.2
+# px, and of the 16 frames of benchmarks/detector.py 10.4-18.2 (with a lower edge of 11 px
+# the two at 10.4-10.7 were upsampled, and the dense pass alone lost 4.5 points of recall
+# over the 16); the upper edge leaves a margin
+TRAINED_PITCH_PX = (8.5, 24.0)
 
 
 def network_scale(pitch_px: float | None) -> float:
