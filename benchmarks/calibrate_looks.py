@@ -1,16 +1,17 @@
 """Calibrations of skin looks the shipped network never trained on, whole commands, side by side.
 
 For each part and skin look (``synth.skin_looks``) a 3-view twin capture (style ``mixed``)
-is calibrated with ``--prior urdf`` four ways: the shipped network in one pass
-(``--no-adapt``) and as ``calibrate`` runs it by default (a second, relabelled pass when the
-first misses 5 % of the pads the views show), ``--method geometry --no-adapt``, and
-``--method geometry --adapt`` (seeds, then the relabelled pass); each result is compared with
-the twin's truth
+is calibrated with ``--prior urdf`` six ways (``--methods`` picks some): the shipped network
+in one pass (``--no-adapt``) and as ``calibrate`` runs it by default (a second, relabelled
+pass when the first misses 5 % of the pads the views show), ``--method geometry
+--no-adapt``, ``--method geometry --adapt`` (seeds, then the relabelled pass), and the
+shipped any-look network (``--weights any-look``) in one pass and by default; each result is
+compared with the twin's truth
 (``skincal compare --json``). The commands are run as a user runs them (their wall time
 includes starting Python).
 
     .venv/bin/python benchmarks/calibrate_looks.py [--seed-base 960000] [--parts P,...]
-        [--looks L,...]
+        [--looks L,...] [--methods M,...]
         [--out benchmarks/results/calibrate_looks.json]
 """
 
@@ -36,6 +37,8 @@ METHODS = {
     "network": [],
     "geometry, one pass": ["--method", "geometry", "--no-adapt"],
     "geometry + adapt": ["--method", "geometry", "--adapt"],
+    "any-look network, one pass": ["--weights", "any-look", "--no-adapt"],
+    "any-look network": ["--weights", "any-look"],
 }
 
 
@@ -54,7 +57,9 @@ def main() -> None:
     parser.add_argument("--table", action="store_true", help="print --out's table, run nothing")
     parser.add_argument("--parts", default=",".join(PARTS))
     parser.add_argument("--looks", default=",".join(LOOKS))
+    parser.add_argument("--methods", default=",".join(METHODS), help="a comma list of METHODS")
     args = parser.parse_args()
+    methods = {name: METHODS[name] for name in args.methods.split(",")}
     parts = {name: PARTS[name] for name in args.parts.split(",")}
     looks = args.looks.split(",")
     if args.table:
@@ -86,7 +91,7 @@ def main() -> None:
                 )
                 if code:
                     raise SystemExit(text)
-                for method, extra in METHODS.items():
+                for method, extra in methods.items():
                     out = capture.with_name(f"{capture.name}-{method.replace(' ', '')}.txt")
                     code, text, seconds = run(
                         [
