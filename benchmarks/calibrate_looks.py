@@ -11,7 +11,7 @@ compared with the twin's truth
 includes starting Python).
 
     .venv/bin/python benchmarks/calibrate_looks.py [--seed-base 960000] [--parts P,...]
-        [--looks L,...] [--methods M,...]
+        [--looks L,...] [--methods 'M;...']
         [--out benchmarks/results/calibrate_looks.json]
 """
 
@@ -57,9 +57,11 @@ def main() -> None:
     parser.add_argument("--table", action="store_true", help="print --out's table, run nothing")
     parser.add_argument("--parts", default=",".join(PARTS))
     parser.add_argument("--looks", default=",".join(LOOKS))
-    parser.add_argument("--methods", default=",".join(METHODS), help="a comma list of METHODS")
+    parser.add_argument(
+        "--methods", default=";".join(METHODS), help="METHODS to run, separated by ';'"
+    )
     args = parser.parse_args()
-    methods = {name: METHODS[name] for name in args.methods.split(",")}
+    methods = {name: METHODS[name] for name in args.methods.split(";")}
     parts = {name: PARTS[name] for name in args.parts.split(",")}
     looks = args.looks.split(",")
     if args.table:
