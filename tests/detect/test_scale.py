@@ -58,6 +58,20 @@ def test_the_shipped_network_finds_the_twins_pads_in_a_close_up():
 
     capture, truth, _ = render_capture(load_part("demo"), 1, (1280, 720), seed=9001, style="mixed")
     frame, seen = capture.frames[0], truth["frames"][0]
+    # at the twin's own scale nothing is resampled, with a colour gate or without one (an
+    # adapted network's), where a grey wall 2.5 m behind the part, most of the frame, must
+    # not pass for the skin
+    sides = ((0, 0), (960, 960))
+    wall_color = np.pad(frame.color, (*sides, (0, 0)), constant_values=128)
+    wall_depth = np.pad(frame.depth, sides, constant_values=2.5)
+    assert (wall_depth == 2.5).mean() > 0.5
+    from skincal.detect.adapt import adapted_detector
+
+    gateless = adapted_detector(TaxelDetector.load(use_verifier=False).network)
+    for detector in (TaxelDetector.load(), gateless):
+        as_is = detector.detect(wall_color, wall_depth, capture.intrinsics.fx, rescale=False)
+        found = detector.detect(wall_color, wall_depth, capture.intrinsics.fx)
+        assert len(found) > 50 and np.array_equal(found.uv, as_is.uv)
     uv = np.array([[t["u"], t["v"]] for t in seen["visible"]])
     x0, y0 = np.maximum(np.floor(np.median(uv, axis=0)).astype(int) - [160, 120], 0)
     crop = (slice(y0, y0 + 240), slice(x0, x0 + 320))

@@ -14,7 +14,13 @@ from pathlib import Path
 import numpy as np
 
 from skincal.detect import glare, lattice
-from skincal.detect.filters import RGB_THESIS, ColorGate, candidate_mask, depth_range_auto
+from skincal.detect.filters import (
+    RGB_THESIS,
+    ColorGate,
+    candidate_mask,
+    depth_gate,
+    depth_range_auto,
+)
 from skincal.detect.peaks import find_peaks, subpixel, suppress_close, toward_nearest_peak
 from skincal.errors import SkincalError
 from skincal.validate import check_rgb
@@ -463,7 +469,12 @@ class TaxelDetector:
             )
         pitch = pitch_px
         if pitch is None and rescale:
-            pitch = self.skin_pitch_px(depth, fx, self.gate_mask(color, depth))
+            mask = self.gate_mask(color, depth)
+            if self.gate is None and depth is not None:
+                # without a colour gate the mask is the whole frame: the skin's distance is
+                # the nearest strong surface's (the depth gate's), not the background's
+                mask = depth_gate(depth)
+            pitch = self.skin_pitch_px(depth, fx, mask)
         scale = network_scale(pitch) if rescale else 1.0
         if scale == 1.0:
             return self._detect_as_seen(color, depth, fx, pitch_px)

@@ -1,7 +1,8 @@
 """The scale the networks read: images resampled so that the pad pitch is the one they learnt.
 
 The shipped networks learnt from the twin's 1280x720 frames (a RealSense, fx about 930, the
-camera 0.3-0.5 m from the part's axis), where the pad pitch is 9-20 px. A 16 px window sees a pad and its
+camera 0.3-0.5 m from the part's axis), where the pad pitch is 9-20 px. A 16 px window sees
+a pad and its
 neighbours at that scale only: a phone photo with a 40 px pitch, or a camera at 1 m, shows
 the networks pads they never saw. So a frame whose pitch is known (from depth and the focal
 length, or the user's pad size) and lies outside that span is resampled to
