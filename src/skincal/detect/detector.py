@@ -105,7 +105,7 @@ class FrameDetections:
 
 # The weights shipped in the package, by the name ``--weights`` takes: ``default`` (the twin's
 # own look, with a colour gate and a verifier) and ``any-look`` (every look of the twin drawn
-# widely and recoloured, no colour gate, no verifier; ``make weights-any-look``)
+# widely and recoloured, no colour gate, a verifier; ``make weights-any-look``)
 SHIPPED_WEIGHTS = {"default": "default.pt", "any-look": "any_look.pt"}
 
 
