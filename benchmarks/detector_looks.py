@@ -49,6 +49,15 @@ def held_out_frame(look: str, look_index: int, j: int, seed_base: int):
     return name, seed, capture.frames[0], truth["frames"][0], capture.intrinsics.fx
 
 
+def other_networks(items: list[str]) -> dict:
+    """``--weights NAME=PATH`` items (PATH a file or a shipped name) -> {NAME: detector}."""
+    out = {}
+    for item in items:
+        label, _, path = item.partition("=")
+        out[label] = TaxelDetector.load(path)
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--frames-per-look", type=int, default=4)
@@ -63,10 +72,7 @@ def main() -> None:
     )
     args = parser.parse_args()
     network = TaxelDetector.load()
-    others = {}
-    for item in args.weights:
-        label, _, path = item.partition("=")
-        others[f"network ({label})"] = TaxelDetector.load(path)
+    others = {f"network ({label})": d for label, d in other_networks(args.weights).items()}
     base = TaxelDetector.load(use_verifier=False)
     pattern = pad_pattern_of(None)
     totals: dict = {}

@@ -74,6 +74,9 @@ def adapted_on(color: np.ndarray, seeds) -> np.ndarray:
 
 
 def main() -> None:
+    # the same test tools as benchmarks/detector_looks.py (this folder is on the path when run)
+    from detector_looks import other_networks
+
     from skincal.detect.detector import TaxelDetector
     from skincal.pipeline.detect_jobs import pad_pattern_of, pattern_detections
 
@@ -94,10 +97,7 @@ def main() -> None:
     args = parser.parse_args()
     network = TaxelDetector.load()
     pattern = pad_pattern_of(None)
-    others = {}
-    for item in args.weights:
-        label, _, path = item.partition("=")
-        others[label] = TaxelDetector.load(path)
+    others = other_networks(args.weights)
     rows = []
     for label_file in sorted(LABELS.glob("*.csv")):
         name = label_file.stem

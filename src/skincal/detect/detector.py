@@ -355,15 +355,18 @@ class TaxelDetector:
             return np.ones(color.shape[:2], bool)
         return candidate_mask(color, depth if self.use_depth_gate else None, self.gate)
 
-    def score_maps(self, color: np.ndarray, depth: np.ndarray | None = None):
+    def score_maps(
+        self, color: np.ndarray, depth: np.ndarray | None = None, mask: np.ndarray | None = None
+    ):
         """Per-pixel scores (2, H, W) (taxel, thermal) for windows centred near each pixel,
-        computed only over the gated regions; and the candidate mask."""
+        computed only over the gated regions (``mask``, (H, W) bool, when the caller has
+        ``gate_mask`` already); and the candidate mask."""
         import torch
 
         from skincal.detect.dense import dense_logits
 
         h, w = color.shape[:2]
-        mask = self.gate_mask(color, depth)
+        mask = self.gate_mask(color, depth) if mask is None else mask
         scores = np.zeros((2, h, w), np.float32)
         for x0, y0, x1, y1 in regions(mask):
             if x1 - x0 < 16 or y1 - y0 < 16:
@@ -467,17 +470,16 @@ class TaxelDetector:
                 f"depth {np.shape(depth)} is not the colour image's {color.shape[:2]}",
                 field="depth",
             )
-        pitch = pitch_px
-        if pitch is None and rescale:
-            mask = self.gate_mask(color, depth)
-            if self.gate is None and depth is not None:
-                # without a colour gate the mask is the whole frame: the skin's distance is
-                # the nearest strong surface's (the depth gate's), not the background's
-                mask = depth_gate(depth)
-            pitch = self.skin_pitch_px(depth, fx, mask)
+        pitch, gated = pitch_px, None
+        if pitch is None and rescale and depth is not None and fx is not None:
+            gated = self.gate_mask(color, depth)
+            # without a colour gate the mask is the whole frame: the skin's distance is the
+            # nearest strong surface's (the depth gate's), not the background's
+            near = depth_gate(depth) if self.gate is None else gated
+            pitch = self.skin_pitch_px(depth, fx, near)
         scale = network_scale(pitch) if rescale else 1.0
         if scale == 1.0:
-            return self._detect_as_seen(color, depth, fx, pitch_px)
+            return self._detect_as_seen(color, depth, fx, pitch_px, gated)
         small = np.ascontiguousarray(resampled(color, scale))
         small_depth = None if depth is None else resampled_depth(depth, small.shape[:2])
         found = self._detect_as_seen(
@@ -485,9 +487,11 @@ class TaxelDetector:
         )
         return Detections(from_resampled(found.uv, scale), found.score, found.kind)
 
-    def _detect_as_seen(self, color, depth, fx, pitch_px) -> Detections:
-        """``detect`` on the frame at its own scale."""
-        scores, mask = self.score_maps(color, depth)
+    def _detect_as_seen(self, color, depth, fx, pitch_px, mask=None) -> Detections:
+        """``detect`` on the frame at its own scale (``mask``: its ``gate_mask`` if known)."""
+        scores, mask = (
+            self.score_maps(color, depth) if mask is None else self.score_maps(color, depth, mask)
+        )
         if pitch_px is not None:
             radius = float(np.clip(NMS_PITCH_FRACTION * pitch_px, 2.0, 12.0))
         else:
