@@ -95,3 +95,36 @@ def test_unknown_training_looks_name_the_option():
         with pytest.raises(SkincalError) as error:
             check_skin_looks(looks)
         assert error.value.field == "--skin-looks"
+
+
+def test_a_ring_thinner_than_a_pixel_darkens_the_pixels_it_crosses_by_its_share():
+    """A camera pixel integrates over its area: a 0.15 mm ring seen at 0.3 mm per pixel
+    darkens the row of pixels across it by the ring's width, wherever the pixels fall;
+    sampled at the pixel centres only, half the phases would miss it entirely."""
+    from types import SimpleNamespace
+
+    from skincal.synth.render import skin_look_albedo
+    from skincal.synth.skin_looks import SkinLook
+
+    ring_m, gain, pixel_m, radius_m = 0.15e-3, 0.35, 0.3e-3, 1.5e-3
+    look = SkinLook(
+        name="gold", board_rgb8=np.full(3, 180.0), pads="outlined", pad_gain=np.ones(3),
+        pad_rgb8=np.zeros(3), rim=False, traces=False, ring_m=ring_m, radius_scale=1.0,
+        ring_gain=gain,
+    )
+    pads = np.full((1, 12, 2), 10.0)  # one pad at the origin, the others far away
+    pads[0, 0] = 0.0
+    scene = SimpleNamespace(
+        skin_look=look, pad_table=pads, radius_table=np.full((1, 12), radius_m),
+        thermal_table=np.zeros((1, 12), bool), rgb_table=np.full((1, 3), 0.5), noise=None,
+    )
+    exact = ring_m * 0.5 * (1 - gain)  # darkening integrated across the ring, metres
+    for phase in np.linspace(0, 1, 17)[:-1]:
+        u = (np.arange(12) + phase) * pixel_m + 0.6e-3  # a row of pixels across the ring
+        q = np.c_[u, np.zeros_like(u)]
+        module = np.zeros(len(u), int)
+        albedo, _, _ = skin_look_albedo(scene, q, module, np.full(len(u), pixel_m))
+        darkening = (0.5 - albedo[:, 1]) * pixel_m
+        assert darkening.sum() == pytest.approx(exact, rel=0.4), phase
+        # no pixel is all ring: it is wider than the ring
+        assert albedo[:, 1].min() > 0.5 * gain + 1e-6

@@ -70,13 +70,22 @@ def _on_trace(q: np.ndarray, pads: np.ndarray) -> np.ndarray:
     return _segment_distance(q, a, b).min(axis=1) < TRACE_HALF_WIDTH_M
 
 
-def _skin_albedo(scene: TwinScene, face: np.ndarray, bary: np.ndarray):
-    """Albedo (N, 3), specular weight (N,), taxel pad id (N,) (-1 elsewhere) of skin hits."""
+def _skin_albedo(
+    scene: TwinScene, face: np.ndarray, bary: np.ndarray, footprint_m: np.ndarray | None = None
+):
+    """Albedo (N, 3), specular weight (N,), taxel pad id (N,) (-1 elsewhere) of skin hits.
+
+    ``footprint_m`` (N,) metres: the width of each hit's pixel on the sheet; a skin look
+    (``scene.skin_look``) averages its albedo over it (``skin_look_albedo``)."""
     sheet = scene.sheet
     tri = sheet.faces[face]
     w = np.c_[1 - bary[:, 0] - bary[:, 1], bary[:, 0], bary[:, 1]]
     q = np.einsum("nk,nkd->nd", w, sheet.uv[tri])
     module = sheet.face_module[face]
+    if scene.skin_look is not None:
+        return skin_look_albedo(scene, q, module, footprint_m)
+    # the twin's own look is sampled at the pixel centre, as the shipped networks and the
+    # twin's benchmark series saw it; its rims (0.35 mm) are a pixel wide or more
     pads = scene.pad_table[module]
     distance = np.linalg.norm(pads - q[:, None], axis=-1)
     nearest = np.argmin(distance, axis=1)
@@ -84,10 +93,6 @@ def _skin_albedo(scene: TwinScene, face: np.ndarray, bary: np.ndarray):
     radius = scene.radius_table[module, nearest]
     thermal = scene.thermal_table[module, nearest]
     pcb = scene.rgb_table[module]
-    if scene.skin_look is not None:
-        return _look_albedo(
-            scene.skin_look, q, module, pads, d, nearest, radius, thermal, pcb, scene.noise
-        )
     albedo = pcb.copy()
     specular = np.zeros(len(q))
     on_trace = _on_trace(q, pads)
@@ -104,12 +109,47 @@ def _skin_albedo(scene: TwinScene, face: np.ndarray, bary: np.ndarray):
     return albedo, specular, pad_id
 
 
-def _look_albedo(look, q, module, pads, d, nearest, radius, thermal, pcb, noise):
-    """``_skin_albedo`` for a ``synth.skin_looks.SkinLook`` other than the twin's own;
-    ``noise`` (``textures.SolidNoise``) places its stains."""
+# Sub-pixel offsets (pixel units) a skin look's albedo is averaged over: a rotated 2x2 grid,
+# which resolves near-horizontal and near-vertical edges with four levels as well as a 4x4
+# grid does
+SUPERSAMPLE_OFFSETS = np.array([[0.125, 0.375], [0.375, -0.125], [-0.125, -0.375], [-0.375, 0.125]])
+
+
+def skin_look_albedo(scene: TwinScene, q: np.ndarray, module: np.ndarray, footprint_m):
+    """``_skin_albedo`` for a ``synth.skin_looks.SkinLook`` other than the twin's own, at sheet
+    points ``q`` (N, 2) metres of modules ``module`` (N,).
+
+    A camera pixel integrates the light over its area; a look's rings (0.12-0.5 mm) and traces
+    are thinner than a 1280x720 pixel (0.3-0.5 mm on the skin), so sampling them at the pixel
+    centre only draws them or not at random. So the albedo and the specular weight are
+    averaged over ``SUPERSAMPLE_OFFSETS`` of a square of side ``footprint_m`` (N,) metres
+    around each point (isotropic: the stretch of an oblique view is not modelled); the pad id
+    is the centre's. ``footprint_m`` None: the centre only."""
+    albedo, specular, pad_id = _look_albedo_at(scene, q, module)
+    if footprint_m is None:
+        return albedo, specular, pad_id
+    albedo, specular = np.zeros_like(albedo), np.zeros_like(specular)
+    for offset in SUPERSAMPLE_OFFSETS:
+        a, spec, _ = _look_albedo_at(scene, q + footprint_m[:, None] * offset, module)
+        albedo += a / len(SUPERSAMPLE_OFFSETS)
+        specular += spec / len(SUPERSAMPLE_OFFSETS)
+    return albedo, specular, pad_id
+
+
+def _look_albedo_at(scene: TwinScene, q: np.ndarray, module: np.ndarray):
+    """Albedo (N, 3), specular weight (N,) and taxel pad id (N,) of the skin look at the
+    sheet points ``q`` (N, 2) metres of modules ``module`` (N,); ``scene.noise``
+    (``textures.SolidNoise``) places its stains."""
     from skincal.synth.styles import linear_albedo
 
-    radius = radius * look.radius_scale
+    look = scene.skin_look
+    pads = scene.pad_table[module]
+    distance = np.linalg.norm(pads - q[:, None], axis=-1)
+    nearest = np.argmin(distance, axis=1)
+    d = distance[np.arange(len(q)), nearest]
+    radius = scene.radius_table[module, nearest] * look.radius_scale
+    thermal = scene.thermal_table[module, nearest]
+    pcb = scene.rgb_table[module]
     albedo = pcb.copy()
     specular = np.zeros(len(q))
     if look.traces:
@@ -129,7 +169,7 @@ def _look_albedo(look, q, module, pads, d, nearest, radius, thermal, pcb, noise)
         rim = (d >= radius - RIM_M) & (d < radius + 0.15e-3)
         albedo[rim] = pcb[rim] * 0.5
     if look.stain_cover > 0:
-        albedo = _stained(albedo, q, look, noise)
+        albedo = _stained(albedo, q, look, scene.noise)
     # a gold board is metal all over; elsewhere the pads are the glossy part
     specular[:] = 0.6 if look.pads == "outlined" else 0.0
     specular[on_pad & ~ring] = 1.0
@@ -219,6 +259,8 @@ def render_view(
     normals = hit["primitive_normals"].astype(float)
     facing = np.einsum("ij,ij->i", normals, directions) > 0
     normals[facing] *= -1.0  # shade the side the camera sees
+    # a pixel's width on a surface facing the camera at the hit's depth
+    footprint_m = np.where(found, t * rays_cam[:, 2], 0.0) / intrinsics.fx
     albedo = np.zeros((len(t), 3))
     specular = np.zeros(len(t))
     shininess = np.full(len(t), 10.0)
@@ -229,7 +271,10 @@ def render_view(
             continue
         if obj.kind == SKIN:
             a, spec, pad_id = _skin_albedo(
-                scene, hit["primitive_ids"][sel], hit["primitive_uvs"][sel].astype(float)
+                scene,
+                hit["primitive_ids"][sel],
+                hit["primitive_uvs"][sel].astype(float),
+                footprint_m[sel],
             )
             albedo[sel] = a
             specular[sel] = look.specular + spec * (look.pad_specular - look.specular)
