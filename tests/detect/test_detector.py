@@ -173,6 +173,8 @@ def test_training_with_a_verifier_saves_and_loads_the_cascade(tmp_path, monkeypa
     # the verifier also learnt offsets to the pad's centre
     assert loaded.verifier[-1].out_features == VERIFIER_OUTPUTS
     assert loaded.gate.space == "hsv"
+    # the twin's iCub triangles, whose pitch the depth's pitch in pixels is taken from
+    assert loaded.pad_pitch_m == pytest.approx(6.5324e-3, rel=1e-4)
     assert TaxelDetector.load(tmp_path / "w.pt", use_verifier=False).verifier is None
     with pytest.raises(SkincalError, match="unknown gate"):
         train_job([demo_cutouts], tmp_path / "x.pt", TrainConfig(epochs=1), gate_name="lab")

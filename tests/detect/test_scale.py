@@ -67,7 +67,8 @@ def test_the_shipped_network_finds_the_twins_pads_in_a_close_up():
     assert (wall_depth == 2.5).mean() > 0.5
     from skincal.detect.adapt import adapted_detector
 
-    gateless = adapted_detector(TaxelDetector.load(use_verifier=False).network)
+    shipped = TaxelDetector.load(use_verifier=False)
+    gateless = adapted_detector(shipped.network, pad_pitch_m=shipped.pad_pitch_m)
     for detector in (TaxelDetector.load(), gateless):
         as_is = detector.detect(wall_color, wall_depth, capture.intrinsics.fx, rescale=False)
         found = detector.detect(wall_color, wall_depth, capture.intrinsics.fx)
@@ -137,3 +138,26 @@ def test_shipped_weights_by_name():
     assert (any_look.gate.low, any_look.gate.high) == ((0, 0, 0), (255, 255, 255))
     with pytest.raises(SkincalError, match="no shipped weights called 'green'"):
         shipped_weights_path("green")
+
+
+def test_the_pitch_in_pixels_is_the_skins_own_pitch_seen_at_its_depth():
+    """The depth gives the pitch in pixels from the skin's pad pitch, which the caller (the
+    part's pattern) or the weights file (the skin the networks learnt) gives; with neither,
+    the pitch is unknown and nothing is resampled."""
+    from skincal.detect.detector import TaxelDetector
+    from skincal.detect.networks import build_network
+    from skincal.model.module_geometry import TRIANGLE_10PAD
+
+    depth = np.full((60, 80), 0.4, np.float32)
+    mask = np.ones(depth.shape, bool)
+    shipped = TaxelDetector.load()
+    assert shipped.pad_pitch_m == pytest.approx(TRIANGLE_10PAD.pitch_m)
+    assert shipped.skin_pitch_px(depth, 900.0, mask) == pytest.approx(
+        900.0 * TRIANGLE_10PAD.pitch_m / 0.4
+    )
+    wider = TaxelDetector.load(pad_pitch_m=2 * TRIANGLE_10PAD.pitch_m)
+    assert wider.skin_pitch_px(depth, 900.0, mask) == pytest.approx(
+        2 * shipped.skin_pitch_px(depth, 900.0, mask)
+    )
+    unknown = TaxelDetector(build_network("cnn2"), gate=None)
+    assert unknown.skin_pitch_px(depth, 900.0, mask) is None

@@ -108,15 +108,26 @@ def test_a_ring_thinner_than_a_pixel_darkens_the_pixels_it_crosses_by_its_share(
 
     ring_m, gain, pixel_m, radius_m = 0.15e-3, 0.35, 0.3e-3, 1.5e-3
     look = SkinLook(
-        name="gold", board_rgb8=np.full(3, 180.0), pads="outlined", pad_gain=np.ones(3),
-        pad_rgb8=np.zeros(3), rim=False, traces=False, ring_m=ring_m, radius_scale=1.0,
+        name="gold",
+        board_rgb8=np.full(3, 180.0),
+        pads="outlined",
+        pad_gain=np.ones(3),
+        pad_rgb8=np.zeros(3),
+        rim=False,
+        traces=False,
+        ring_m=ring_m,
+        radius_scale=1.0,
         ring_gain=gain,
     )
     pads = np.full((1, 12, 2), 10.0)  # one pad at the origin, the others far away
     pads[0, 0] = 0.0
     scene = SimpleNamespace(
-        skin_look=look, pad_table=pads, radius_table=np.full((1, 12), radius_m),
-        thermal_table=np.zeros((1, 12), bool), rgb_table=np.full((1, 3), 0.5), noise=None,
+        skin_look=look,
+        pad_table=pads,
+        radius_table=np.full((1, 12), radius_m),
+        thermal_table=np.zeros((1, 12), bool),
+        rgb_table=np.full((1, 3), 0.5),
+        noise=None,
     )
     exact = ring_m * 0.5 * (1 - gain)  # darkening integrated across the ring, metres
     for phase in np.linspace(0, 1, 17)[:-1]:

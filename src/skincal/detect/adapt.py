@@ -193,15 +193,18 @@ def adapt_network(
     return result.network, result
 
 
-def adapted_detector(network, threshold: float = 0.5):
+def adapted_detector(network, threshold: float = 0.5, pad_pitch_m: float | None = None):
     """A ``TaxelDetector`` of an adapted network alone: no colour gate (the look is the
-    capture's own), none of the twin-tuned steps (verifier, glare, lattice rules)."""
+    capture's own), none of the twin-tuned steps (verifier, glare, lattice rules).
+    ``pad_pitch_m``: the skin's pad pitch, for the pitch in pixels from depth (the adaptation
+    itself gives every frame's pitch in pixels)."""
     from skincal.detect.detector import TaxelDetector
 
     return TaxelDetector(
         network,
         gate=None,
         threshold=threshold,
+        pad_pitch_m=pad_pitch_m,
         region_filter=False,
         clipped_pads=False,
         lattice_rules=False,

@@ -25,7 +25,6 @@ from skincal.detect.peaks import find_peaks, subpixel, suppress_close, toward_ne
 from skincal.errors import SkincalError
 from skincal.validate import check_rgb
 
-PAD_PITCH_M = 6.533e-3
 WINDOW_CENTRE = 7.5  # a 16 px window with top-left (x, y) is centred at (x + 7.5, y + 7.5)
 DEFAULT_NMS_PX = 4.0
 # NMS radius as a fraction of the pad pitch in pixels: neighbouring pads seen at 60 degrees
@@ -279,6 +278,7 @@ class TaxelDetector:
         peak_centring: bool = True,
         unverified_threshold: float | None = None,
         sure_threshold: float | None = SURE_DENSE_SCORE,
+        pad_pitch_m: float | None = None,
     ):
 
         from skincal.detect.dense import densify
@@ -299,6 +299,7 @@ class TaxelDetector:
         self.peak_centring = peak_centring
         self._unverified_threshold = unverified_threshold
         self.sure_threshold = sure_threshold
+        self.pad_pitch_m = pad_pitch_m
 
     @property
     def candidate_threshold(self) -> float:
@@ -347,6 +348,8 @@ class TaxelDetector:
             kwargs["gate"] = ColorGate(gate["space"], tuple(gate["low"]), tuple(gate["high"]))
         if "threshold" in meta and "threshold" not in kwargs:
             kwargs["threshold"] = float(meta["threshold"])
+        if "pad_pitch_m" in meta:
+            kwargs.setdefault("pad_pitch_m", float(meta["pad_pitch_m"]))
         return cls(network, data["network"], **kwargs)
 
     def gate_mask(self, color: np.ndarray, depth: np.ndarray | None = None) -> np.ndarray:
@@ -385,8 +388,9 @@ class TaxelDetector:
         self, depth: np.ndarray | None, fx: float | None, mask: np.ndarray
     ) -> float | None:
         """The pad pitch in pixels at the skin's distance (the median depth under ``mask``, or
-        the middle of the depth's range), None without depth or a focal length."""
-        if depth is None or fx is None:
+        the middle of the depth's range), None without depth, a focal length or the skin's
+        ``pad_pitch_m``."""
+        if depth is None or fx is None or self.pad_pitch_m is None:
             return None
         valid = depth[mask & (depth > 0)]
         if valid.size < 10:
@@ -394,7 +398,7 @@ class TaxelDetector:
             z = (low + high) / 2
         else:
             z = float(np.median(valid))
-        return float(fx * PAD_PITCH_M / z) if z > 0 else None
+        return float(fx * self.pad_pitch_m / z) if z > 0 else None
 
     def nms_radius(self, depth: np.ndarray | None, fx: float | None, mask: np.ndarray) -> float:
         """``NMS_PITCH_FRACTION`` of the pad pitch in pixels at the skin's distance."""

@@ -69,6 +69,11 @@ def read_weights(path: str | Path) -> dict:
             meta[key] = check_number(
                 meta[key], path=path, field=f"meta.{key}", minimum=0, maximum=1
             )
+    if "pad_pitch_m" in meta:
+        # the pad pitch of the skin the networks learnt from: 0.1 mm to 10 cm
+        meta["pad_pitch_m"] = check_number(
+            meta["pad_pitch_m"], path=path, field="meta.pad_pitch_m", minimum=1e-4, maximum=0.1
+        )
     if "verifier" in data and "candidate_threshold" not in meta:
         raise SkincalError("a verifier needs meta.candidate_threshold", path=path, field="meta")
     gate = meta.get("color_gate")

@@ -563,7 +563,8 @@ def calibrate_job(
     elif method == "geometry":
         detector = PatternDetector(pattern)
     else:
-        detector = TaxelDetector.load(weights)
+        # the depth's pitch in pixels is this skin's, whatever the networks learnt from
+        detector = TaxelDetector.load(weights, pad_pitch_m=pattern.pitch_m)
     if adapt:
         detector = adapted_frame_detections(detector, capture, pattern, weights, progress)
 

@@ -311,6 +311,7 @@ def train_job(
     negatives are mined over the whole frame, not only where the depth gate lets the dense
     pass look (for weights meant for photos without depth, where nothing else confines it)."""
     from dataclasses import replace
+    from functools import partial
 
     from skincal.detect.dataset import Cutouts, load_cutouts
     from skincal.detect.detector import TaxelDetector
@@ -318,6 +319,10 @@ def train_job(
     from skincal.detect.networks import VERIFIER_OUTPUTS
     from skincal.detect.training import evaluate, save_weights, train
 
+    # the twin draws iCub triangles: the pitch the networks learn, that their pitch in
+    # pixels is taken from
+    pad_pitch_m = pad_pattern_of().pitch_m
+    twin_detector = partial(TaxelDetector, pad_pitch_m=pad_pitch_m)
     data = Cutouts.concatenate([load_cutouts(d) for d in cutout_dirs])
     train_set = data.subset(data.split != "val")
     val_set = data.subset(data.split == "val")
@@ -350,7 +355,7 @@ def train_job(
             trial = train(
                 train_set, val_set, replace(config, seed=config.seed + k), progress=progress
             )
-            candidates = TaxelDetector(
+            candidates = twin_detector(
                 trial.network,
                 config.network,
                 threshold=CANDIDATE_THRESHOLD,
@@ -372,7 +377,7 @@ def train_job(
         # only those: the stages that came after the shipped weights (steps 8 to 10: 8 and 9
         # would add clipped pads and lattice points to what is mined) stay off, so that the
         # recipe still makes them
-        detector = TaxelDetector(
+        detector = twin_detector(
             result.network,
             config.network,
             threshold=mining_threshold,
@@ -402,7 +407,7 @@ def train_job(
             )
     verifier = None
     if verifier_scenes > 0:
-        candidates = TaxelDetector(
+        candidates = twin_detector(
             result.network,
             config.network,
             threshold=CANDIDATE_THRESHOLD,
@@ -431,7 +436,7 @@ def train_job(
             progress=progress,
         )
     threshold = choose_threshold(
-        TaxelDetector(
+        twin_detector(
             result.network,
             config.network,
             gate=gate,
@@ -452,13 +457,14 @@ def train_job(
     meta = {
         "color_gate": {"space": gate.space, "low": list(gate.low), "high": list(gate.high)},
         "threshold": threshold,
+        "pad_pitch_m": pad_pitch_m,
         "summary": summary,
     }
     if verifier is not None:
         meta["candidate_threshold"] = DETECTION_CANDIDATE_THRESHOLD
         # for running the dense pass alone (benchmarks, --no-verifier)
         meta["threshold_without_verifier"] = choose_threshold(
-            TaxelDetector(result.network, config.network, gate=gate), frames
+            twin_detector(result.network, config.network, gate=gate), frames
         )
     save_weights(result, out, meta=meta, verifier=verifier)
     return summary
@@ -601,7 +607,10 @@ def detect_job(
     if pad_px is not None and not (np.isfinite(pad_px) and 2 <= pad_px <= 200):
         raise SkincalError(f"pad size must be 2-200 px, got {pad_px}", field="--pad-px")
     pattern = pad_pattern_of(ini)
-    detector = TaxelDetector.load(weights) if method == "network" else None
+    # the depth's pitch in pixels is this skin's, whatever the networks learnt from
+    detector = (
+        TaxelDetector.load(weights, pad_pitch_m=pattern.pitch_m) if method == "network" else None
+    )
     out = Path(out)
     frames = list(_frames_of(inputs))
     if not frames:

@@ -295,6 +295,8 @@ def train_from_calibration(
             "low": list(ANY_COLOUR.low),
             "high": list(ANY_COLOUR.high),
         },
+        # the pitch of this skin, that the depth gives the pitch in pixels of
+        "pad_pitch_m": pad_pattern_of(ini).pitch_m,
         "trained_from": {"calibration": str(result_path), "capture": str(capture_path)},
         "summary": summary,
     }
@@ -323,6 +325,7 @@ def fine_tuned_verifier(capture, labels, network, weights=None, epochs: int = 4)
         return None, 0
     candidates = TaxelDetector(
         network,
+        pad_pitch_m=base.pad_pitch_m,
         gate=ANY_COLOUR,
         threshold=CANDIDATE_THRESHOLD,
         neighbour_rule=False,
