@@ -36,7 +36,7 @@ from skincal.evaluate.compare import compare
 from skincal.identify.prior import nearest_prior_rows, prior_index, register_to_prior
 from skincal.model.builders import model_from_urdf
 from skincal.model.urdf import RobotDescription, find_icub_data
-from skincal.pipeline.calibrate_jobs import calibrate
+from skincal.pipeline.calibrate_jobs import PartInputs, calibrate
 from skincal.synth.parts import PARTS, load_part
 from skincal.synth.twin import Variant, render_capture
 
@@ -80,7 +80,7 @@ def calibrated_row(base, method, capture, part, prior, mesh, detector, seen_ids,
     is a row that says why."""
     start = time.perf_counter()
     try:
-        result = calibrate(capture, part.layout, part.link, prior, mesh, "auto", detector)
+        result = calibrate(capture, PartInputs(part.layout, part.link, prior, mesh), detector)
     except SkincalError as exc:
         return dict(base, method=method, anchor=f"failed: {exc}")
     seconds = time.perf_counter() - start
@@ -190,7 +190,7 @@ def main() -> None:
             start = time.perf_counter()
             try:
                 calibration = calibrate(
-                    capture, part.layout, part.link, prior, mesh, "auto", detector
+                    capture, PartInputs(part.layout, part.link, prior, mesh), detector
                 )
             except SkincalError as exc:  # a failure is a result: counted, never hidden
                 rows.append(dict(base, method="skincal, 3 views", anchor=f"failed: {exc}"))

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from skincal.capture import read_capture, write_capture
-from skincal.pipeline.calibrate_jobs import calibrate_job
+from skincal.pipeline.calibrate_jobs import CalibrateRequest, calibrate_job
 from skincal.pipeline.compare_jobs import compare_job
 from skincal.pipeline.synth_jobs import Variant, synth_capture
 from skincal.synth.camera_errors import CameraErrors, with_camera_errors
@@ -50,7 +50,8 @@ def run_condition(scene: Path, errors: CameraErrors, work: Path, ini: Path) -> d
     )
     out = work / "result.txt"
     start = time.perf_counter()
-    calibration = calibrate_job(capture, ini, LINK, out, prior="urdf", adapt=False)
+    request = CalibrateRequest(capture, ini, LINK, out, prior="urdf", adapt=False)
+    calibration = calibrate_job(request)
     seconds = time.perf_counter() - start
     comparison, summary = compare_job(out, capture / "truth.json", ids_from=capture / "truth.json")
     return {

@@ -77,3 +77,27 @@ def anchor_by_markers(
     fit = fit_rigid(source, target)
     note = f"markers not in the file: {unknown}" if unknown else ""
     return AnchorResult(fit.transform, "markers", True, fit.rms, len(common), "", note)
+
+
+def anchor_markers(evidence) -> AnchorResult:
+    """The markers anchor on an ``anchor.plan.AnchorEvidence``."""
+    return anchor_by_markers(evidence.markers_seen_ref, evidence.markers_link or {})
+
+
+def markers_seen(frames, T_ref_cams: list, intrinsics) -> dict[int, list[np.ndarray]]:
+    """Marker id -> its centres (3,) in the fused frame, one per registered view it is seen
+    in: detected in each frame's colour (``frames``: ``capture.types.Frame``), lifted on its
+    own square's depth, moved by that view's ``T_ref_cam`` (4, 4; None: left out)."""
+    from skincal.recon.lift import lift_detections
+
+    seen: dict[int, list] = {}
+    for frame, T in zip(frames, T_ref_cams, strict=True):
+        if T is None:
+            continue
+        ids, centres, _ = detect_markers(frame.color)
+        for marker, centre in zip(ids, centres, strict=True):
+            # one at a time: a centre without depth under it is dropped, and its id with it
+            lifted = lift_detections(centre[None], frame.depth, intrinsics, radius_m=6e-3)
+            if len(lifted):
+                seen.setdefault(int(marker), []).append(T[:3, :3] @ lifted.points[0] + T[:3, 3])
+    return seen

@@ -156,6 +156,26 @@ def anchor_by_mesh(
     )
 
 
+def anchor_mesh(evidence) -> AnchorResult:
+    """The link-mesh anchor on an ``anchor.plan.AnchorEvidence``; a ``SkincalError`` without
+    a mesh."""
+    from skincal.errors import SkincalError
+
+    if evidence.mesh is None:
+        raise SkincalError(
+            "anchoring on the link mesh needs the robot's URDF (--robot or --urdf)",
+            field="--link",
+        )
+    thickness = evidence.skin_thickness_m
+    return anchor_by_mesh(
+        evidence.surface_ref,
+        evidence.surface_normals_ref,
+        evidence.pads_ref[evidence.kind == "taxel"],
+        evidence.mesh,
+        SKIN_THICKNESS_M if thickness is None else thickness,
+    )
+
+
 def _icp(source, target, T, distances):
     import open3d as o3d
 

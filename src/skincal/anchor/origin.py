@@ -34,3 +34,8 @@ def anchor_by_module(module_id: int, frames_ref: dict[int, np.ndarray]) -> Ancho
         f"the taxels are in the frame of module {module_id}, not in the link's: transform "
         "them with that module's pose in the link before use",
     )
+
+
+def anchor_origin(evidence) -> AnchorResult:
+    """The picked-origin anchor on an ``anchor.plan.AnchorEvidence``."""
+    return anchor_by_module(int(evidence.origin_module), evidence.module_frames_ref)

@@ -26,3 +26,8 @@ def anchor_by_poses(T_link_cams: list, T_ref_cams: list, reference: int) -> Anch
     return AnchorResult(
         T_link_ref, "known poses", True, float(np.sqrt(np.mean(np.square(errors)))), len(errors)
     )
+
+
+def anchor_poses(evidence) -> AnchorResult:
+    """The known-poses anchor on an ``anchor.plan.AnchorEvidence``."""
+    return anchor_by_poses(evidence.T_link_cams, evidence.T_ref_cams, evidence.reference)

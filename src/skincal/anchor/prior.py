@@ -43,3 +43,28 @@ def anchor_by_prior(points_ref: np.ndarray, pad_ids: np.ndarray, prior: SkinMode
     return AnchorResult(
         fit.transform, "prior", True, float(np.sqrt(np.mean(residual**2))), int(keep.sum())
     )
+
+
+def anchor_prior(evidence) -> AnchorResult:
+    """The prior anchor on an ``anchor.plan.AnchorEvidence``: the identified pads fitted onto
+    the prior, then, with the link's mesh, refined so that the observed surface also lies on
+    the mesh (``anchor.refine``)."""
+    from skincal.anchor.mesh import SKIN_THICKNESS_M
+    from skincal.anchor.refine import refine_on_mesh
+
+    prior = evidence.prior
+    result = anchor_by_prior(evidence.pads_ref, evidence.pad_ids, prior)
+    if not result or evidence.mesh is None:
+        return result
+    row_of = {int(t): i for i, t in enumerate(prior.taxel_ids)}
+    pads = [i for i, t in enumerate(evidence.pad_ids) if int(t) in row_of]
+    thickness = evidence.skin_thickness_m
+    return refine_on_mesh(
+        result,
+        evidence.surface_ref,
+        evidence.surface_normals_ref,
+        evidence.pads_ref[pads],
+        prior.positions[[row_of[int(evidence.pad_ids[i])] for i in pads]],
+        evidence.mesh,
+        SKIN_THICKNESS_M if thickness is None else thickness,
+    )

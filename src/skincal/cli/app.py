@@ -777,33 +777,33 @@ def calibrate_command(
     ),
 ) -> None:
     """Calibrate a skin part: taxel positions, normals and ids in the link frame."""
-    from skincal.pipeline.calibrate_jobs import calibrate_job
+    from skincal.pipeline.calibrate_jobs import CalibrateRequest, calibrate_job
     from skincal.pipeline.progress import bars
 
+    request = CalibrateRequest(
+        capture,
+        ini,
+        link,
+        out,
+        robot=robot,
+        urdf=urdf,
+        prior=prior,
+        anchor=anchor,
+        report=report,
+        fill=not no_fill,
+        skin_thickness_m=None if skin_thickness_mm is None else skin_thickness_mm * 1e-3,
+        weights=weights,
+        markers=markers,
+        origin_module=origin_module,
+        pick_origin=pick_origin,
+        rerun=rerun,
+        method=method,
+        adapt=adapt,
+        detections=detections,
+    )
     try:
         with bars() as progress:
-            calibration = calibrate_job(
-                capture,
-                ini,
-                link,
-                out,
-                robot,
-                urdf,
-                prior,
-                anchor,
-                report,
-                not no_fill,
-                None if skin_thickness_mm is None else skin_thickness_mm * 1e-3,
-                weights,
-                markers,
-                origin_module,
-                pick_origin,
-                progress,
-                rerun,
-                method,
-                adapt,
-                detections,
-            )
+            calibration = calibrate_job(request, progress)
     except SkincalError as exc:
         _fail(exc)
     for line in calibration.findings:

@@ -7,11 +7,13 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
+from skincal.anchor.plan import AnchorEvidence, AnchorInputs, plan_anchor, run_anchor
 from skincal.anchor.result import AnchorResult
 from skincal.capture.types import Capture, Frame
 from skincal.errors import CaptureError, RegistrationError, SkincalError
@@ -19,10 +21,10 @@ from skincal.identify.identify import Identification, layout_geometry
 from skincal.model.layout import SkinLayout
 from skincal.model.metric_scale import MetricScale, estimate_metric_scale
 from skincal.model.skin_model import SkinModel
+from skincal.pipeline.progress import report
 from skincal.recon.fuse import FusedTaxels
 from skincal.recon.register import ViewRegistration
 
-ANCHORS = ("auto", "prior", "mesh", "poses", "markers", "origin")
 # of the modules seen; fewer: the layout is not this part's. Over the calibration benchmark's
 # 30 calibrations with the right layout the share is 0.94-1.0; torso.ini on the demo part's
 # capture explains 8 of 12 modules (0.67) with the detector shipped now, 6 with the one before
@@ -61,7 +63,6 @@ class Calibration:
 
 
 def _detect_and_lift(capture: Capture, detector, progress=None):
-    from skincal.pipeline.progress import report
     from skincal.recon.lift import lift_detections
 
     detections, lifted = [], []
@@ -74,6 +75,7 @@ def _detect_and_lift(capture: Capture, detector, progress=None):
                 found.uv, frame.depth, capture.intrinsics, found.kind, found.score, index
             )
         )
+    report(progress, "detect taxels", len(capture.frames), len(capture.frames))
     return detections, lifted
 
 
@@ -163,45 +165,114 @@ def _surface(clouds, registrations):
     return np.concatenate(points), np.concatenate(normals)
 
 
-def calibrate(
-    capture: Capture,
-    layout: SkinLayout,
-    link: str,
-    prior: SkinModel | None = None,
-    mesh=None,
-    anchor: str = "auto",
-    detector=None,
-    fill: bool = True,
-    skin_thickness_m: float | None = None,
-    markers: dict | None = None,
-    choose_origin=None,
-    progress=None,
-) -> Calibration:
-    """Calibrate one skin part from ``capture``; raises a ``SkincalError`` naming what is
-    missing when the capture or the anchor cannot give a result. ``markers``: marker id ->
-    (3,) centre in the link frame (the markers anchor). ``choose_origin(capture, reference,
-    registrations, identification) -> module id`` picks the origin module (the origin anchor).
-    """
-    from skincal.anchor.mesh import SKIN_THICKNESS_M, anchor_by_mesh
-    from skincal.anchor.poses import anchor_by_poses
-    from skincal.anchor.prior import anchor_by_prior
+@dataclass
+class PartInputs:
+    """The loaded inputs of one calibration besides its capture: the skinGui ``layout``; the
+    ``link`` the taxels are given in; a ``prior`` ``SkinModel`` (link frame) or None; the
+    link's CAD ``mesh`` (trimesh, link frame) or None; the ``anchor`` asked for
+    (``anchor.plan.ANCHOR_CHOICES``); ``fill`` the unseen pads from the layout;
+    ``skin_thickness_m`` above the mesh (None: the anchor's default); ``markers`` marker id ->
+    (3,) centre in the link frame; ``choose_origin(capture, reference, registrations,
+    identification) -> module id`` for the origin anchor."""
+
+    layout: SkinLayout
+    link: str
+    prior: SkinModel | None = None
+    mesh: object = None
+    anchor: str = "auto"
+    fill: bool = True
+    skin_thickness_m: float | None = None
+    markers: dict | None = None
+    choose_origin: Callable | None = None
+
+    def anchor_inputs(self, capture: Capture) -> AnchorInputs:
+        return AnchorInputs(
+            prior=self.prior is not None,
+            markers=bool(self.markers),
+            origin=self.choose_origin is not None,
+            poses=all(f.T_link_cam is not None for f in capture.frames),
+        )
+
+
+@dataclass
+class FusedViews:
+    """The views registered and fused: ``fused`` pads and ``surface_ref``,
+    ``surface_normals_ref`` (M, 3) the observed skin in the fused frame; ``registrations``
+    per view; ``findings`` (views left out)."""
+
+    fused: FusedTaxels
+    registrations: list[ViewRegistration]
+    surface_ref: np.ndarray
+    surface_normals_ref: np.ndarray
+    findings: list[str]
+
+
+def calibrate(capture: Capture, part: PartInputs, detector=None, progress=None) -> Calibration:
+    """Calibrate one skin part from ``capture`` (``detector``: the shipped network by default);
+    raises a ``SkincalError`` naming what is missing when the capture or the anchor cannot
+    give a result."""
     from skincal.detect.detector import TaxelDetector
     from skincal.identify.assemble import calibrated_model
-    from skincal.identify.identify import identify
-    from skincal.pipeline.progress import report
-    from skincal.recon.fuse import fuse_taxels
-    from skincal.recon.lift import LiftedTaxels
 
-    if anchor not in ANCHORS:
-        raise SkincalError(f"unknown anchor '{anchor}'; use {', '.join(ANCHORS)}", field="--anchor")
     if not capture.frames:
         raise CaptureError("the capture has no frames", path=capture.source or None)
+    plan = plan_anchor(part.anchor, part.anchor_inputs(capture))
     timings: dict[str, float] = {}
     start = time.perf_counter()
-    detector = detector or TaxelDetector.load()
-    detections, lifted = _detect_and_lift(capture, detector, progress)
-    report(progress, "detect taxels", len(capture.frames), len(capture.frames))
+    detections, lifted = _detect_and_lift(capture, detector or TaxelDetector.load(), progress)
     timings["detect+lift"] = time.perf_counter() - start
+    reference = _reference_view(capture, lifted)
+    findings = []
+    if plan.places_views_by_poses:
+        capture, lifted, findings = _depth_agreeing_with_poses(
+            capture, detections, lifted, layout_geometry(part.layout).pitch_m
+        )
+    start = time.perf_counter()
+    views = _fused_views(capture, lifted, reference, plan, layout_geometry(part.layout), progress)
+    timings["register+fuse"] = time.perf_counter() - start
+    start = time.perf_counter()
+    identification = _identified(views.fused, part, capture)
+    timings["identify"] = time.perf_counter() - start
+    report(progress, "identify and anchor", 1, 2)
+    start = time.perf_counter()
+    result = _anchored(plan, part, capture, views, identification, reference)
+    timings["anchor"] = time.perf_counter() - start
+    report(progress, "identify and anchor", 2, 2)
+    findings += views.findings + list(identification.findings)
+    if result.note:
+        findings.append(f"anchor: {result.note}")
+    if not result:
+        raise RegistrationError(
+            f"anchoring in link '{part.link}' failed: {result.reason}", field="--link"
+        )
+    fused = views.fused
+    model = calibrated_model(
+        identification,
+        fused.points,
+        part.layout,
+        result.T_link_ref,
+        part.link,
+        fused.n_views,
+        fused.std_m,
+        part.fill,
+        views.surface_ref,
+    )
+    return Calibration(
+        model,
+        fused,
+        identification,
+        result,
+        views.registrations,
+        reference,
+        detections,
+        part.link,
+        timings,
+        findings,
+    )
+
+
+def _reference_view(capture: Capture, lifted) -> int:
+    """The view with the most taxels lifted; a ``CaptureError`` when none shows skin."""
     counts = [int(np.sum(t.kind == "taxel")) for t in lifted]
     if max(counts) < 5:
         raise CaptureError(
@@ -209,53 +280,38 @@ def calibrate(
             "(is the skin in view, uncovered, and is there depth?)",
             path=capture.source or None,
         )
-    reference = int(np.argmax(counts))
-    poses_known = all(f.T_link_cam is not None for f in capture.frames)
-    if anchor == "poses" and not poses_known:
-        raise CaptureError("--anchor poses needs poses.json in the capture", field="poses.json")
-    if anchor == "origin" and choose_origin is None:
-        raise SkincalError(
-            "--anchor origin needs --pick-origin or --origin-module", field="--anchor"
-        )
-    if anchor == "markers" and not markers:
-        raise SkincalError("--anchor markers needs --markers FILE.csv", field="--markers")
-    if anchor == "auto":
-        anchor = (
-            "markers"
-            if markers
-            else "prior"
-            if prior is not None
-            else "poses"
-            if poses_known
-            else "mesh"
-        )
-    pose_findings = []
-    if anchor == "poses":
-        capture, lifted, pose_findings = _depth_agreeing_with_poses(
-            capture, detections, lifted, layout_geometry(layout).pitch_m
-        )
-    start = time.perf_counter()
+    return int(np.argmax(counts))
+
+
+def _fused_views(capture, lifted, reference, plan, geometry, progress=None) -> FusedViews:
+    """The views registered (placed by their poses when ``plan`` says so) and their taxels
+    fused in the reference view's frame."""
+    from skincal.recon.fuse import fuse_taxels
+    from skincal.recon.lift import LiftedTaxels
+
     report(progress, "register views", 0, 1)
     clouds, registrations = _register(
-        capture, lifted, reference, anchor == "poses", layout_geometry(layout)
+        capture, lifted, reference, plan.places_views_by_poses, geometry
     )
-    findings = pose_findings + [
-        f"view {r.view} left out: {r.reason}" for r in registrations if not r
-    ]
     observations = LiftedTaxels.concatenate(
         [t.transformed(r.T_ref_cam) for t, r in zip(lifted, registrations, strict=True) if r]
     )
-    fused = fuse_taxels(observations, "ref")
     # the observed skin surface in the fused frame: for the mesh anchors and the fills
     surface, surface_normals = _surface(clouds, registrations)
     report(progress, "register views", 1, 1)
     report(progress, "identify and anchor", 0, 2)
-    timings["register+fuse"] = time.perf_counter() - start
-    start = time.perf_counter()
-    identification = identify(fused.points, fused.normals, fused.kind, layout, prior)
-    findings += list(identification.findings)
-    timings["identify"] = time.perf_counter() - start
-    report(progress, "identify and anchor", 1, 2)
+    left_out = [f"view {r.view} left out: {r.reason}" for r in registrations if not r]
+    return FusedViews(
+        fuse_taxels(observations, "ref"), registrations, surface, surface_normals, left_out
+    )
+
+
+def _identified(fused: FusedTaxels, part: PartInputs, capture: Capture) -> Identification:
+    """The fused pads' modules and ids; a ``RegistrationError`` when the layout explains too
+    few of the modules seen (not this part's layout, or not skin)."""
+    from skincal.identify.identify import identify
+
+    identification = identify(fused.points, fused.normals, fused.kind, part.layout, part.prior)
     seen = len(identification.modules)
     if seen == 0:
         raise RegistrationError(
@@ -265,106 +321,41 @@ def calibrate(
         )
     if identification.n_consistent < max(1, MIN_IDENTIFIED_SHARE * seen):
         raise RegistrationError(
-            f"the layout '{layout.name}' explains only {identification.n_consistent} of the "
-            f"{seen} modules seen: is it the .ini of this part?",
-            path=layout.path,
+            f"the layout '{part.layout.name}' explains only {identification.n_consistent} of "
+            f"the {seen} modules seen: is it the .ini of this part?",
+            path=part.layout.path,
         )
-    start = time.perf_counter()
-    if anchor == "prior":
-        if prior is None:
-            raise SkincalError("--anchor prior needs --prior", field="--anchor")
-        result = anchor_by_prior(fused.points, identification.pad_ids, prior)
-        if result and mesh is not None:
-            from skincal.anchor.refine import refine_on_mesh
+    return identification
 
-            row_of = {int(t): i for i, t in enumerate(prior.taxel_ids)}
-            pads = [i for i, t in enumerate(identification.pad_ids) if int(t) in row_of]
-            result = refine_on_mesh(
-                result,
-                surface,
-                surface_normals,
-                fused.points[pads],
-                prior.positions[[row_of[int(identification.pad_ids[i])] for i in pads]],
-                mesh,
-                SKIN_THICKNESS_M if skin_thickness_m is None else skin_thickness_m,
-            )
-    elif anchor == "markers":
-        result = _markers_anchor(capture, registrations, markers)
-    elif anchor == "origin":
-        from skincal.anchor.origin import anchor_by_module
-        from skincal.identify.identify import module_frames_in
 
-        module = choose_origin(capture, reference, registrations, identification)
-        result = anchor_by_module(int(module), module_frames_in(identification, np.eye(4)))
-    elif anchor == "poses":
-        result = anchor_by_poses(
-            [f.T_link_cam for f in capture.frames],
-            [r.T_ref_cam if r else None for r in registrations],
-            reference,
-        )
-    else:
-        if mesh is None:
-            raise SkincalError(
-                "anchoring on the link mesh needs the robot's URDF (--robot or --urdf)",
-                field="--link",
-            )
-        result = anchor_by_mesh(
-            surface,
-            surface_normals,
-            fused.points[fused.kind == "taxel"],
-            mesh,
-            SKIN_THICKNESS_M if skin_thickness_m is None else skin_thickness_m,
-        )
-    timings["anchor"] = time.perf_counter() - start
-    report(progress, "identify and anchor", 2, 2)
-    if result.note:
-        findings.append(f"anchor: {result.note}")
-    if not result:
-        raise RegistrationError(
-            f"anchoring in link '{link}' failed: {result.reason}", field="--link"
-        )
-    model = calibrated_model(
-        identification,
-        fused.points,
-        layout,
-        result.T_link_ref,
-        link,
-        fused.n_views,
-        fused.std_m,
-        fill,
-        surface,
+def _anchored(plan, part, capture, views: FusedViews, identification, reference):
+    """The ``anchor.plan.AnchorEvidence`` the chosen anchor needs, and its result."""
+    from skincal.anchor.markers import markers_seen
+    from skincal.identify.identify import module_frames_in
+
+    T_ref_cams = [r.T_ref_cam if r else None for r in views.registrations]
+    evidence = AnchorEvidence(
+        views.fused.points,
+        views.fused.kind,
+        identification.pad_ids,
+        views.surface_ref,
+        views.surface_normals_ref,
+        mesh=part.mesh,
+        skin_thickness_m=part.skin_thickness_m,
+        prior=part.prior,
+        markers_link=part.markers,
+        T_link_cams=[f.T_link_cam for f in capture.frames],
+        T_ref_cams=T_ref_cams,
+        reference=reference,
     )
-    return Calibration(
-        model,
-        fused,
-        identification,
-        result,
-        registrations,
-        reference,
-        detections,
-        link,
-        timings,
-        findings,
-    )
-
-
-def _markers_anchor(capture: Capture, registrations, markers: dict):
-    """Markers seen in every registered view, lifted on their own squares, in the fused frame."""
-    from skincal.anchor.markers import anchor_by_markers, detect_markers
-    from skincal.recon.lift import lift_detections
-
-    seen: dict[int, list] = {}
-    for frame, registration in zip(capture.frames, registrations, strict=True):
-        if not registration:
-            continue
-        ids, centres, _ = detect_markers(frame.color)
-        T = registration.T_ref_cam
-        for marker, centre in zip(ids, centres, strict=True):
-            # one at a time: a centre without depth under it is dropped, and its id with it
-            lifted = lift_detections(centre[None], frame.depth, capture.intrinsics, radius_m=6e-3)
-            if len(lifted):
-                seen.setdefault(int(marker), []).append(T[:3, :3] @ lifted.points[0] + T[:3, 3])
-    return anchor_by_markers(seen, markers)
+    if plan.method == "markers":
+        seen = markers_seen(capture.frames, T_ref_cams, capture.intrinsics)
+        evidence = replace(evidence, markers_seen_ref=seen)
+    elif plan.method == "origin":
+        module = part.choose_origin(capture, reference, views.registrations, identification)
+        frames = module_frames_in(identification, np.eye(4))
+        evidence = replace(evidence, module_frames_ref=frames, origin_module=int(module))
+    return run_anchor(plan.method, evidence)
 
 
 def load_prior(prior: str, layout: SkinLayout, robot, link: str) -> SkinModel:
@@ -451,157 +442,192 @@ def _relabelled(calibration, capture, pattern, weights, forced, calibrate_with) 
     return chosen
 
 
-def calibrate_job(
-    capture_path: Path,
-    ini: Path,
-    link: str,
-    out: Path,
-    robot_name: str | None = None,
-    urdf: Path | None = None,
-    prior: str | None = None,
-    anchor: str = "auto",
-    report: Path | None = None,
-    fill: bool = True,
-    skin_thickness_m: float | None = None,
-    weights: Path | None = None,
-    markers: Path | None = None,
-    origin_module: int | None = None,
-    pick_origin: bool = False,
-    progress=None,
-    rerun: Path | None = None,
-    method: str = "network",
-    adapt: bool | None = None,
-    detections: Path | None = None,
-) -> Calibration:
-    """Calibrate ``capture_path`` and write ``out`` (positions file), its sidecars
-    (``*.taxels.csv``, ``*.views.json``) and, with ``report``, the report folder. Inputs are
-    never overwritten; outputs are atomic.
+@dataclass(frozen=True)
+class CalibrateRequest:
+    """What ``skincal calibrate`` was asked for, the files as the user named them.
 
     ``method``: the detector (``network``, or ``geometry`` for a look the network never saw).
     ``adapt``: True: the network fine-tuned on that detector's pads first (``detect.adapt``),
     and, after the calibration, on the calibration's own taxels projected into the views
     (``pipeline.relabel``), then the part calibrated again from its detections; None: that
     second pass only when the first one needs it (``relabel.relabel_reason``); False: never.
-    The second calibration is kept when it measured more taxels and identified no fewer
-    modules. ``detections``: a folder of the user's own detections (``NNNNNN.csv`` per frame,
+    ``detections``: a folder of the user's own detections (``NNNNNN.csv`` per frame,
     ``detect.detections_file``) in place of a detector; with them there is no second pass
     unless ``adapt`` is True."""
-    from skincal.capture.realsense import read_any
-    from skincal.detect.detector import TaxelDetector
-    from skincal.model.layout import read_layout
-    from skincal.model.urdf import RobotDescription
-    from skincal.pipeline.detect_jobs import (
-        PatternDetector,
-        adapted_frame_detections,
-        check_method,
-    )
-    from skincal.pipeline.model_jobs import export_model
 
-    out = Path(out)
-    check_method(method)
-    if detections is not None and method != "network":
-        raise SkincalError("give --detections or --method geometry, not both", field="--detections")
-    if detections is not None and adapt is None:
-        adapt = False  # the user's own detections are measured as given, unless asked
-    if out.suffix.lower() != ".txt":
-        raise SkincalError("the positions file must end in .txt", path=out, field="--out")
-    if rerun is not None and Path(rerun).suffix != ".rrd":
-        # checked before the work: a failed option must not leave the other outputs behind
-        raise SkincalError("the rerun recording must end in .rrd", path=rerun, field="--rerun")
-    capture = read_any(capture_path)
-    layout = read_layout(ini)
-    poses_known = all(f.T_link_cam is not None for f in capture.frames)
-    # a robot description is needed for URDF priors and the mesh anchor, and checks --link;
-    # known poses or a prior file anchor a link no URDF describes (e.g. the demo part)
-    needs_robot = (
-        robot_name is not None
-        or urdf is not None
-        or prior == "urdf"
-        or anchor == "mesh"
-        or (
-            anchor == "auto"
-            and not prior
-            and not poses_known
-            and markers is None
-            and origin_module is None
-            and not pick_origin
+    capture: Path
+    ini: Path
+    link: str
+    out: Path
+    robot: str | None = None
+    urdf: Path | None = None
+    prior: str | None = None
+    anchor: str = "auto"
+    report: Path | None = None
+    fill: bool = True
+    skin_thickness_m: float | None = None
+    weights: Path | None = None
+    markers: Path | None = None
+    origin_module: int | None = None
+    pick_origin: bool = False
+    rerun: Path | None = None
+    method: str = "network"
+    adapt: bool | None = None
+    detections: Path | None = None
+
+    def check(self) -> None:
+        """The options checked before any work: a failed one must leave nothing behind."""
+        from skincal.pipeline.detect_jobs import check_method
+
+        check_method(self.method)
+        if self.detections is not None and self.method != "network":
+            raise SkincalError(
+                "give --detections or --method geometry, not both", field="--detections"
+            )
+        if Path(self.out).suffix.lower() != ".txt":
+            raise SkincalError("the positions file must end in .txt", path=self.out, field="--out")
+        if self.rerun is not None and Path(self.rerun).suffix != ".rrd":
+            raise SkincalError(
+                "the rerun recording must end in .rrd", path=self.rerun, field="--rerun"
+            )
+
+    @property
+    def second_pass(self) -> bool | None:
+        """``adapt``, where the user's own detections are measured as given unless asked."""
+        return False if self.detections is not None and self.adapt is None else self.adapt
+
+    def anchor_inputs(self, capture: Capture) -> AnchorInputs:
+        return AnchorInputs(
+            prior=bool(self.prior),
+            markers=self.markers is not None,
+            origin=self.origin_module is not None or self.pick_origin,
+            poses=all(f.T_link_cam is not None for f in capture.frames),
         )
+
+    @property
+    def inputs(self) -> tuple[Path, ...]:
+        """The user's files that no output may overwrite."""
+        prior = Path(self.prior) if self.prior and self.prior != "urdf" else None
+        return tuple(p for p in (self.ini, prior, self.urdf) if p)
+
+
+def calibrate_job(request: CalibrateRequest, progress=None) -> Calibration:
+    """Calibrate ``request.capture`` and write ``request.out`` (positions file), its sidecars
+    (``*.taxels.csv``, ``*.views.json``) and, with ``request.report``, the report folder.
+    Inputs are never overwritten; outputs are atomic. The second calibration of
+    ``request.adapt`` is kept when it measured more taxels and identified no fewer modules."""
+    from skincal.capture.realsense import read_any
+    from skincal.model.layout import read_layout
+    from skincal.pipeline.detect_jobs import pad_pattern_of
+
+    request.check()
+    capture = read_any(request.capture)
+    layout = read_layout(request.ini)
+    plan = plan_anchor(request.anchor, request.anchor_inputs(capture))
+    part = _loaded_part(request, layout, plan)
+    pattern = pad_pattern_of(request.ini)
+    detector = _detector_of(request, capture, pattern, progress)
+
+    def calibrate_with(detector, capture):
+        return calibrate(capture, part, detector, progress)
+
+    calibration = calibrate_with(detector, capture)
+    adapt = request.second_pass
+    if adapt is not False:
+        calibration = _relabelled(
+            calibration, capture, pattern, request.weights, adapt, calibrate_with
+        )
+    _depth_scale_reported(calibration, layout)
+    _published(request, calibration, capture, layout, part.prior)
+    return calibration
+
+
+def _loaded_part(request: CalibrateRequest, layout: SkinLayout, plan) -> PartInputs:
+    """The request's robot, link mesh, prior, markers and origin loaded, with the anchor
+    ``plan`` chose. A robot description is loaded for URDF priors and the mesh anchor, and
+    checks the link; known poses or a prior file anchor a link no URDF describes (e.g. the
+    demo part)."""
+    from skincal.model.urdf import RobotDescription
+
+    needs_robot = (
+        request.robot is not None
+        or request.urdf is not None
+        or request.prior == "urdf"
+        or plan.needs_mesh
     )
-    robot = RobotDescription.load(robot=robot_name, urdf=urdf) if needs_robot else None
+    robot = RobotDescription.load(robot=request.robot, urdf=request.urdf) if needs_robot else None
     mesh = None
     if robot is not None:
-        robot.check_link(link)
+        robot.check_link(request.link)
         try:
-            mesh = robot.link_mesh(link)
+            mesh = robot.link_mesh(request.link)
         except SkincalError:
             mesh = None  # a link without a mesh: anchor by prior or poses only
-    prior_model = load_prior(prior, layout, robot, link) if prior else None
+    prior = load_prior(request.prior, layout, robot, request.link) if request.prior else None
     choose_origin = None
-    if origin_module is not None:
+    if request.origin_module is not None:
 
         def choose_origin(*_):
-            return origin_module
+            return request.origin_module
 
-        anchor = "origin" if anchor == "auto" else anchor
-    elif pick_origin:
+    elif request.pick_origin:
         from skincal.pipeline.pick import pick_origin_module
 
         choose_origin = pick_origin_module
-        anchor = "origin" if anchor == "auto" else anchor
-    known_markers = None
-    if markers is not None:
+    markers = None
+    if request.markers is not None:
         from skincal.anchor.markers import read_markers
 
-        known_markers = read_markers(markers)
-    from skincal.pipeline.detect_jobs import pad_pattern_of
+        markers = read_markers(request.markers)
+    return PartInputs(
+        layout,
+        request.link,
+        prior,
+        mesh,
+        plan.method,
+        request.fill,
+        request.skin_thickness_m,
+        markers,
+        choose_origin,
+    )
 
-    pattern = pad_pattern_of(ini)
-    if detections is not None:
+
+def _detector_of(request: CalibrateRequest, capture: Capture, pattern, progress=None):
+    """The request's detector: the user's detections, geometry, or the network (its weights
+    fine-tuned on the capture first with ``adapt``)."""
+    from skincal.detect.detector import TaxelDetector
+    from skincal.pipeline.detect_jobs import PatternDetector, adapted_frame_detections
+
+    if request.detections is not None:
         from skincal.detect.detections_file import detections_folder
 
-        detector = detections_folder(detections, capture)
-    elif method == "geometry":
+        detector = detections_folder(request.detections, capture)
+    elif request.method == "geometry":
         detector = PatternDetector(pattern)
     else:
         # the depth's pitch in pixels is this skin's, whatever the networks learnt from
-        detector = TaxelDetector.load(weights, pad_pitch_m=pattern.pitch_m)
-    if adapt:
-        detector = adapted_frame_detections(detector, capture, pattern, weights, progress)
+        detector = TaxelDetector.load(request.weights, pad_pitch_m=pattern.pitch_m)
+    if request.adapt:
+        detector = adapted_frame_detections(detector, capture, pattern, request.weights, progress)
+    return detector
 
-    def calibrate_with(detector, capture):
-        return calibrate(
-            capture,
-            layout,
-            link,
-            prior_model,
-            mesh,
-            anchor,
-            detector,
-            fill,
-            skin_thickness_m,
-            known_markers,
-            choose_origin,
-            progress,
-        )
 
-    calibration = calibrate_with(detector, capture)
-    if adapt is not False:
-        calibration = _relabelled(calibration, capture, pattern, weights, adapt, calibrate_with)
-    _depth_scale_reported(calibration, layout)
-    protect = tuple(p for p in (ini, Path(prior) if prior and prior != "urdf" else None, urdf) if p)
+def _published(request: CalibrateRequest, calibration, capture, layout, prior) -> None:
+    """The positions file, its sidecars and the report, published at once or none of them;
+    then the rerun recording."""
     from skincal.fileio import atomic_write_text, published_together
+    from skincal.pipeline.model_jobs import export_model
     from skincal.pipeline.relabel import views_json, views_path
 
-    # the positions file, its sidecars and the report are published at once, or none of them
+    out = Path(request.out)
     with published_together(out.parent):
-        export_model(calibration.model, layout, out, protect=protect)
+        export_model(calibration.model, layout, out, protect=request.inputs)
         atomic_write_text(views_path(out), views_json(calibration, capture))
-        if report is not None:
+        if request.report is not None:
             from skincal.report.calibration_report import write_calibration_report
 
-            write_calibration_report(calibration, capture, layout, prior_model, Path(report))
-    if rerun is not None:
+            write_calibration_report(calibration, capture, layout, prior, Path(request.report))
+    if request.rerun is not None:
         from skincal.report.rerun_log import write_rerun
 
-        write_rerun(calibration, capture, rerun)
-    return calibration
+        write_rerun(calibration, capture, request.rerun)

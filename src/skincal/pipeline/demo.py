@@ -39,7 +39,7 @@ DEMO_REMOUNT = Variant(remount_mm=1.5, remount_deg=2.0)
 
 def run_demo(out: str | Path, seed: int = DEMO_SEED) -> list[str]:
     """Run the demo into ``out``; returns the summary lines."""
-    from skincal.pipeline.calibrate_jobs import calibrate_job
+    from skincal.pipeline.calibrate_jobs import CalibrateRequest, calibrate_job
     from skincal.pipeline.compare_jobs import compare_job
     from skincal.pipeline.synth_jobs import synth_capture
 
@@ -60,12 +60,14 @@ def run_demo(out: str | Path, seed: int = DEMO_SEED) -> list[str]:
     )
     result_path = out / "calibration" / "demo_part.txt"
     calibration = calibrate_job(
-        capture,
-        demo_layout_path(),
-        DEMO_FRAME,
-        result_path,
-        markers=capture / "markers.csv",
-        report=out / "calibration" / "report",
+        CalibrateRequest(
+            capture,
+            demo_layout_path(),
+            DEMO_FRAME,
+            result_path,
+            markers=capture / "markers.csv",
+            report=out / "calibration" / "report",
+        )
     )
     _, summary = compare_job(
         result_path, capture / "truth.json", capture / "truth.json", out / "compare"
