@@ -26,7 +26,7 @@ from skincal.detect.baseline import log_blobs
 from skincal.detect.dense import sliding_window
 from skincal.detect.detector import TaxelDetector
 from skincal.evaluate.detection import evaluate_frame, match
-from skincal.pipeline.detect_jobs import HELD_OUT_PARTS
+from skincal.recipe.cutouts import HELD_OUT_PARTS
 from skincal.synth.parts import load_part
 from skincal.synth.twin import Variant, render_capture
 

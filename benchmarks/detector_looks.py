@@ -1,6 +1,6 @@
 """Detectors on skin looks the shipped network never trained on, side by side, in one run.
 
-Twin frames of the held-out parts (``pipeline.detect_jobs.HELD_OUT_PARTS``) rendered in each
+Twin frames of the held-out parts (``recipe.cutouts.HELD_OUT_PARTS``) rendered in each
 skin look of ``synth.skin_looks`` (the twin's own, on which the network was trained, and
 ``plain``, ``gold``, ``copper``, ``dark``, which it never saw), lighting style ``mixed``.
 Methods: the shipped network (dense pass, verifier and the glare steps); the geometry stage
@@ -26,11 +26,8 @@ import numpy as np
 from skincal.detect.adapt import AdaptFrame, adapt_network, adapted_detector, detect_adapted
 from skincal.detect.detector import TaxelDetector
 from skincal.evaluate.detection import evaluate_frame
-from skincal.pipeline.detect_jobs import (
-    HELD_OUT_PARTS,
-    pad_pattern_of,
-    pattern_detections,
-)
+from skincal.pipeline.detect_jobs import pad_pattern_of, pattern_detections
+from skincal.recipe.cutouts import HELD_OUT_PARTS
 from skincal.synth.parts import load_part
 from skincal.synth.skin_looks import SKIN_LOOKS
 from skincal.synth.twin import Variant, render_capture

@@ -24,7 +24,7 @@ import torch
 from skincal.detect.dataset import load_cutouts
 from skincal.detect.networks import NETWORKS, build_network, count_parameters
 from skincal.detect.training import TrainConfig, train
-from skincal.pipeline.detect_jobs import make_twin_cutouts
+from skincal.recipe.cutouts import make_twin_cutouts
 
 
 def main() -> None:

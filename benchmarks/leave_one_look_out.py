@@ -36,12 +36,9 @@ from skincal.detect.adapt import AdaptFrame, adapt_network, adapted_detector, de
 from skincal.detect.detector import TaxelDetector
 from skincal.detect.training import TrainConfig
 from skincal.evaluate.detection import evaluate_frame
-from skincal.pipeline.detect_jobs import (
-    make_twin_cutouts,
-    pad_pattern_of,
-    pattern_detections,
-    train_job,
-)
+from skincal.pipeline.detect_jobs import pad_pattern_of, pattern_detections
+from skincal.recipe.cutouts import make_twin_cutouts
+from skincal.recipe.weights import Recipe, train_weights
 from skincal.synth.skin_looks import SKIN_LOOKS
 
 RESULTS = Path(__file__).parent / "results"
@@ -62,16 +59,14 @@ def train_without(look: str, args, path: Path) -> dict:
             seed=args.train_seed,
             colour_maps=args.colour_maps,
         )
-        summary = train_job(
-            [cutouts],
-            path,
-            config,
+        recipe = Recipe(
             bootstrap_rounds=1,
             bootstrap_scenes=args.bootstrap_scenes,
             bootstrap_epochs=2,
             gate_name="any",
             skin_looks=looks,
         )
+        summary = train_weights([cutouts], path, config, recipe)
     summary["train_seconds"] = time.perf_counter() - start
     summary["trained_on"] = list(looks)
     return summary

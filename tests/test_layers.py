@@ -18,6 +18,8 @@ ALLOWED = {
     "identify": {"model", "geometry"},
     "anchor": {"model", "recon", "geometry"},
     "evaluate": {"model", "geometry"},
+    # the training recipe: above the stages it trains and renders with, below the pipeline
+    "recipe": {"synth", "detect", "model", "capture", "geometry", "evaluate"},
     "cli": {"pipeline"},
 }
 SHARED = {"errors", "fileio", "validate", "data"}  # lowest-level modules every layer may use

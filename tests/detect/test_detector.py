@@ -70,7 +70,7 @@ def test_bad_weights_file(tmp_path):
 
 
 def test_training_learns_and_weights_round_trip(tmp_path):
-    from skincal.pipeline.synth_jobs import synth_cutouts
+    from skincal.recipe.cutouts import synth_cutouts
 
     synth_cutouts(
         tmp_path / "cuts", ["demo"], scenes_per_part=3, views=1, resolution=(640, 480), seed=3
@@ -89,7 +89,7 @@ def test_training_learns_and_weights_round_trip(tmp_path):
 @pytest.fixture(scope="module")
 def demo_cutouts(tmp_path_factory):
     """Twin cutouts of two demo scenes, rendered once for the training tests."""
-    from skincal.pipeline.synth_jobs import synth_cutouts
+    from skincal.recipe.cutouts import synth_cutouts
 
     folder = tmp_path_factory.mktemp("demo") / "cuts"
     synth_cutouts(folder, ["demo"], scenes_per_part=2, views=1, resolution=(640, 480), seed=3)
@@ -100,7 +100,7 @@ def demo_cutouts(tmp_path_factory):
 def test_mining_sees_the_dense_pass_as_the_shipped_weights_were_made(
     tmp_path, monkeypatch, demo_cutouts, without_depth
 ):
-    from skincal.pipeline import detect_jobs as jobs
+    from skincal.recipe import weights as jobs
 
     mined, depth_gated = [], []
     real_hard_examples = jobs.hard_examples
@@ -112,15 +112,17 @@ def test_mining_sees_the_dense_pass_as_the_shipped_weights_were_made(
 
     monkeypatch.setattr(jobs, "hard_examples", hard_examples)
     monkeypatch.setattr(jobs, "THRESHOLD_SCENES", 1)
-    jobs.train_job(
+    jobs.train_weights(
         [demo_cutouts],
         tmp_path / "w.pt",
         TrainConfig(network="cnn2", epochs=1, optimizer="adam"),
-        bootstrap_rounds=1,
-        bootstrap_scenes=1,
-        bootstrap_epochs=1,
-        gate_name="hsv",
-        mine_without_depth=without_depth,
+        jobs.Recipe(
+            bootstrap_rounds=1,
+            bootstrap_scenes=1,
+            bootstrap_epochs=1,
+            gate_name="hsv",
+            mine_without_depth=without_depth,
+        ),
     )
     # steps 8-10 came after the shipped weights: mining with them would mine other examples
     assert mined == [(False, False, False)]
@@ -130,7 +132,8 @@ def test_mining_sees_the_dense_pass_as_the_shipped_weights_were_made(
 
 def test_training_with_a_verifier_saves_and_loads_the_cascade(tmp_path, monkeypatch, demo_cutouts):
     from skincal.detect import glare, lattice
-    from skincal.pipeline.detect_jobs import DETECTION_CANDIDATE_THRESHOLD, train_job
+    from skincal.recipe.mining import DETECTION_CANDIDATE_THRESHOLD
+    from skincal.recipe.weights import Recipe, train_weights
 
     def later_stage(*args, **kwargs):
         raise AssertionError(
@@ -143,15 +146,13 @@ def test_training_with_a_verifier_saves_and_loads_the_cascade(tmp_path, monkeypa
     monkeypatch.setattr(lattice, "lattice_points", later_stage)
     monkeypatch.setattr(lattice, "on_lattice", later_stage)
     monkeypatch.setattr(lattice, "pulled_onto_lattice", later_stage)
-    summary = train_job(
+    summary = train_weights(
         [demo_cutouts],
         tmp_path / "w.pt",
         TrainConfig(network="cnn2", epochs=2, optimizer="adam"),
-        bootstrap_rounds=0,
-        gate_name="hsv",
-        verifier_scenes=1,
-        verifier_epochs=1,
-        dense_seeds=2,
+        Recipe(
+            bootstrap_rounds=0, gate_name="hsv", verifier_scenes=1, verifier_epochs=1, dense_seeds=2
+        ),
     )
     assert summary["verifier"]["cutouts"] > 0
     # the kept dense pass is the seed whose candidates found most taxels (training is seeded:
@@ -177,9 +178,13 @@ def test_training_with_a_verifier_saves_and_loads_the_cascade(tmp_path, monkeypa
     assert loaded.pad_pitch_m == pytest.approx(6.5324e-3, rel=1e-4)
     assert TaxelDetector.load(tmp_path / "w.pt", use_verifier=False).verifier is None
     with pytest.raises(SkincalError, match="unknown gate"):
-        train_job([demo_cutouts], tmp_path / "x.pt", TrainConfig(epochs=1), gate_name="lab")
+        train_weights(
+            [demo_cutouts], tmp_path / "x.pt", TrainConfig(epochs=1), Recipe(gate_name="lab")
+        )
     with pytest.raises(SkincalError, match="unknown gate") as err:
-        train_job([demo_cutouts], tmp_path / "x.pt", TrainConfig(epochs=1), mining_gate_name="x")
+        train_weights(
+            [demo_cutouts], tmp_path / "x.pt", TrainConfig(epochs=1), Recipe(mining_gate_name="x")
+        )
     assert err.value.field == "--mining-gate"
     assert not (tmp_path / "x.pt").exists()
 
@@ -281,9 +286,9 @@ def test_colour_maps_recolour_a_window_but_keep_its_pattern():
 
 
 def test_bootstrap_mines_false_detections_and_missed_taxels(monkeypatch):
-    import skincal.pipeline.detect_jobs as jobs
+    import skincal.recipe.mining as jobs
     from skincal.capture.types import Frame
-    from skincal.pipeline.synth_jobs import cutout
+    from skincal.recipe.cutouts import cutout
 
     color = np.random.default_rng(0).integers(0, 255, (120, 160, 3), dtype=np.uint8)
     seen = {
@@ -294,7 +299,7 @@ def test_bootstrap_mines_false_detections_and_missed_taxels(monkeypatch):
         ]
     }
     frame = Frame(name="000000", color=color, depth=np.full((120, 160), 0.3, np.float32))
-    monkeypatch.setattr(jobs, "_training_frames", lambda *a, **k: iter([(frame, seen, 600.0)]))
+    monkeypatch.setattr(jobs, "training_frames", lambda *a, **k: iter([(frame, seen, 600.0)]))
 
     class Fixed:
         def detect(self, color, depth, fx):

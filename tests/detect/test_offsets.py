@@ -73,7 +73,7 @@ def test_a_verifier_learns_where_the_pad_is():
 
 
 def test_verifier_cutouts_carry_offsets_and_shifted_copies(monkeypatch):
-    import skincal.pipeline.detect_jobs as jobs
+    import skincal.recipe.mining as jobs
     from skincal.capture.types import Frame
     from skincal.evaluate.detection import MATCH_PX
 
@@ -85,7 +85,7 @@ def test_verifier_cutouts_carry_offsets_and_shifted_copies(monkeypatch):
         ]
     }
     frame = Frame(name="000000", color=color, depth=np.full((200, 300), 0.3, np.float32))
-    monkeypatch.setattr(jobs, "_training_frames", lambda *a, **k: iter([(frame, seen, 600.0)]))
+    monkeypatch.setattr(jobs, "training_frames", lambda *a, **k: iter([(frame, seen, 600.0)]))
     pitch = 12.0
 
     class Fixed:

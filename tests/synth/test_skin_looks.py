@@ -88,7 +88,7 @@ def test_a_wide_look_changes_the_image_not_the_truth():
 
 
 def test_unknown_training_looks_name_the_option():
-    from skincal.pipeline.detect_jobs import check_skin_looks
+    from skincal.recipe.cutouts import check_skin_looks
 
     check_skin_looks(("twin", "gold"))
     for looks in ((), ("twin", "velvet")):

@@ -7,7 +7,8 @@ import pytest
 
 from skincal.capture import read_capture
 from skincal.errors import SkincalError
-from skincal.pipeline.synth_jobs import synth_capture, synth_cutouts
+from skincal.pipeline.synth_jobs import synth_capture
+from skincal.recipe.cutouts import synth_cutouts
 from skincal.synth.parts import PARTS, load_part
 from skincal.synth.sensor import depth_rms_m, depth_sensor
 from skincal.synth.twin import Variant, parse_resolution, render_capture
@@ -213,7 +214,7 @@ def test_cutouts_have_scene_level_splits(tmp_path):
 def test_thermal_cutouts_sit_on_thermal_pads_the_camera_sees(tmp_path, monkeypatch, icub_data):
     import csv
 
-    import skincal.pipeline.synth_jobs as jobs
+    import skincal.recipe.cutouts as jobs
 
     seen = {}  # scene seed order -> visible thermal pixels per frame
 

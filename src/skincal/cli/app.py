@@ -412,7 +412,8 @@ def synth_cutouts_command(
     seed: int = typer.Option(0, "--seed"),
 ) -> None:
     """Write a labelled cutout dataset with scene-level train/val splits."""
-    from skincal.pipeline.synth_jobs import parse_resolution, synth_cutouts
+    from skincal.pipeline.synth_jobs import parse_resolution
+    from skincal.pipeline.train_jobs import synth_cutouts
 
     try:
         counts = synth_cutouts(
@@ -574,13 +575,14 @@ def train_command(
         )
         return
 
-    from skincal.pipeline.detect_jobs import (
+    from skincal.pipeline.progress import bars
+    from skincal.pipeline.train_jobs import (
+        Recipe,
         TrainConfig,
         check_skin_looks,
         make_twin_cutouts,
-        train_job,
+        train_weights,
     )
-    from skincal.pipeline.progress import bars
 
     folders = list(cutouts or [])
     looks = tuple(name.strip() for name in skin_looks.split(",") if name.strip())
@@ -619,14 +621,10 @@ def train_command(
                         total += verifier_epochs if verifier_scenes else 0
                         progress("train", epochs_done[0], total)
 
-                summary = train_job(
-                    folders,
-                    out,
-                    config,
-                    bootstrap,
-                    bootstrap_scenes,
-                    bootstrap_epochs,
-                    progress=on_epoch,
+                recipe = Recipe(
+                    bootstrap_rounds=bootstrap,
+                    bootstrap_scenes=bootstrap_scenes,
+                    bootstrap_epochs=bootstrap_epochs,
                     learn_gate=learn_gate,
                     gate_name=gate,
                     mining_gate_name=mining_gate,
@@ -636,6 +634,7 @@ def train_command(
                     skin_looks=looks,
                     mine_without_depth=mine_without_depth,
                 )
+                summary = train_weights(folders, out, config, recipe, on_epoch)
     except SkincalError as exc:
         _fail(exc)
     console.print(

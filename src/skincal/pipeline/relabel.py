@@ -318,7 +318,8 @@ def fine_tuned_verifier(capture, labels, network, weights=None, epochs: int = 4)
     from skincal.detect.filters import ANY_COLOUR
     from skincal.detect.networks import VERIFIER_OUTPUTS, WINDOW
     from skincal.detect.training import TrainConfig, train
-    from skincal.pipeline.detect_jobs import CANDIDATE_THRESHOLD, _cutout_set, context_examples
+    from skincal.recipe.cutouts import cutout_set
+    from skincal.recipe.mining import CANDIDATE_THRESHOLD, context_examples
 
     base = TaxelDetector.load(weights)
     if base.verifier is None:
@@ -348,7 +349,7 @@ def fine_tuned_verifier(capture, labels, network, weights=None, epochs: int = 4)
         offsets += list(offset)
     if not images:
         return None, 0
-    examples = _cutout_set(images, targets, "context", WINDOW, offsets)
+    examples = cutout_set(images, targets, "context", WINDOW, offsets)
     # wrong candidates are the fewer: repeated so both classes count, as in training
     wrong = examples.subset(examples.taxel < 0.5)
     config = TrainConfig(

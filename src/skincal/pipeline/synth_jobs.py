@@ -1,9 +1,8 @@
-"""Twin jobs: render a capture folder with ``truth.json``; build a labelled cutout dataset."""
+"""Twin jobs: render a capture folder with ``truth.json`` (the cutout datasets are the
+training recipe's, ``skincal.recipe.cutouts``)."""
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 from pathlib import Path
 
@@ -11,11 +10,10 @@ import numpy as np
 
 from skincal.capture.folder import write_capture
 from skincal.errors import SkincalError
-from skincal.fileio import into_staged_folder
 from skincal.synth.parts import load_part
 from skincal.synth.twin import Variant, parse_resolution, render_capture
 
-__all__ = ["Variant", "parse_resolution", "synth_capture", "synth_cutouts"]
+__all__ = ["Variant", "parse_resolution", "synth_capture"]
 
 
 def _mask_png(mask: np.ndarray) -> bytes:
@@ -115,189 +113,3 @@ def synth_capture(
             extra[f"masks/{index:06d}_taxels.png"] = _mask_png(view.taxel_mask)
     write_capture(capture, out, write_poses=write_poses, jpeg_quality=jpeg, extra=extra)
     return truth
-
-
-CUTOUT_KINDS = (
-    "taxel",
-    "near",
-    "thermal",
-    "pcb",
-    "edge",
-    "corner",
-    "gap",
-    "offset",
-    "glare",
-    "background",
-)
-NEAR_SIGMA_PX = 1.0  # soft label exp(-d^2 / 2 sigma^2) of a window d px off a taxel centre
-
-
-def cutout(image: np.ndarray, u: float, v: float, size: int) -> np.ndarray | None:
-    """A size x size patch centred at (u, v) (sub-pixel, bilinear); None past the border."""
-    import cv2
-
-    half = size / 2.0
-    h, w = image.shape[:2]
-    if u - half < 0 or v - half < 0 or u + half > w - 1 or v + half > h - 1:
-        return None
-    # centre of a size x size patch sits between pixels (size/2 - 0.5) and (size/2 + 0.5)
-    return cv2.getRectSubPix(image, (size, size), (float(u), float(v)))
-
-
-@into_staged_folder  # the whole dataset, or the old one left as it was
-def synth_cutouts(
-    out: Path,
-    parts: list[str],
-    scenes_per_part: int = 2,
-    views: int = 2,
-    resolution: tuple[int, int] | list[tuple[int, int]] = (848, 480),
-    size: int = 16,
-    seed: int = 0,
-    styles: list[str] | None = None,
-    negatives_per_positive: float = 3.0,
-    validation_fraction: float = 0.25,
-    max_incidence_deg: float = 60.0,
-    skin_looks: list[str] | None = None,
-    wide_looks: bool = True,
-) -> dict:
-    """Render scenes and cut labelled patches; ``labels.csv`` and ``splits.json`` name the
-    scene of every patch, and no scene is in both splits. Returns counts.
-
-    ``skin_looks``: the skin looks the scenes take in turn (``synth.skin_looks``; default the
-    twin's own), each drawn widely unless ``wide_looks`` is false."""
-    import cv2
-
-    from skincal.fileio import atomic_write_text
-    from skincal.model.urdf import RobotDescription
-    from skincal.synth.styles import STYLES
-
-    styles = styles or list(STYLES)
-    rng = np.random.default_rng(seed)
-    out = Path(out)
-    (out / "images").mkdir()
-    description = None
-    rows, scenes = [], []
-    for part_name in parts:
-        if part_name != "demo" and description is None:
-            description = RobotDescription.load()
-        part = load_part(part_name, description)
-        for k in range(scenes_per_part):
-            scene_seed = int(rng.integers(1 << 31))
-            style = styles[(len(scenes)) % len(styles)]
-            skin_look = (skin_looks or ["twin"])[len(scenes) % len(skin_looks or ["twin"])]
-            scene_id = f"{part_name}-{k:03d}"
-            scenes.append(scene_id)
-            variant = Variant(remount_mm=0.5, remount_deg=1.0, missing=int(rng.integers(0, 2)))
-            sizes = resolution if isinstance(resolution, list) else [resolution]
-            capture, truth, rendered = render_capture(
-                part,
-                views,
-                sizes[(len(scenes) - 1) % len(sizes)],
-                scene_seed,
-                style,
-                variant,
-                skin_look=skin_look,
-                wide_look=wide_looks,
-            )
-            for index, (frame, view) in enumerate(zip(capture.frames, rendered, strict=True)):
-                image = frame.color
-                samples = []
-                visible = [t for t in view.visible if t["incidence_deg"] <= max_incidence_deg]
-                for t in visible:
-                    samples.append(
-                        ("taxel", t["u"] + rng.uniform(-0.5, 0.5), t["v"] + rng.uniform(-0.5, 0.5))
-                    )
-                    angle = rng.uniform(0, 2 * np.pi)
-                    r = rng.uniform(4.0, 7.0)
-                    samples.append(
-                        ("offset", t["u"] + r * np.cos(angle), t["v"] + r * np.sin(angle))
-                    )
-                    # near misses get a soft label, so that scores peak sharply at the centre
-                    angle = rng.uniform(0, 2 * np.pi)
-                    r = rng.uniform(1.0, 3.5)
-                    soft = float(np.exp(-(r**2) / (2 * NEAR_SIGMA_PX**2)))
-                    samples.append(
-                        ("near", t["u"] + r * np.cos(angle), t["v"] + r * np.sin(angle), soft)
-                    )
-                n_neg = int(len(visible) * negatives_per_positive) + 10
-                # thermal pads the camera sees (not those behind the part or under an occluder)
-                uv = np.array(
-                    [
-                        [t["u"], t["v"]]
-                        for t in truth["frames"][index]["visible_thermal"]
-                        if t["incidence_deg"] <= max_incidence_deg
-                    ]
-                ).reshape(-1, 2)
-                for u, v in uv[rng.permutation(len(uv))[: max(1, n_neg // 6)]]:
-                    samples.append(("thermal", u, v))
-                skin = view.skin_mask & (view.taxel_mask < 0)
-                kernel = np.ones((5, 5), np.uint8)
-                edge = skin & ~cv2.erode(view.skin_mask.astype(np.uint8), kernel).astype(bool)
-                near_pad = cv2.dilate(
-                    (view.taxel_mask >= 0).astype(np.uint8), np.ones((3, 3), np.uint8)
-                )
-                # corners of modules: skin pixels with much shell around them, which look
-                # like a lone pad to a small window
-                skin_share = cv2.blur(view.skin_mask.astype(np.float32), (9, 9))
-                corner = view.skin_mask & (skin_share < 0.55) & (view.taxel_mask < 0)
-                around = cv2.dilate(view.skin_mask.astype(np.uint8), np.ones((17, 17), np.uint8))
-                pools = {
-                    "pcb": skin & ~edge & ~near_pad.astype(bool),
-                    "edge": edge,
-                    "corner": corner,
-                    "gap": around.astype(bool) & ~view.skin_mask,
-                    "glare": view.saturated & view.skin_mask,
-                    "background": ~cv2.dilate(view.skin_mask.astype(np.uint8), kernel).astype(bool),
-                }
-                shares = {
-                    "pcb": 0.25,
-                    "edge": 0.15,
-                    "corner": 0.15,
-                    "gap": 0.1,
-                    "glare": 0.1,
-                    "background": 0.25,
-                }
-                for kind, pool in pools.items():
-                    ys, xs = np.nonzero(pool)
-                    if not len(xs):
-                        continue
-                    pick = rng.choice(
-                        len(xs), size=min(len(xs), int(n_neg * shares[kind]) + 1), replace=False
-                    )
-                    samples += [(kind, float(xs[i]), float(ys[i])) for i in pick]
-                for sample in samples:
-                    kind, u, v = sample[:3]
-                    label = sample[3] if len(sample) > 3 else float(kind == "taxel")
-                    patch = cutout(image, u, v, size)
-                    if patch is None:
-                        continue
-                    name = f"{scene_id}_{index:02d}_{len(rows):07d}.png"
-                    cv2.imwrite(str(out / "images" / name), patch[:, :, ::-1])
-                    rows.append(
-                        {
-                            "file": f"images/{name}",
-                            "label": f"{label:.3g}",
-                            "kind": kind,
-                            "scene": scene_id,
-                            "u": f"{u:.2f}",
-                            "v": f"{v:.2f}",
-                        }
-                    )
-    order = rng.permutation(len(scenes))
-    n_val = max(1, int(round(validation_fraction * len(scenes)))) if len(scenes) > 1 else 0
-    validation = {scenes[i] for i in order[:n_val]}
-    for row in rows:
-        row["split"] = "val" if row["scene"] in validation else "train"
-    buffer = io.StringIO()
-    writer = csv.DictWriter(
-        buffer,
-        fieldnames=["file", "label", "kind", "scene", "split", "u", "v"],
-        lineterminator="\n",
-    )
-    writer.writeheader()
-    writer.writerows(rows)
-    atomic_write_text(out / "labels.csv", buffer.getvalue())
-    splits = {"train": sorted(set(scenes) - validation), "val": sorted(validation)}
-    atomic_write_text(out / "splits.json", json.dumps(splits, indent=1))
-    counts = {kind: sum(r["kind"] == kind for r in rows) for kind in CUTOUT_KINDS}
-    return {"patches": len(rows), "scenes": len(scenes), "kinds": counts, "splits": splits}
