@@ -1,6 +1,6 @@
 """Calibration benchmark on twin scenes never used for tuning, side by side with baselines.
 
-    .venv/bin/python benchmarks/calibrate.py [--seeds 2] [--seed-base 90000]
+    .venv/bin/python benchmarks/calibrate.py [--seeds 2] [--seed-base 90000] [--widened]
         [--out benchmarks/results/calibrate.json]
 
 Cases (3 views, 1280x720, seeds from 90 000 on, never looked at while tuning; the held-out
@@ -17,6 +17,8 @@ model, what CAD gives), and nearest-neighbour ids after rigid ICP of the fused t
 the prior. Metrics against the twin's truth over the taxels seen at incidence <= 60 degrees:
 coverage, absolute error in the link frame, shape error after the best rigid fit, wrong ids
 (shape error above half the pad pitch), and the calibration's wall time on this machine.
+``--widened`` draws every scene's skin thickness and camera errors (``widened_draw``): the
+calibration is told the thickness (as a user who measured it would be), not the errors.
 """
 
 from __future__ import annotations
@@ -61,6 +63,46 @@ SEED_BASE = 90_000
 ORACLE_NOISE_PX = 0.4
 
 
+def widened_draw(rng: np.random.Generator):
+    """One draw of the widened twin (``--widened``): the skin 0-2 mm above the shell (below
+    0.2 mm: painted on its facets), and a camera with its depth scale off by up to 1 %, its
+    depth up to 2 px off its colour, its focal length off by up to 1 %, a smooth depth warp up
+    to 1 mm and a Brown-Conrady lens whose coefficients it declares. Returns (skin thickness
+    in mm, ``synth.camera_errors.CameraErrors``)."""
+    from skincal.synth.camera_errors import CameraErrors
+
+    thickness = float(rng.uniform(0.0, 2.0))
+    errors = CameraErrors(
+        depth_scale_error=float(rng.uniform(-0.01, 0.01)),
+        depth_shift_px=tuple(float(v) for v in rng.uniform(-2.0, 2.0, 2)),
+        focal_error=float(rng.uniform(-0.01, 0.01)),
+        lens=(float(rng.uniform(-0.1, 0.1)), float(rng.uniform(-0.05, 0.05)), 0.0, 0.0, 0.0),
+        depth_warp_mm=float(rng.uniform(0.0, 1.0)),
+        seed=int(rng.integers(1 << 31)),
+    )
+    return (0.0 if thickness < 0.2 else thickness), errors
+
+
+def rendered_scene(part, variant, seed: int, style: str, widened: bool):
+    """(capture as calibrate reads it, truth, the skin thickness in metres a user who
+    measured it would give, or None; the widened draw as JSON, or None)."""
+    from dataclasses import replace
+
+    from skincal.capture.distortion import undistorted
+    from skincal.synth.camera_errors import with_camera_errors
+
+    if not widened:
+        capture, truth, _ = render_capture(part, 3, (1280, 720), seed, style, variant)
+        return capture, truth, None, None
+    thickness_mm, errors = widened_draw(np.random.default_rng([seed, 24]))
+    variant = replace(variant, skin_thickness_mm=thickness_mm)
+    capture, truth, _ = render_capture(part, 3, (1280, 720), seed, style, variant)
+    # as a capture folder is read: the declared lens undone onto the pinhole camera
+    capture = undistorted(with_camera_errors(capture, errors))
+    drawn = {"skin_thickness_mm": thickness_mm, **errors.to_json()}
+    return capture, truth, thickness_mm * 1e-3, drawn
+
+
 def oracle_detections(capture, truth, seed: int):
     """``FrameDetections``: the twin's visible taxels of each frame (truth pixels plus
     ``ORACLE_NOISE_PX`` of noise)."""
@@ -75,12 +117,12 @@ def oracle_detections(capture, truth, seed: int):
     return FrameDetections([f.color for f in capture.frames], found)
 
 
-def calibrated_row(base, method, capture, part, prior, mesh, detector, seen_ids, seen_points):
-    """``base`` and the metrics of ``capture`` calibrated with ``detector``, timed; a failure
-    is a row that says why."""
+def calibrated_row(base, method, capture, inputs, detector, seen_ids, seen_points):
+    """``base`` and the metrics of ``capture`` calibrated with ``detector`` from ``inputs``
+    (``PartInputs``), timed; a failure is a row that says why."""
     start = time.perf_counter()
     try:
-        result = calibrate(capture, PartInputs(part.layout, part.link, prior, mesh), detector)
+        result = calibrate(capture, inputs, detector)
     except SkincalError as exc:
         return dict(base, method=method, anchor=f"failed: {exc}")
     seconds = time.perf_counter() - start
@@ -162,6 +204,11 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=2)
     parser.add_argument("--seed-base", type=int, default=SEED_BASE, help="fresh scenes: a new base")
     parser.add_argument("--out", default="benchmarks/results/calibrate.json")
+    parser.add_argument(
+        "--widened",
+        action="store_true",
+        help="draw the skin's thickness and the camera's errors per scene (widened_draw)",
+    )
     args = parser.parse_args()
     torch.set_num_threads(os.cpu_count() or 1)
     robot = RobotDescription.load()
@@ -176,7 +223,10 @@ def main() -> None:
         for k in range(args.seeds):
             seed = args.seed_base + 101 * case_index + k
             style = STYLES[k % len(STYLES)]
-            capture, truth, _ = render_capture(part, 3, (1280, 720), seed, style, variant)
+            capture, truth, thickness_m, drawn = rendered_scene(
+                part, variant, seed, style, args.widened
+            )
+            inputs = PartInputs(part.layout, part.link, prior, mesh, skin_thickness_m=thickness_m)
             for frame in capture.frames:
                 frame.T_link_cam = None  # unknown camera poses: the views are registered
             seen_ids, seen_points, all_ids, all_points = truth_arrays(truth)
@@ -186,12 +236,11 @@ def main() -> None:
                 "seed": seed,
                 "style": style,
                 "prior": prior_kind or "none (2D layout)",
+                "widened": drawn,
             }
             start = time.perf_counter()
             try:
-                calibration = calibrate(
-                    capture, PartInputs(part.layout, part.link, prior, mesh), detector
-                )
+                calibration = calibrate(capture, inputs, detector)
             except SkincalError as exc:  # a failure is a result: counted, never hidden
                 rows.append(dict(base, method="skincal, 3 views", anchor=f"failed: {exc}"))
                 print(f"{label} seed {seed} ({style}): FAILED {exc}", flush=True)
@@ -219,9 +268,7 @@ def main() -> None:
                 ("oracle (truth px + 0.4 px)", capture, oracle_detections(capture, truth, seed)),
             ):
                 rows.append(
-                    calibrated_row(
-                        base, method, frames, part, prior, mesh, source, seen_ids, seen_points
-                    )
+                    calibrated_row(base, method, frames, inputs, source, seen_ids, seen_points)
                 )
             if prior is not None:
                 p = prior.taxels()
