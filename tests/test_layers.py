@@ -20,6 +20,8 @@ ALLOWED = {
     "evaluate": {"model", "geometry"},
     # the training recipe: above the stages it trains and renders with, below the pipeline
     "recipe": {"synth", "detect", "model", "capture", "geometry", "evaluate"},
+    "result": {"anchor", "identify", "model", "recon", "geometry"},
+    "report": {"model", "result", "geometry"},
     "cli": {"pipeline"},
 }
 SHARED = {"errors", "fileio", "validate", "data"}  # lowest-level modules every layer may use

@@ -8,58 +8,27 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from skincal.anchor.plan import AnchorEvidence, AnchorInputs, plan_anchor, run_anchor
-from skincal.anchor.result import AnchorResult
 from skincal.capture.types import Capture, Frame
 from skincal.errors import CaptureError, RegistrationError, SkincalError
 from skincal.identify.identify import Identification, layout_geometry
 from skincal.model.layout import SkinLayout
-from skincal.model.metric_scale import MetricScale, estimate_metric_scale
+from skincal.model.metric_scale import estimate_metric_scale
 from skincal.model.skin_model import SkinModel
 from skincal.pipeline.progress import report
 from skincal.recon.fuse import FusedTaxels
 from skincal.recon.register import ViewRegistration
+from skincal.result import Calibration
 
 # of the modules seen; fewer: the layout is not this part's. Over the calibration benchmark's
 # 30 calibrations with the right layout the share is 0.94-1.0; torso.ini on the demo part's
 # capture explains 8 of 12 modules (0.67) with the detector shipped now, 6 with the one before
 MIN_IDENTIFIED_SHARE = 0.8
-
-
-@dataclass
-class Calibration:
-    """Everything one calibration produced. ``model``: the calibrated taxels in the link frame;
-    ``fused`` pads in the reference view's camera frame; ``detections`` per frame;
-    ``timings`` seconds per stage; ``findings`` one line each."""
-
-    model: SkinModel
-    fused: FusedTaxels
-    identification: Identification
-    anchor: AnchorResult
-    registrations: list[ViewRegistration]
-    reference_view: int
-    detections: list
-    link: str
-    timings: dict[str, float] = field(default_factory=dict)
-    findings: list[str] = field(default_factory=list)
-    metric_scale: MetricScale | None = None  # the capture's depth scale, from the pads' pitch
-
-    @property
-    def n_taxels(self) -> int:
-        return self.model.n_taxels
-
-    def summary(self) -> str:
-        measured = int(np.sum((self.model.sources == "measured") & ~self.model.thermal))
-        return (
-            f"{self.n_taxels} taxels ({measured} measured) in {self.identification.n_identified} "
-            f"modules; anchor: {self.anchor.describe()}; "
-            f"{sum(self.timings.values()):.1f} s"
-        )
 
 
 def _detect_and_lift(capture: Capture, detector, progress=None):

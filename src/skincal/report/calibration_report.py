@@ -15,6 +15,7 @@ from skincal.model.skin_model import SkinModel
 from skincal.report.html import Page
 from skincal.report.plotly_parts import points_trace, segments_trace
 from skincal.report.tables import rows_csv
+from skincal.result import Calibration
 
 
 def _png(path: Path, fig) -> bytes:
@@ -106,7 +107,9 @@ def figure_3d(model: SkinModel, prior: SkinModel | None, distance: np.ndarray):
     return fig
 
 
-def write_calibration_report(calibration, capture, layout, prior: SkinModel | None, out: Path):
+def write_calibration_report(
+    calibration: Calibration, capture, layout, prior: SkinModel | None, out: Path
+):
     """Write the report folder ``out``; returns the paths written."""
     import cv2
     import matplotlib
@@ -218,7 +221,7 @@ def write_calibration_report(calibration, capture, layout, prior: SkinModel | No
     return written
 
 
-def calibration_summary(calibration, distance: np.ndarray | None = None) -> dict:
+def calibration_summary(calibration: Calibration, distance: np.ndarray | None = None) -> dict:
     """The numbers of a calibration as one JSON-ready dict (millimetres where it says mm)."""
     model = calibration.model
     taxels = ~model.thermal

@@ -9,9 +9,10 @@ from pathlib import Path
 import numpy as np
 
 from skincal.errors import SkincalError
+from skincal.result import Calibration
 
 
-def write_rerun(calibration, capture, path: str | Path) -> Path:
+def write_rerun(calibration: Calibration, capture, path: str | Path) -> Path:
     """Write ``path`` (.rrd); open it with ``rerun FILE.rrd``."""
     try:
         import rerun as rr
