@@ -295,7 +295,7 @@ def train_from_calibration(
             "low": list(ANY_COLOUR.low),
             "high": list(ANY_COLOUR.high),
         },
-        # the pitch of this skin, that the depth gives the pitch in pixels of
+        # this skin's pad pitch, which the depth turns into the pitch in pixels
         "pad_pitch_m": pad_pattern_of(ini).pitch_m,
         "trained_from": {"calibration": str(result_path), "capture": str(capture_path)},
         "summary": summary,
