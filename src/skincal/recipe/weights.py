@@ -8,6 +8,7 @@ from functools import partial
 from pathlib import Path
 
 from skincal.errors import SkincalError
+from skincal.model.module_geometry import TRIANGLE_10PAD
 from skincal.recipe.cutouts import TWIN_LOOK, threshold_frames
 from skincal.recipe.mining import (
     CANDIDATE_THRESHOLD,
@@ -19,6 +20,10 @@ from skincal.recipe.mining import (
     hard_examples,
     verifier_cutouts,
 )
+
+# the twin draws iCub triangles: the pad pitch the networks learn, from which the depth gives
+# the pitch in pixels
+TWIN_PAD_PITCH_M = float(TRIANGLE_10PAD.pitch_m)
 
 
 @dataclass(frozen=True)
@@ -59,17 +64,13 @@ def train_weights(
     from skincal.detect.dataset import Cutouts, load_cutouts
     from skincal.detect.detector import TaxelDetector
     from skincal.detect.training import evaluate, save_weights
-    from skincal.model.module_geometry import TRIANGLE_10PAD
 
     _gates(recipe, None)  # a wrong gate's name stops before the cutouts are read
     data = Cutouts.concatenate([load_cutouts(d) for d in cutout_dirs])
     train_set = data.subset(data.split != "val")
     val_set = data.subset(data.split == "val")
     gate, mining_gate = _gates(recipe, train_set)
-    # the twin draws iCub triangles: the pitch the networks learn, that the depth's pitch in
-    # pixels is taken from
-    pad_pitch_m = float(TRIANGLE_10PAD.pitch_m)
-    twin_detector = partial(TaxelDetector, name=config.network, pad_pitch_m=pad_pitch_m)
+    twin_detector = partial(TaxelDetector, name=config.network, pad_pitch_m=TWIN_PAD_PITCH_M)
     summary = {
         "cutouts": len(data),
         "train": len(train_set),
@@ -104,7 +105,7 @@ def train_weights(
     meta = {
         "color_gate": {"space": gate.space, "low": list(gate.low), "high": list(gate.high)},
         "threshold": threshold,
-        "pad_pitch_m": pad_pitch_m,
+        "pad_pitch_m": TWIN_PAD_PITCH_M,
         "summary": summary,
     }
     if verifier is not None:
@@ -143,7 +144,6 @@ def _candidates(network, config, gate, threshold: float = CANDIDATE_THRESHOLD, *
     after the shipped weights (steps 8 to 10: clipped pads, lattice rules, peak centring) and
     the neighbour rule off, so that the recipe still makes those weights."""
     from skincal.detect.detector import TaxelDetector
-    from skincal.model.module_geometry import TRIANGLE_10PAD
 
     return TaxelDetector(
         network,
@@ -154,7 +154,7 @@ def _candidates(network, config, gate, threshold: float = CANDIDATE_THRESHOLD, *
         clipped_pads=False,
         lattice_rules=False,
         peak_centring=False,
-        pad_pitch_m=float(TRIANGLE_10PAD.pitch_m),
+        pad_pitch_m=TWIN_PAD_PITCH_M,
         **settings,
     )
 
