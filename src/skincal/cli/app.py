@@ -302,6 +302,81 @@ def robot_lint_command(
         raise typer.Exit(1)
 
 
+def _robot_outcomes(outcomes, out: Path) -> None:
+    """Print a robot calibration's table; exit 1 when a part failed."""
+    table = Table(title=f"{len(outcomes)} parts -> {out}")
+    for column in (
+        "part",
+        "status",
+        "taxels",
+        "modules",
+        "anchor",
+        "coverage",
+        "abs mm",
+        "wrong",
+        "s",
+    ):
+        table.add_column(column, overflow="fold")
+    for o in outcomes:
+        c = o.comparison or {}
+        table.add_row(
+            o.name,
+            f"[red]failed: {o.error}[/]" if o.error else o.status,
+            str(o.numbers.get("taxels", "-")),
+            str(o.numbers.get("modules_identified", "-")),
+            str(o.numbers.get("anchor", "-")),
+            f"{c['coverage']:.1%}" if c else "-",
+            f"{c['absolute']['mean_mm']:.2f}"
+            if c and c["absolute"]["mean_mm"] is not None
+            else "-",
+            str(c["wrong_ids"]) if c else "-",
+            f"{o.seconds:.1f}",
+        )
+    console.print(table)
+    console.print(f"report: {out / 'report' / 'index.html'}", highlight=False, soft_wrap=True)
+    if any(o.status == "failed" for o in outcomes):
+        raise typer.Exit(1)
+
+
+@robot_app.command("calibrate")
+def robot_calibrate_command(
+    plan: Path = typer.Argument(..., help="PLAN.toml: per part its capture, .ini, link, prior"),
+    out: Path = typer.Option(..., "--out", help="the robot's calibration folder"),
+    jobs: Optional[int] = typer.Option(None, "--jobs", help="processes (default: one per core)"),
+) -> None:
+    """Calibrate every part of a plan over processes into one folder: positions/<part>.txt
+    with sidecars, report/index.html; parts done before with the same inputs are skipped."""
+    from skincal.pipeline.robot_calibrate import robot_calibrate_job
+
+    try:
+        _, outcomes = robot_calibrate_job(plan, out, jobs, _say)
+    except SkincalError as exc:
+        _fail(exc)
+    _robot_outcomes(outcomes, out)
+
+
+@robot_app.command("demo")
+def robot_demo_command(
+    out: Path = typer.Option(Path("robot-demo-output"), "--out", help="folder for the outputs"),
+    part: Optional[list[str]] = typer.Option(None, "--part", help="only these parts (repeat)"),
+    views: int = typer.Option(3, "--views", help="views per part"),
+    jobs: Optional[int] = typer.Option(None, "--jobs", help="processes (default: one per core)"),
+) -> None:
+    """The twin's whole robot: every part it draws rendered, calibrated over processes and
+    checked against its truth, with the whole-robot report."""
+    from skincal.pipeline.robot_demo import run_robot_demo
+
+    try:
+        _, outcomes = run_robot_demo(out, part, views, jobs, _say)
+    except SkincalError as exc:
+        _fail(exc)
+    _robot_outcomes(outcomes, out / "calibration")
+
+
+def _say(text: str) -> None:
+    err_console.print(text, highlight=False, soft_wrap=True)
+
+
 @synth_app.command("capture")
 def synth_capture_command(
     part: str = typer.Option("demo", "--part", help="named part, or a name for a custom one"),
