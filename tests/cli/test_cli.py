@@ -90,6 +90,7 @@ def test_model_export_writes_a_file_the_robot_reads(icub_data, tmp_path):
         "r_lower_leg",
         "--out",
         out,
+        "--repair",  # the URDF's 43/46 swap (tests/cli/test_cli.py::test_model_export_mirrored)
     )
     assert result.exit_code == 0, result.stdout
     pf = read_positions(out)
@@ -108,8 +109,14 @@ def test_model_export_writes_a_file_the_robot_reads(icub_data, tmp_path):
 
 
 def test_model_export_mirrored(icub_data, tmp_path):
+    """The builder does not carry the URDF's 43/46 swap into a mirrored file: it stops and
+    names the swap, or exchanges the frames back with --repair; then every mirrored module
+    lies within 4 mm of the CAD-based left_leg_lower.txt (the swap mirrored put modules 38
+    and 41 about 17 mm off)."""
+    from skincal.pipeline.compare_jobs import compare_job
+
     out = tmp_path / "left.txt"
-    result = run(
+    args = [
         "model",
         "export",
         "--ini",
@@ -122,9 +129,20 @@ def test_model_export_mirrored(icub_data, tmp_path):
         icub_data / "skinGui" / "right_leg_lower.ini",
         "--out",
         out,
-    )
+    ]
+    refused = run(*args)
+    assert refused.exit_code == 2 and not out.exists()
+    assert "swap of modules [43, 46]" in refused.output and "--repair" in refused.output
+    result = run(*args, "--repair")
     assert result.exit_code == 0, result.stdout
     assert read_positions(out).name == "l_lower_leg"
+    comparison, _ = compare_job(out, icub_data / "positions" / "left_leg_lower.txt")
+    worst = {m["module"]: m["max_mm"] for m in comparison.per_module()}
+    assert {38, 41} <= set(worst) and len(worst) >= 35
+    assert max(worst.values()) <= 4.0, worst
+    # 'model show' tells what was exchanged
+    shown = run("model", "show", *[str(a) for a in args[2:-2]], "--repair")
+    assert "repaired-frames" in shown.stdout
 
 
 def test_model_show_and_plot(tmp_path):

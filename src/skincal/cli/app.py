@@ -53,7 +53,15 @@ def _fail(exc: SkincalError) -> None:
     raise typer.Exit(2)
 
 
-def _request(ini, robot, urdf, link, positions, mirror_from, mirror_ini, pattern):
+RepairOpt = typer.Option(
+    False,
+    "--repair",
+    help="URDF frames swapped against the layout: exchange them as the layout places them "
+    "(without it the build stops and names them)",
+)
+
+
+def _request(ini, robot, urdf, link, positions, mirror_from, mirror_ini, pattern, repair=False):
     from skincal.pipeline.model_jobs import ModelRequest
 
     return ModelRequest(
@@ -65,6 +73,7 @@ def _request(ini, robot, urdf, link, positions, mirror_from, mirror_ini, pattern
         mirror_from=mirror_from,
         mirror_ini=mirror_ini,
         frame_pattern=pattern,
+        repair=repair,
     )
 
 
@@ -96,13 +105,16 @@ def model_show(
     mirror_from: Optional[str] = MirrorFromOpt,
     mirror_ini: Optional[Path] = MirrorIniOpt,
     frame_pattern: str = PatternOpt,
+    repair: bool = RepairOpt,
 ) -> None:
     """Print a summary of a skin model."""
     from skincal.pipeline.model_jobs import build_model
 
     try:
         model, layout = build_model(
-            _request(ini, robot, urdf, link, positions, mirror_from, mirror_ini, frame_pattern)
+            _request(
+                ini, robot, urdf, link, positions, mirror_from, mirror_ini, frame_pattern, repair
+            )
         )
     except SkincalError as exc:
         _fail(exc)
@@ -144,6 +156,7 @@ def model_export(
     mirror_from: Optional[str] = MirrorFromOpt,
     mirror_ini: Optional[Path] = MirrorIniOpt,
     frame_pattern: str = PatternOpt,
+    repair: bool = RepairOpt,
     out: Path = typer.Option(..., "--out", help="positions file to write (+ .taxels.csv)"),
     rows: Optional[int] = typer.Option(
         None, "--rows", help="rows in the file (default: boards x 192)"
@@ -154,7 +167,9 @@ def model_export(
 
     try:
         model, layout = build_model(
-            _request(ini, robot, urdf, link, positions, mirror_from, mirror_ini, frame_pattern)
+            _request(
+                ini, robot, urdf, link, positions, mirror_from, mirror_ini, frame_pattern, repair
+            )
         )
         protect = tuple(p for p in (ini, positions, mirror_ini) if p is not None)
         text_path, side = export_model(model, layout, out, rows, protect=protect)
@@ -182,6 +197,7 @@ def model_plot(
     mirror_from: Optional[str] = MirrorFromOpt,
     mirror_ini: Optional[Path] = MirrorIniOpt,
     frame_pattern: str = PatternOpt,
+    repair: bool = RepairOpt,
     out: Path = typer.Option(..., "--out", help="FILE.png (2D layout + 3D view) or FILE.html"),
 ) -> None:
     """Plot the layout (module outlines, module and taxel ids) and the 3D model."""
@@ -191,7 +207,9 @@ def model_plot(
         _fail(SkincalError("must end in .png or .html", path=out, field="--out"))
     try:
         model, layout = build_model(
-            _request(ini, robot, urdf, link, positions, mirror_from, mirror_ini, frame_pattern)
+            _request(
+                ini, robot, urdf, link, positions, mirror_from, mirror_ini, frame_pattern, repair
+            )
         )
         plot_model(model, layout, out)
     except SkincalError as exc:

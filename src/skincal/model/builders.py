@@ -216,8 +216,8 @@ def model_from_module_frames(
     return _assemble(frame, layout.name, per_module, placements, findings)
 
 
-def model_from_urdf(layout: SkinLayout, robot, link: str, pattern: str | None = None) -> SkinModel:
-    """3D model from the URDF's module frames on ``link`` plus the layout."""
+def urdf_module_frames(robot, link: str, pattern: str | None = None) -> dict[int, np.ndarray]:
+    """The URDF's skin module frames on ``link``: module id -> ``T_link_module`` (4, 4)."""
     kwargs = {} if pattern is None else {"pattern": pattern}
     named = robot.skin_frames(link, **kwargs)
     if not named:
@@ -228,7 +228,13 @@ def model_from_urdf(layout: SkinLayout, robot, link: str, pattern: str | None = 
             path=robot.urdf_path,
             field="--link",
         )
-    frames = {m: T for m, (_, T) in named.items()}
+    return {m: T for m, (_, T) in named.items()}
+
+
+def model_from_urdf(layout: SkinLayout, robot, link: str, pattern: str | None = None) -> SkinModel:
+    """3D model from the URDF's module frames on ``link`` plus the layout, the frames as they
+    are (``model.frame_repair`` checks them against the layout)."""
+    frames = urdf_module_frames(robot, link, pattern)
     return model_from_module_frames(layout, frames, link, source=f"urdf:{robot.name}")
 
 

@@ -8,8 +8,9 @@ from pathlib import Path
 from skincal.errors import ModelError
 from skincal.model.builders import (
     flat_model_from_layout,
+    model_from_module_frames,
     model_from_positions,
-    model_from_urdf,
+    urdf_module_frames,
     with_thermal_pads,
 )
 from skincal.model.layout import SkinLayout, read_layout
@@ -40,6 +41,7 @@ class ModelRequest:
     mirror_ini: Path | None = None
     frame_pattern: str = DEFAULT_FRAME_PATTERN
     use_mesh: bool = True
+    repair: bool = False  # URDF frames swapped against the layout: exchanged, else refused
 
     @property
     def needs_robot(self) -> bool:
@@ -78,13 +80,37 @@ def build_model(request: ModelRequest) -> tuple[SkinModel, SkinLayout]:
                 field="--mirror-ini",
             )
         source_layout = read_layout(request.mirror_ini)
-        source = model_from_urdf(source_layout, robot, request.mirror_from, request.frame_pattern)
+        source = _urdf_model(source_layout, robot, request.mirror_from, request)
         robot.check_link(request.link)
         M = sagittal_mirror(robot, request.mirror_from, request.link)
-        return mirror_model(source, source_layout, layout, M, request.link), layout
+        mirrored = mirror_model(source, source_layout, layout, M, request.link)
+        return mirrored.with_findings(source.findings), layout
     if request.link is not None:
-        return model_from_urdf(layout, robot, request.link, request.frame_pattern), layout
+        return _urdf_model(layout, robot, request.link, request), layout
     return flat_model_from_layout(layout), layout
+
+
+def _urdf_model(layout: SkinLayout, robot, link: str, request: ModelRequest) -> SkinModel:
+    """The model of the URDF's module frames on ``link``, checked against ``layout``
+    (``model.frame_repair``): a swap or cycle of modules is refused, or exchanged back with
+    ``request.repair`` and said in the model's findings."""
+    from skincal.model.findings import Finding, Severity
+    from skincal.model.frame_repair import checked_frames
+
+    name = f"the URDF skin frames of {robot.name} on {link}"
+    frames = urdf_module_frames(robot, link, request.frame_pattern)
+    frames, cycles = checked_frames(layout, frames, name, request.repair)
+    model = model_from_module_frames(layout, frames, link, source=f"urdf:{robot.name}")
+    return model.with_findings(
+        Finding(
+            Severity.WARNING,
+            "repaired-frames",
+            f"{name}: the frames of a {c.describe()} exchanged to agree with the layout (--repair)",
+            c.modules,
+            name,
+        )
+        for c in cycles
+    )
 
 
 def default_rows(model: SkinModel, layout: SkinLayout) -> int:
