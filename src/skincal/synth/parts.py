@@ -66,6 +66,9 @@ PARTS: dict[str, PartSpec] = {
         # out over the modules. The URDF's frames put every module on the forearm's CAD mesh.
         PartSpec("right_forearm", "right_forearm_V2.ini", None, "r_forearm", "link-mesh"),
         PartSpec("left_forearm", "left_forearm_V2.ini", None, "l_forearm", "link-mesh"),
+        # The upper arm: left_arm.txt (the V2.7 layout's modules) lies on the link's CAD mesh;
+        # right_arm.txt and both *_arm_mesh.txt lie 28-39 mm off their link's mesh (lint).
+        PartSpec("left_upper_arm", "left_arm_V2_7.ini", "left_arm.txt", "l_upper_arm", "link-mesh"),
         PartSpec("demo", None, None, DEMO_FRAME, "cylinder"),
     )
 }
