@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint weights weights-any-look setup system-deps clean
+.PHONY: demo robot-demo test lint weights weights-any-look setup system-deps clean
 
 setup: $(STAMP)
 
@@ -39,6 +39,10 @@ test: system-deps $(STAMP)
 demo: system-deps $(STAMP)
 	$(BIN)/skincal demo --out demo-output
 
+# The twin's whole robot (needs the iCub reference files, SKINCAL_ICUB_DATA or ../shared/data/icub).
+robot-demo: system-deps $(STAMP)
+	$(BIN)/skincal robot demo --out robot-demo-output
+
 # The shipped detector weights, reproduced from the twin (seeded; about 60 minutes on 2 cores).
 weights: $(STAMP)
 	$(BIN)/skincal train --twin --twin-scenes 6 --network cnn4 --optimizer adam \
@@ -61,4 +65,4 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check src tests benchmarks scripts
 
 clean:
-	rm -rf $(VENV) demo-output .pytest_cache
+	rm -rf $(VENV) demo-output robot-demo-output .pytest_cache
