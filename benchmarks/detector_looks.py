@@ -25,8 +25,9 @@ import numpy as np
 
 from skincal.detect.adapt import AdaptFrame, adapt_network, adapted_detector, detect_adapted
 from skincal.detect.detector import TaxelDetector
+from skincal.detect.pattern_detector import pattern_detections
 from skincal.evaluate.detection import evaluate_frame
-from skincal.pipeline.detect_jobs import pad_pattern_of, pattern_detections
+from skincal.pipeline.detect_jobs import pad_pattern_of
 from skincal.recipe.cutouts import HELD_OUT_PARTS
 from skincal.synth.parts import load_part
 from skincal.synth.skin_looks import SKIN_LOOKS

@@ -34,9 +34,10 @@ from detector_looks import held_out_frame
 
 from skincal.detect.adapt import AdaptFrame, adapt_network, adapted_detector, detect_adapted
 from skincal.detect.detector import TaxelDetector
+from skincal.detect.pattern_detector import pattern_detections
 from skincal.detect.training import TrainConfig
 from skincal.evaluate.detection import evaluate_frame
-from skincal.pipeline.detect_jobs import pad_pattern_of, pattern_detections
+from skincal.pipeline.detect_jobs import pad_pattern_of
 from skincal.recipe.cutouts import make_twin_cutouts
 from skincal.recipe.weights import Recipe, train_weights
 from skincal.synth.skin_looks import SKIN_LOOKS

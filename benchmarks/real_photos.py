@@ -78,7 +78,8 @@ def main() -> None:
     from detector_looks import other_networks
 
     from skincal.detect.detector import TaxelDetector
-    from skincal.pipeline.detect_jobs import pad_pattern_of, pattern_detections
+    from skincal.detect.pattern_detector import pattern_detections
+    from skincal.pipeline.detect_jobs import pad_pattern_of
 
     parser = argparse.ArgumentParser()
     parser.add_argument("--out", default=str(REPO / "benchmarks" / "results" / "real_photos.json"))

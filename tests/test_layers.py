@@ -47,6 +47,21 @@ def test_lower_layers_never_import_higher_ones():
     assert not problems, problems
 
 
+def test_stage_tests_never_import_the_pipeline():
+    """A stage is tested through its own API: the jobs and the CLI have tests of their own
+    (tests/pipeline, tests/cli)."""
+    tests = Path(__file__).resolve().parent
+    problems = []
+    for package in ALLOWED:
+        if package == "cli":
+            continue
+        for path in (tests / package).glob("**/*.py") if (tests / package).exists() else []:
+            bad = imported_packages(path) & {"pipeline"}
+            if bad:
+                problems.append(f"{path.relative_to(tests)} imports {sorted(bad)}")
+    assert not problems, problems
+
+
 def test_model_imports_without_heavy_dependencies():
     code = (
         "import sys, skincal.model, skincal.model.lint;"

@@ -228,26 +228,6 @@ def test_headless_labelling(tmp_path):
         apply_clicks([path], tmp_path / "clicks2.csv", tmp_path / "labels")
 
 
-def test_detect_command_writes_csv_and_overlays(tmp_path):
-    from typer.testing import CliRunner
-
-    from skincal.cli.app import app
-    from skincal.pipeline.synth_jobs import synth_capture
-
-    synth_capture(tmp_path / "cap", "demo", views=2, resolution=(1280, 720), seed=5)
-    result = CliRunner().invoke(
-        app, ["detect", str(tmp_path / "cap"), "--out", str(tmp_path / "det")]
-    )
-    assert result.exit_code == 0, result.stdout
-    rows = (tmp_path / "det" / "000000.csv").read_text().splitlines()
-    assert rows[0] == "u,v,score,kind" and len(rows) > 10
-    assert (tmp_path / "det" / "000001.png").exists()
-    result = CliRunner().invoke(
-        app, ["detect", str(tmp_path / "nothing"), "--out", str(tmp_path / "d2")]
-    )
-    assert result.exit_code == 2
-
-
 def test_photometric_augmentation_stays_in_range_and_draws_highlights():
     from skincal.detect.training import _augment
 

@@ -65,13 +65,16 @@ def test_real_palm_photo_pads_found_where_the_network_finds_none():
         if os.environ.get("SKINCAL_REQUIRE_DATA") == "1":
             pytest.fail(f"{photo} not found (SKINCAL_REQUIRE_DATA=1)")
         pytest.skip(f"{photo} not found")
-    from skincal.pipeline.detect_jobs import pad_pattern_of, pattern_detections
+    from skincal.detect.pattern_detector import pattern_detections
+    from skincal.model.module_geometry import TRIANGLE_10PAD
 
     labels = np.loadtxt(
         repo / "tests" / "data" / "photos" / "palm_board.csv", delimiter=",", skiprows=1
     )
     color = cv2.imread(str(photo))[:, :, ::-1].copy()
     pitch = float(np.median(cKDTree(labels).query(labels, k=2)[0][:, 1]))
-    found = pattern_detections(color, None, None, pad_pattern_of(None), pad_px=45.0)
+    found = pattern_detections(
+        color, None, None, PadPattern(TRIANGLE_10PAD.pitch_m, TRIANGLE_10PAD.taxel_radius_m), 45.0
+    )
     recall, precision, _ = matched(found.uv, labels, pitch)
     assert recall >= 0.9 and precision >= 0.95, (recall, precision)

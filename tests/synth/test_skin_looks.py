@@ -4,9 +4,11 @@ finds the copper discs of the palm's look at their true centres."""
 import numpy as np
 import pytest
 
+from skincal.detect.pattern import PadPattern
+from skincal.detect.pattern_detector import pattern_detections
 from skincal.errors import SkincalError
 from skincal.evaluate.detection import evaluate_frame
-from skincal.pipeline.detect_jobs import pad_pattern_of, pattern_detections
+from skincal.model.module_geometry import TRIANGLE_10PAD
 from skincal.synth.parts import load_part
 from skincal.synth.skin_looks import SKIN_LOOKS, draw_skin_look, look_rng
 from skincal.synth.twin import Variant, render_capture
@@ -53,7 +55,8 @@ def test_unknown_look_names_the_option():
 def test_geometry_finds_the_copper_discs(renders):
     capture, truth, _ = renders["copper"]
     frame = capture.frames[0]
-    found = pattern_detections(frame.color, frame.depth, capture.intrinsics.fx, pad_pattern_of())
+    pattern = PadPattern(TRIANGLE_10PAD.pitch_m, TRIANGLE_10PAD.taxel_radius_m)
+    found = pattern_detections(frame.color, frame.depth, capture.intrinsics.fx, pattern)
     matched, good, matched_any, detections, errors = evaluate_frame(found.uv, truth["frames"][0])
     assert matched / good >= 0.9 and matched_any / detections >= 0.95, (matched, good)
     assert np.median(errors) < 1.0

@@ -5,9 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from skincal.capture import read_capture
 from skincal.errors import SkincalError
-from skincal.pipeline.synth_jobs import synth_capture
 from skincal.recipe.cutouts import synth_cutouts
 from skincal.synth.parts import PARTS, load_part
 from skincal.synth.sensor import depth_rms_m, depth_sensor
@@ -144,19 +142,6 @@ def test_depth_noise_follows_the_d435_model():
         np.full((50, 50), 0.4), np.full((50, 50), 88.0), np.zeros((50, 50), bool), 930.0, rng
     )
     assert (grazing == 0).all()
-
-
-def test_capture_folder_and_truth_json(tmp_path):
-    out = tmp_path / "capture"
-    truth = synth_capture(out, "demo", views=2, resolution=(320, 240), seed=4, masks=True)
-    capture = read_capture(out)
-    assert len(capture.frames) == 2 and capture.frames[0].color.shape == (240, 320, 3)
-    on_disk = json.loads((out / "truth.json").read_text())
-    assert on_disk["link"] == truth["link"] == "demo_link"
-    assert set(on_disk["taxels"][0]) >= {"id", "module", "p_link", "n_link"}
-    assert set(on_disk["frames"][0]) >= {"T_link_cam", "visible"}
-    assert (out / "masks" / "000000_taxels.png").exists()
-    assert not (out / "poses.json").exists()
 
 
 def test_bad_arguments_give_clear_errors(icub_data, robot, tmp_path):

@@ -565,7 +565,8 @@ def _detector_of(request: CalibrateRequest, capture: Capture, pattern, progress=
     """The request's detector: the user's detections, geometry, or the network (its weights
     fine-tuned on the capture first with ``adapt``)."""
     from skincal.detect.detector import TaxelDetector
-    from skincal.pipeline.detect_jobs import PatternDetector, adapted_frame_detections
+    from skincal.detect.pattern_detector import PatternDetector
+    from skincal.pipeline.detect_jobs import adapted_frame_detections
 
     if request.detections is not None:
         from skincal.detect.detections_file import detections_folder

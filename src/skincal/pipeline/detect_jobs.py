@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from skincal.detect.pattern_detector import pattern_detections
 from skincal.errors import SkincalError
 from skincal.fileio import atomic_write_bytes, atomic_write_text
 
@@ -75,40 +76,6 @@ def pad_pattern_of(ini: Path | None = None):
         name = Counter(m.sensor_type for m in modules).most_common(1)[0][0]
         geometry = next(m.geometry for m in modules if m.sensor_type == name)
     return PadPattern(geometry.pitch_m, geometry.taxel_radius_m)
-
-
-def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
-    """``Detections`` from geometry alone (``detect.pattern.find_pads``): the pad radius in
-    pixels from ``pad_px`` (a pad's diameter given by the user), else from the depth and
-    focal length, else searched over ``PHOTO_RADIUS_RANGE_PX``."""
-    from skincal.detect.detector import Detections
-    from skincal.detect.filters import depth_gate
-    from skincal.detect.pattern import find_pads
-
-    radius_px = None
-    radius_map = None
-    if pad_px is not None:
-        radius_px = pad_px / 2
-    elif depth is not None and fx is not None and np.any(depth > 0):
-        # the skin is the nearest strong surface; there, a pad's radius in pixels is known
-        skin = depth_gate(depth)
-        radius_map = np.where(skin, fx * pattern.radius_m / np.where(skin, depth, 1.0), 0.0)
-    found = find_pads(color, pattern, radius_px, radius_map=radius_map)
-    return Detections(
-        found.uv, np.clip(found.likeness, 0.0, 1.0), np.full(len(found.uv), "taxel", dtype="<U7")
-    )
-
-
-class PatternDetector:
-    """The geometry stage with a detector's call shape (``detect(color, depth, fx)``), for
-    ``calibrate``: pads of ``pattern`` sized by ``pad_px``, the depth, or a search."""
-
-    def __init__(self, pattern, pad_px: float | None = None):
-        self.pattern = pattern
-        self.pad_px = pad_px
-
-    def detect(self, color, depth=None, fx=None):
-        return pattern_detections(color, depth, fx, self.pattern, self.pad_px)
 
 
 def adapted_frame_detections(seeding, capture, pattern, weights=None, progress=None):

@@ -1,0 +1,40 @@
+"""The geometry stage (``detect.pattern``) with a detector's call shape: pads sized by a
+user's hint, by the depth and the focal length, or by a search, returned as ``Detections``."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
+    """``Detections`` from geometry alone (``detect.pattern.find_pads``): the pad radius in
+    pixels from ``pad_px`` (a pad's diameter given by the user), else from the depth and
+    focal length, else searched over ``PHOTO_RADIUS_RANGE_PX``."""
+    from skincal.detect.detector import Detections
+    from skincal.detect.filters import depth_gate
+    from skincal.detect.pattern import find_pads
+
+    radius_px = None
+    radius_map = None
+    if pad_px is not None:
+        radius_px = pad_px / 2
+    elif depth is not None and fx is not None and np.any(depth > 0):
+        # the skin is the nearest strong surface; there, a pad's radius in pixels is known
+        skin = depth_gate(depth)
+        radius_map = np.where(skin, fx * pattern.radius_m / np.where(skin, depth, 1.0), 0.0)
+    found = find_pads(color, pattern, radius_px, radius_map=radius_map)
+    return Detections(
+        found.uv, np.clip(found.likeness, 0.0, 1.0), np.full(len(found.uv), "taxel", dtype="<U7")
+    )
+
+
+class PatternDetector:
+    """The geometry stage with a detector's call shape (``detect(color, depth, fx)``), for
+    ``calibrate``: pads of ``pattern`` sized by ``pad_px``, the depth, or a search."""
+
+    def __init__(self, pattern, pad_px: float | None = None):
+        self.pattern = pattern
+        self.pad_px = pad_px
+
+    def detect(self, color, depth=None, fx=None):
+        return pattern_detections(color, depth, fx, self.pattern, self.pad_px)
