@@ -22,7 +22,7 @@ from skincal.model.metric_scale import estimate_metric_scale
 from skincal.model.skin_model import SkinModel
 from skincal.pipeline.progress import report
 from skincal.recon.fuse import FusedTaxels
-from skincal.recon.register import ViewRegistration
+from skincal.recon.register import ViewRegistration, skin_surface_in_reference
 from skincal.result import Calibration
 
 # of the modules seen; fewer: the layout is not this part's. Over the calibration benchmark's
@@ -121,17 +121,6 @@ def _register(capture: Capture, lifted, reference: int, use_poses: bool, geometr
             propose = from_modules
         registrations = register_views(clouds, reference, propose=propose)
     return clouds, registrations
-
-
-def _surface(clouds, registrations):
-    points, normals = [], []
-    for cloud, registration in zip(clouds, registrations, strict=True):
-        if not registration:
-            continue
-        T = registration.T_ref_cam
-        points.append(np.asarray(cloud.skin.points) @ T[:3, :3].T + T[:3, 3])
-        normals.append(np.asarray(cloud.skin.normals) @ T[:3, :3].T)
-    return np.concatenate(points), np.concatenate(normals)
 
 
 @dataclass
@@ -266,7 +255,7 @@ def _fused_views(capture, lifted, reference, plan, geometry, progress=None) -> F
         [t.transformed(r.T_ref_cam) for t, r in zip(lifted, registrations, strict=True) if r]
     )
     # the observed skin surface in the fused frame: for the mesh anchors and the fills
-    surface, surface_normals = _surface(clouds, registrations)
+    surface, surface_normals = skin_surface_in_reference(clouds, registrations)
     report(progress, "register views", 1, 1)
     report(progress, "identify and anchor", 0, 2)
     left_out = [f"view {r.view} left out: {r.reason}" for r in registrations if not r]

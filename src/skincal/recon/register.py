@@ -71,7 +71,8 @@ def _cloud(points: np.ndarray, voxel: float, normal_radius: float, colors=None):
 @dataclass
 class ViewClouds:
     """Depth of one view, in its camera frame: the scene for the global match, the skin's
-    surroundings for ICP, and its lifted taxels."""
+    surroundings for ICP, and its lifted taxels. The clouds are Open3D's, for this module's
+    registration only: outside recon, ``skin_surface_in_reference`` hands back arrays."""
 
     scene: object
     skin: object
@@ -296,3 +297,18 @@ def register_views(clouds: list[ViewClouds], reference: int, seed: int = 0, prop
     for i in pending:
         results[i] = ViewRegistration(i, np.eye(4), False, "depth+taxels", reason=failures[i])
     return [results[i] for i in range(n)]
+
+
+def skin_surface_in_reference(
+    clouds: list[ViewClouds], registrations: list[ViewRegistration]
+) -> tuple[np.ndarray, np.ndarray]:
+    """The skin's surroundings of every registered view in the reference camera frame:
+    ``points_ref`` (N, 3) metres and their unit ``normals_ref`` (N, 3), float64."""
+    points, normals = [np.zeros((0, 3))], [np.zeros((0, 3))]
+    for cloud, registration in zip(clouds, registrations, strict=True):
+        if not registration:
+            continue
+        T_ref_cam = registration.T_ref_cam
+        points.append(np.asarray(cloud.skin.points) @ T_ref_cam[:3, :3].T + T_ref_cam[:3, 3])
+        normals.append(np.asarray(cloud.skin.normals) @ T_ref_cam[:3, :3].T)
+    return np.concatenate(points), np.concatenate(normals)
