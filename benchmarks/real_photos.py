@@ -31,6 +31,7 @@ PAD_PX = {
     "palm_board": 45.0,
     "upperarm_lateral": 20.0,
     "forearm_calibration_4": 12.0,
+    "forearm_calibration_3": 14.0,
     "upperarm_triceps": 11.0,
 }
 # photos kept out of all building and tuning of the detectors: a test only
