@@ -66,6 +66,8 @@ PROFILE_FLOOR = 2.0 / 255
 TWIN_CORRELATION = 0.9
 # ... and a candidate is a pad when its profile is this alike to the typical pad's
 MIN_LIKENESS = 0.8
+# the lattice pads a capture needs before they, not the strong blobs, define its typical pad
+MIN_LATTICE_PADS = 5
 # A pad's colour lies within this many robust deviations of the median pad colour of the
 # capture (``colour_like_most``); the deviation is at least the floor (chromaticity units):
 # the light across one capture shifts a pad's chromaticity (the palm photo's pads in a
@@ -345,7 +347,12 @@ def candidates_at(
     """Round blobs of ``radius_px`` in ``gray`` (H, W) float32 (``radial_votes`` at least
     ``min_votes``) that look like the capture's typical pad (``profile_likeness`` at least
     ``MIN_LIKENESS``), and their lattice triangles at the pitch measured between them;
-    ``mask`` (H, W) bool confines the search."""
+    ``mask`` (H, W) bool confines the search.
+
+    The typical pad is learnt twice: first from the candidates with strong votes, then from
+    those of them on the lattice. On a photo where vias, screws and print outnumber the pads,
+    the strong blobs' commonest look can be a via's; the blobs on a lattice of the pattern's
+    pitch are the skin's own pads."""
     from skincal.detect.peaks import local_maxima, subpixel
 
     votes = radial_votes(gray, radius_px)
@@ -357,18 +364,34 @@ def candidates_at(
         return PadCandidates.empty(radius_px)
     uv = subpixel(votes, peaks, half=1)
     share = votes[peaks[:, 1], peaks[:, 0]].astype(float)
-    # what this capture's pads look like: the appearance most of the candidates with strong
-    # votes share (faint ones, many of them noise, only join it)
+    profiles = radial_profiles(gray, uv, radius_px)
     strong = share >= STRONG_VOTES
-    alike = profile_likeness(radial_profiles(gray, uv, radius_px), strong)
-    keep = alike >= MIN_LIKENESS
-    uv, share, alike, strong = uv[keep], share[keep], alike[keep], strong[keep]
-    # the pitch between the strong ones where there are enough of them
+    found, rows = _alike_on_lattice(
+        uv, share, profile_likeness(profiles, strong), radius_px, pattern
+    )
+    pads = found.on_lattice
+    if pads.sum() >= MIN_LATTICE_PADS:
+        typical = profiles[rows[pads]].mean(axis=0)
+        norm = np.linalg.norm(typical)
+        if norm > 1e-9:
+            found, _ = _alike_on_lattice(uv, share, profiles @ (typical / norm), radius_px, pattern)
+    return found
+
+
+def _alike_on_lattice(
+    uv: np.ndarray, share: np.ndarray, alike: np.ndarray, radius_px: float, pattern: PadPattern
+) -> tuple[PadCandidates, np.ndarray]:
+    """The candidates ``uv`` (N, 2) alike at ``MIN_LIKENESS`` or more, with their lattice
+    triangles at the pitch measured between the strong ones (all of them where fewer than 3
+    are strong), and (M,) which of the N each is."""
+    rows = np.flatnonzero(alike >= MIN_LIKENESS)
+    uv, share, alike = uv[rows], share[rows], alike[rows]
+    strong = share >= STRONG_VOTES
     pitch = measured_pitch(
         uv[strong] if strong.sum() >= 3 else uv, radius_px / pattern.radius_pitches
     )
     triangles = lattice_triangles(uv, pitch) if pitch else np.zeros(len(uv), int)
-    return PadCandidates(uv, share, alike, triangles, radius_px, pitch)
+    return PadCandidates(uv, share, alike, triangles, radius_px, pitch), rows
 
 
 def in_large_clusters(uv: np.ndarray, pitch_px: float, min_pads: int = MIN_CLUSTER) -> np.ndarray:
