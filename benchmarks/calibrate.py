@@ -157,6 +157,8 @@ def metrics(ids, points, truth_ids, truth_points, seconds=None, normals=None, tr
         "shape_mean_mm": s["shape"]["mean_mm"],
         "wrong_ids": s["wrong_ids"],
         "wrong_id_fraction": s["wrong_id_fraction"],
+        # a module turned or swapped: most of its taxels under wrong ids
+        "modules_wrong": sum(2 * m["wrong_ids"] > m["taxels"] for m in c.per_module()),
         "normal_median_deg": normal_deg,
         "seconds": seconds,
     }
@@ -209,7 +211,20 @@ def main() -> None:
         action="store_true",
         help="draw the skin's thickness and the camera's errors per scene (widened_draw)",
     )
+    parser.add_argument(
+        "--cases",
+        default=None,
+        help="only these parts, comma-separated (e.g. the layout-only ones)",
+    )
+    parser.add_argument(
+        "--only-skincal",
+        action="store_true",
+        help="the 3-view calibration only: no single view, oracle or prior baselines",
+    )
     args = parser.parse_args()
+    wanted = None if args.cases is None else set(args.cases.split(","))
+    if wanted is not None and not wanted <= {name for name, _, _ in CASES}:
+        parser.error(f"unknown case(s): {sorted(wanted - {n for n, _, _ in CASES})}")
     torch.set_num_threads(os.cpu_count() or 1)
     robot = RobotDescription.load()
     data = find_icub_data()
@@ -217,6 +232,8 @@ def main() -> None:
     detector.detect(np.zeros((64, 64, 3), np.uint8))  # torch's one-off start-up
     rows = []
     for case_index, (name, prior_kind, variant) in enumerate(CASES):
+        if wanted is not None and name not in wanted:
+            continue
         part = load_part(name, robot)
         mesh = robot.link_mesh(part.link)
         prior = model_from_urdf(part.layout, robot, part.link) if prior_kind == "urdf" else None
@@ -262,6 +279,9 @@ def main() -> None:
             row["findings"] = calibration.findings
             row["stage_seconds"] = calibration.timings
             rows.append(row)
+            if args.only_skincal:
+                print(f"{label} seed {seed} ({style}): done", flush=True)
+                continue
             one = type(capture)(capture.intrinsics, [capture.frames[calibration.reference_view]])
             for method, frames, source in (
                 ("skincal, 1 view", one, detector),
@@ -294,9 +314,9 @@ def main() -> None:
             print(f"{label} seed {seed} ({style}): done", flush=True)
     header = (
         "| case | seed | method | anchor | coverage | abs mean mm | abs p95 mm | shape mean mm "
-        "| wrong ids | normal err deg | s |"
+        "| wrong ids | modules turned or swapped | normal err deg | s |"
     )
-    lines = [header, "|" + "---|" * 11]
+    lines = [header, "|" + "---|" * 12]
 
     def fmt(v, spec):
         return "-" if v is None else format(v, spec)
@@ -307,7 +327,8 @@ def main() -> None:
             f"{fmt(r.get('coverage'), '.1%')} | {fmt(r.get('abs_mean_mm'), '.2f')} | "
             f"{fmt(r.get('abs_p95_mm'), '.2f')} | {fmt(r.get('shape_mean_mm'), '.2f')} | "
             f"{r.get('wrong_ids', '-')} ({fmt(r.get('wrong_id_fraction'), '.1%')}) | "
-            f"{fmt(r.get('normal_median_deg'), '.1f')} | {fmt(r.get('seconds'), '.1f')} |"
+            f"{r.get('modules_wrong', '-')} | {fmt(r.get('normal_median_deg'), '.1f')} | "
+            f"{fmt(r.get('seconds'), '.1f')} |"
         )
     table = "\n".join(lines)
     print(table)
