@@ -16,7 +16,7 @@ import numpy as np
 
 from skincal.geometry.fit import fit_rigid
 from skincal.identify.layout_match import layout_axes, layout_spacing
-from skincal.identify.modules import ObservedModule
+from skincal.identify.modules import Labelling, ObservedModule
 from skincal.model.layout import SkinLayout
 from skincal.model.module_geometry import GUI_UNIT_M, PadKind
 
@@ -39,10 +39,10 @@ def grow_from_layout(
     points: np.ndarray,
     kind: np.ndarray,
     layout: SkinLayout,
-    placed: dict[int, tuple[np.ndarray, np.ndarray]],
+    placed: dict[int, Labelling],
     owner: np.ndarray,
 ):
-    """New modules from the layout around ``placed`` (module id -> (T_ref_module, pad_of)).
+    """New modules from the layout around ``placed`` (module id -> its ``Labelling``).
 
     ``owner`` (N,) bool marks pads already taken by identified modules. Returns a dict module
     id -> ``ObservedModule`` of the modules added (their labelling is the layout's)."""
@@ -65,7 +65,7 @@ def grow_from_layout(
             if not near:
                 continue
             o = min(near, key=lambda k: np.linalg.norm(centres[k] - centres[m]))
-            T_o = placed[o][0]
+            T_o = placed[o].T_ref_module
             A_o = layout_axes(by_id[o])
             geometry = sensor.geometry
             # the neighbour's pads in o's template axes, metres
@@ -103,11 +103,12 @@ def grow_from_layout(
             if T[:3, 2] @ T_o[:3, 2] < 0.5:  # turned over: not a neighbour on the same sheet
                 continue
             taken[pad_of[seen]] = True
-            placed[m] = (T, pad_of)
+            score = float((pad_of[taxel_pads] >= 0).sum())
+            placed[m] = Labelling(T, pad_of, score)
             added[m] = ObservedModule(
                 T,
                 pad_of,
-                float((pad_of[taxel_pads] >= 0).sum()),
+                score,
                 int((pad_of[taxel_pads] >= 0).sum()),
                 int((pad_of[~taxel_pads] >= 0).sum()),
                 fit.rms,

@@ -62,10 +62,10 @@ class Identification:
 
     def T_ref_module(self, index: int) -> np.ndarray:
         identity = self.identities[index]
-        return self.modules[index].labellings[identity.labelling][0]
+        return self.modules[index].labellings[identity.labelling].T_ref_module
 
     def pad_of(self, index: int) -> np.ndarray:
-        return self.modules[index].labellings[self.identities[index].labelling][1]
+        return self.modules[index].labellings[self.identities[index].labelling].pad_of
 
 
 def _turn_deg(T_a: np.ndarray, T_b: np.ndarray) -> float:
@@ -168,7 +168,7 @@ def identify(
     for k, module in enumerate(modules):
         layout_id, variant = int(match.module_ids[k]), int(match.variant[k])
         note = ""
-        overruled = variant > 0 and module.labellings[variant][2] < module.score - 0.5
+        overruled = variant > 0 and module.labellings[variant].score < module.score - 0.5
         if layout_id >= 0:
             method, confidence = "layout", float(np.clip(0.5 + margin, 0.5, 0.95))
             if prior_ids[k] == layout_id:
@@ -216,13 +216,13 @@ def identify(
             findings.append(f"module {identities[-1].module_id}: {identities[-1].note}")
     # modules the finder missed or grouped wrongly: placed from identified neighbours
     placed = {
-        i.module_id: tuple(modules[i.index].labellings[i.labelling][:2])
+        i.module_id: modules[i.index].labellings[i.labelling]
         for i in identities
         if i.module_id >= 0
     }
     owner = np.zeros(len(points), bool)
-    for _, pad_of in placed.values():
-        owner[pad_of[pad_of >= 0]] = True
+    for labelling in placed.values():
+        owner[labelling.pad_of[labelling.pad_of >= 0]] = True
     added = grow_from_layout(points, kind, layout, placed, owner)
     if added:
         claimed = np.zeros(len(points), bool)
@@ -256,7 +256,7 @@ def identify(
     for identity in identities:
         if identity.module_id < 0:
             continue
-        pad_of = modules[identity.index].labellings[identity.labelling][1]
+        pad_of = modules[identity.index].labellings[identity.labelling].pad_of
         seen = np.flatnonzero(pad_of >= 0)
         pad_ids[pad_of[seen]] = identity.module_id * PADS_PER_MODULE + seen
     return Identification(modules, identities, pad_ids, match, registration, tuple(findings))

@@ -55,12 +55,12 @@ class LayoutMatch:
 
 
 def _frames(module: ObservedModule) -> list[np.ndarray]:
-    return [T for T, _, _ in module.labellings]
+    return [labelling.T_ref_module for labelling in module.labellings]
 
 
 def _overruled(module: ObservedModule, variant: int) -> bool:
     """The layout's labelling contradicts what the module's own pads said."""
-    return variant > 0 and module.labellings[variant][2] < module.score - 0.5
+    return variant > 0 and module.labellings[variant].score < module.score - 0.5
 
 
 def layout_axes(sensor) -> np.ndarray:

@@ -15,6 +15,7 @@ whose thermal pads were not seen keeps all the angles that explain its taxels eq
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -28,6 +29,16 @@ WELL_SEEN_TAXELS = 7  # first pass: modules seen well enough to be grouped aroun
 THERMAL_WEIGHT = 2.0
 
 
+class Labelling(NamedTuple):
+    """One way to label a module's pads: ``T_ref_module`` (4, 4) its template frame in the
+    fused frame, ``pad_of`` (12,) int the fused pad of every template pad (-1: not seen),
+    ``score`` how well the detected kinds agree with it (``_labelling_score``)."""
+
+    T_ref_module: np.ndarray
+    pad_of: np.ndarray
+    score: float
+
+
 @dataclass(frozen=True)
 class ObservedModule:
     """One module found in the fused pads.
@@ -35,7 +46,7 @@ class ObservedModule:
     ``T_ref_module`` (4, 4): template frame (x = pad offsets' x axis, z = outward normal,
     origin at the template's reference point) in the fused frame; ``pad_of`` (12,) int
     fused pad index of every template pad (-1: not seen); ``alternatives``: further
-    ``(T_ref_module, pad_of, score)`` relabellings by the template's symmetric rotations
+    ``Labelling`` s by the template's symmetric rotations
     (the same taxels, turned); ``score`` agreement of the detected kinds with the labelling
     (thermal pads double); ``rms_m``: fit residual, metres.
     """
@@ -58,14 +69,14 @@ class ObservedModule:
         return self.T_ref_module[:3, 2]
 
     @property
-    def labellings(self) -> list[tuple[np.ndarray, np.ndarray, float]]:
-        """Primary labelling first, then the alternatives: (T_ref_module, pad_of, score)."""
-        return [(self.T_ref_module, self.pad_of, self.score), *self.alternatives]
+    def labellings(self) -> list[Labelling]:
+        """Primary labelling first, then the alternatives."""
+        return [Labelling(self.T_ref_module, self.pad_of, self.score), *self.alternatives]
 
     @property
     def ambiguous(self) -> bool:
         """The detected pads do not tell the module's turn (its thermal pads were not seen)."""
-        return any(score >= self.score - 0.5 for _, _, score in self.alternatives)
+        return any(other.score >= self.score - 0.5 for other in self.alternatives)
 
 
 def _tangent_basis(normal: np.ndarray) -> np.ndarray:
@@ -261,7 +272,7 @@ def _accept(hypotheses, claimed, modules, points, kind, template, kinds_thermal,
             Rz = np.eye(4)
             Rz[:2, :2] = [[c, s_], [-s_, c]]  # inverse rotation: T' = T @ Rz(-angle)
             alternatives.append(
-                (T @ Rz, relabelled, _labelling_score(relabelled, kind, kinds_thermal))
+                Labelling(T @ Rz, relabelled, _labelling_score(relabelled, kind, kinds_thermal))
             )
         modules.append(
             ObservedModule(
