@@ -361,15 +361,3 @@ def _show(rgb: np.ndarray, raw: np.ndarray, taken: int) -> int:
     )
     cv2.imshow("skincal capture", view)
     return cv2.waitKey(1) & 0xFF
-
-
-def read_any(path: str | Path) -> Capture:
-    """A capture folder or a RealSense recording (``.bag``, ``.db3``), on the pinhole camera
-    of its matrix (raw frames undistorted, ``capture.distortion``)."""
-    from skincal.capture.distortion import undistorted
-    from skincal.capture.folder import read_capture
-
-    path = Path(path)
-    if path.suffix.lower() in RECORDING_SUFFIXES:
-        return undistorted(read_recording(path))
-    return read_capture(path)

@@ -474,12 +474,12 @@ def calibrate_job(request: CalibrateRequest, progress=None) -> Calibration:
     (``*.taxels.csv``, ``*.views.json``) and, with ``request.report``, the report folder.
     Inputs are never overwritten; outputs are atomic. The second calibration of
     ``request.adapt`` is kept when it measured more taxels and identified no fewer modules."""
-    from skincal.capture.realsense import read_any
+    from skincal.capture.source import open_capture
     from skincal.model.layout import read_layout
     from skincal.pipeline.detect_jobs import pad_pattern_of
 
     request.check()
-    capture = read_any(request.capture)
+    capture = open_capture(request.capture)
     layout = read_layout(request.ini)
     plan = plan_anchor(request.anchor, request.anchor_inputs(capture))
     part = _loaded_part(request, layout, plan)

@@ -20,12 +20,13 @@ def _frames_of(inputs: list[Path]):
     and image files."""
     import cv2
 
-    from skincal.capture.realsense import RECORDING_SUFFIXES, read_any
+    from skincal.capture.realsense import RECORDING_SUFFIXES
+    from skincal.capture.source import open_capture
 
     for item in inputs:
         item = Path(item)
         if item.is_dir() or item.suffix.lower() in RECORDING_SUFFIXES:
-            capture = read_any(item)
+            capture = open_capture(item)
             for frame in capture.frames:
                 yield frame.name, frame.color, frame.depth, capture.intrinsics.fx
         elif item.is_file():

@@ -261,7 +261,7 @@ def train_from_calibration(
     frames used, seconds)."""
     import time
 
-    from skincal.capture.realsense import read_any
+    from skincal.capture.source import open_capture
     from skincal.detect.filters import ANY_COLOUR
     from skincal.detect.training import save_fine_tuned
     from skincal.model.positions import read_positions
@@ -275,7 +275,7 @@ def train_from_calibration(
     used = positions.used_rows
     if not used.any():
         raise SkincalError("the calibration has no taxels", path=result_path, field="rows")
-    capture = read_any(capture_path)
+    capture = open_capture(capture_path)
     poses = read_views(views_path(result_path), capture)
     labels = calibration_labels(positions.positions[used], positions.normals[used], poses, capture)
     network, frames, _ = relabelled_network(
