@@ -3,6 +3,7 @@ capture and by a recording written through the RealSense SDK)."""
 
 import csv
 import json
+import re
 import shlex
 from pathlib import Path
 
@@ -87,8 +88,14 @@ def test_every_guide_command_runs(icub_data, tmp_path, monkeypatch):
         ran += 1
     assert ran == len(commands) - 1
     # what the guide says the run shows
-    assert (work / "report" / "report.html").exists()
-    assert (work / "right_leg_lower.taxels.csv").exists()
+    # the report and the sidecar carry the calibration's own taxels
+    from skincal.pipeline.compare_jobs import read_taxels
+
+    ids = {int(t) for t in read_taxels(work / "right_leg_lower.txt").ids}
+    page = (work / "report" / "report.html").read_text()
+    assert {int(t) for t in re.findall(r"taxel (\d+) \(module", page)} == ids
+    sidecar = (work / "right_leg_lower.taxels.csv").read_text().splitlines()
+    assert {int(line.split(",")[0]) for line in sidecar[1:]} >= ids
     assert (work / "my_weights.pt").exists()
     # and the calibrations it makes are right (twin truth over the taxels seen)
     for result, capture in (

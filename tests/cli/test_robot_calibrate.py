@@ -40,7 +40,8 @@ def test_demo_part_is_calibrated_to_its_truth_and_drawn_on_the_robot(demo):
     drawn = {int(t) for t in re.findall(r"left_forearm taxel (\d+)", page)}
     assert drawn == set(int(t) for t in result.ids)
     assert 'href="left_forearm/report.html"' in page
-    assert (calibration / "report" / "left_forearm" / "report.html").is_file()
+    part_page = (calibration / "report" / "left_forearm" / "report.html").read_text()
+    assert {int(t) for t in re.findall(r"taxel (\d+) \(module", part_page)} == drawn
     assert len(page.encode()) < 20e6  # the report's size target
 
 
