@@ -9,6 +9,7 @@ from skincal.recon.lift import LiftedTaxels
 def observations(points, kinds, views, noise, rng):
     n = len(points)
     return LiftedTaxels(
+        "ref",
         points + rng.normal(scale=noise, size=points.shape),
         np.tile([0.0, 0.0, 1.0], (n, 1)),
         np.zeros((n, 2)),
@@ -27,7 +28,7 @@ def test_each_pad_seen_by_three_views_fuses_to_one():
     pads = np.c_[grid, np.zeros(len(grid))]
     kinds = np.where(np.arange(len(pads)) % 7 == 0, "thermal", "taxel")
     parts = [observations(pads, kinds, np.full(len(pads), v), 0.3e-3, rng) for v in range(3)]
-    fused = fuse_taxels(LiftedTaxels.concatenate(parts))
+    fused = fuse_taxels(LiftedTaxels.concatenate(parts, "ref"))
     assert len(fused) == len(pads)
     assert (fused.n_views == 3).all()
     nearest = np.linalg.norm(fused.points[:, None] - pads[None], axis=-1).min(axis=1)
@@ -44,5 +45,5 @@ def test_two_pads_of_one_view_never_merge():
 
 
 def test_nothing_to_fuse_is_empty():
-    fused = fuse_taxels(LiftedTaxels.empty())
+    fused = fuse_taxels(LiftedTaxels.empty("ref"))
     assert len(fused) == 0 and fused.points.shape == (0, 3)

@@ -245,23 +245,26 @@ def _fused_views(capture, lifted, reference, plan, geometry, progress=None) -> F
     """The views registered (placed by their poses when ``plan`` says so) and their taxels
     fused in the reference view's frame."""
     from skincal.recon.fuse import fuse_taxels
-    from skincal.recon.lift import LiftedTaxels
+    from skincal.recon.lift import LiftedTaxels, camera_frame
 
     report(progress, "register views", 0, 1)
     clouds, registrations = _register(
         capture, lifted, reference, plan.places_views_by_poses, geometry
     )
     observations = LiftedTaxels.concatenate(
-        [t.transformed(r.T_ref_cam) for t, r in zip(lifted, registrations, strict=True) if r]
+        [
+            t.transformed(r.T_ref_cam, camera_frame(r.view), "ref")
+            for t, r in zip(lifted, registrations, strict=True)
+            if r
+        ],
+        "ref",
     )
     # the observed skin surface in the fused frame: for the mesh anchors and the fills
     surface, surface_normals = skin_surface_in_reference(clouds, registrations)
     report(progress, "register views", 1, 1)
     report(progress, "identify and anchor", 0, 2)
     left_out = [f"view {r.view} left out: {r.reason}" for r in registrations if not r]
-    return FusedViews(
-        fuse_taxels(observations, "ref"), registrations, surface, surface_normals, left_out
-    )
+    return FusedViews(fuse_taxels(observations), registrations, surface, surface_normals, left_out)
 
 
 def _identified(fused: FusedTaxels, part: PartInputs, capture: Capture) -> Identification:

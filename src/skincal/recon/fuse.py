@@ -7,17 +7,18 @@ observations far from the median, and the spread of the views is kept as ``std_m
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from skincal.geometry.records import FramedRecord
 from skincal.recon.lift import LiftedTaxels
 
 MERGE_M = 2.2e-3
 
 
 @dataclass(frozen=True)
-class FusedTaxels:
+class FusedTaxels(FramedRecord):
     """Pads seen, in frame ``frame``.
 
     ``points`` (M, 3) float64 metres; ``normals`` (M, 3) unit, outward (towards the cameras);
@@ -27,7 +28,6 @@ class FusedTaxels:
     ``observation_index`` (N,) int the fused pad of every input observation (-1: dropped).
     """
 
-    frame: str
     points: np.ndarray
     normals: np.ndarray
     kind: np.ndarray
@@ -37,25 +37,25 @@ class FusedTaxels:
     score: np.ndarray
     observation_index: np.ndarray
 
-    def __len__(self) -> int:
-        return len(self.points)
+    NOT_ROWS = ("observation_index",)  # one entry per input observation
 
     def of_kind(self, kind: str) -> np.ndarray:
         """Indices (K,) int of the fused pads of ``kind``."""
         return np.flatnonzero(self.kind == kind)
 
-    def transformed(self, T_target_source: np.ndarray, frame: str) -> FusedTaxels:
-        R, t = T_target_source[:3, :3], T_target_source[:3, 3]
-        return FusedTaxels(
+    @classmethod
+    def empty(cls, frame: str) -> FusedTaxels:
+        none = np.zeros(0)
+        return cls(
             frame,
-            self.points @ R.T + t,
-            self.normals @ R.T,
-            self.kind,
-            self.n_views,
-            self.std_m,
-            self.sigma_m,
-            self.score,
-            self.observation_index,
+            np.zeros((0, 3)),
+            np.zeros((0, 3)),
+            np.zeros(0, dtype="<U7"),
+            np.zeros(0, int),
+            none,
+            none,
+            none,
+            np.zeros(0, int),
         )
 
 
@@ -74,8 +74,9 @@ def _clusters(points: np.ndarray, views: np.ndarray, radius: float) -> np.ndarra
     return connected_components(graph, directed=False)[1]
 
 
-def fuse_taxels(observations: LiftedTaxels, frame: str = "ref") -> FusedTaxels:
-    """Fuse ``observations`` already expressed in one common frame ``frame``."""
+def fuse_taxels(observations: LiftedTaxels) -> FusedTaxels:
+    """Fuse ``observations`` already expressed in one common frame (theirs is the result's)."""
+    frame = observations.frame
     n = len(observations)
     index = np.full(n, -1, dtype=int)
     rows = []
@@ -115,17 +116,7 @@ def fuse_taxels(observations: LiftedTaxels, frame: str = "ref") -> FusedTaxels:
                 )
             )
     if not rows:
-        return FusedTaxels(
-            frame,
-            np.zeros((0, 3)),
-            np.zeros((0, 3)),
-            np.zeros(0, dtype="<U7"),
-            np.zeros(0, int),
-            np.zeros(0),
-            np.zeros(0),
-            np.zeros(0),
-            index,
-        )
+        return replace(FusedTaxels.empty(frame), observation_index=index)
     points, normals, kinds, views, spread, sigma, score = zip(*rows, strict=True)
     return FusedTaxels(
         frame,

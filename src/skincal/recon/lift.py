@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from skincal.capture.types import CameraIntrinsics
+from skincal.geometry.records import FramedRecord
 
 PLANE_RADIUS_M = 4.5e-3  # disc fitted around a pad: inside its neighbours (pitch 6.5 mm)
 MAX_WINDOW_PX = 18  # half-size cap of the pixel window (close views)
@@ -22,8 +23,9 @@ OUTLIER_M = 1.5e-3  # farther than this from the plane: another surface or a fly
 
 
 @dataclass(frozen=True)
-class LiftedTaxels:
-    """Detections lifted to 3D in one frame ``frame`` (``cam``, or ``ref``/``link`` after fusing).
+class LiftedTaxels(FramedRecord):
+    """Detections lifted to 3D, in frame ``frame``: ``cam{view}`` as lifted, ``ref`` once
+    registered (``FramedRecord``: ``transformed`` checks it).
 
     ``points`` (N, 3) float64 metres; ``normals`` (N, 3) unit, towards the camera that saw
     them; ``uv`` (N, 2) pixels of the detection; ``kind`` (N,) 'taxel' | 'thermal';
@@ -40,12 +42,10 @@ class LiftedTaxels:
     view: np.ndarray
     support: np.ndarray
 
-    def __len__(self) -> int:
-        return len(self.points)
-
     @classmethod
-    def empty(cls) -> LiftedTaxels:
+    def empty(cls, frame: str) -> LiftedTaxels:
         return cls(
+            frame,
             np.zeros((0, 3)),
             np.zeros((0, 3)),
             np.zeros((0, 2)),
@@ -56,30 +56,10 @@ class LiftedTaxels:
             np.zeros(0, int),
         )
 
-    def select(self, mask: np.ndarray) -> LiftedTaxels:
-        return LiftedTaxels(*(getattr(self, f)[mask] for f in self.__dataclass_fields__))
 
-    def transformed(self, T_target_source: np.ndarray) -> LiftedTaxels:
-        """The same taxels with points and normals mapped by a (4, 4) transform."""
-        R, t = T_target_source[:3, :3], T_target_source[:3, 3]
-        return LiftedTaxels(
-            self.points @ R.T + t,
-            self.normals @ R.T,
-            self.uv,
-            self.kind,
-            self.score,
-            self.sigma_m,
-            self.view,
-            self.support,
-        )
-
-    @staticmethod
-    def concatenate(parts: list[LiftedTaxels]) -> LiftedTaxels:
-        parts = [p for p in parts if len(p)]
-        if not parts:
-            return LiftedTaxels.empty()
-        fields = LiftedTaxels.__dataclass_fields__
-        return LiftedTaxels(*(np.concatenate([getattr(p, f) for p in parts]) for f in fields))
+def camera_frame(view: int) -> str:
+    """The name of view ``view``'s camera frame in records (``cam0``, ``cam1``, ...)."""
+    return f"cam{view}"
 
 
 def depth_points(depth: np.ndarray, intrinsics: CameraIntrinsics) -> np.ndarray:
@@ -122,7 +102,8 @@ def lift_detections(
     view: int = 0,
     radius_m: float = PLANE_RADIUS_M,
 ) -> LiftedTaxels:
-    """Lift ``uv`` (N, 2) pixels to 3D in the camera frame using ``depth`` (H, W) metres.
+    """Lift ``uv`` (N, 2) pixels to 3D in view ``view``'s camera frame (``cam{view}``) using
+    ``depth`` (H, W) metres.
 
     Detections without enough valid depth around them (holes, glare, edges) are dropped; the
     result keeps the rows that could be lifted, in order. Nothing lifted: an empty result.
@@ -132,7 +113,7 @@ def lift_detections(
     kind = np.full(n, "taxel") if kind is None else np.asarray(kind)
     score = np.ones(n) if score is None else np.asarray(score, float)
     if n == 0:
-        return LiftedTaxels.empty()
+        return LiftedTaxels.empty(camera_frame(view))
     h, w = depth.shape
     cols = np.clip(np.rint(uv[:, 0]).astype(int), 0, w - 1)
     rows = np.clip(np.rint(uv[:, 1]).astype(int), 0, h - 1)
@@ -147,7 +128,7 @@ def lift_detections(
         z0 = np.nanmedian(near, axis=1)
     ok = np.isfinite(z0)
     if not ok.any():
-        return LiftedTaxels.empty()
+        return LiftedTaxels.empty(camera_frame(view))
     half = int(np.clip(np.ceil(intrinsics.fx * radius_m / np.median(z0[ok])), 3, MAX_WINDOW_PX))
     offsets = np.arange(-half, half + 1)
     rr = np.clip(rows[:, None, None] + offsets[None, :, None], 0, h - 1)
@@ -186,6 +167,7 @@ def lift_detections(
         + (0.4 * s / intrinsics.fx / cos_incidence) ** 2
     )
     return LiftedTaxels(
+        camera_frame(view),
         points[keep],
         normal[keep],
         uv[keep],
