@@ -49,6 +49,8 @@ def main() -> None:
                 "wrong_ids": c.get("wrong_ids"),
                 "wrong_id_fraction": c.get("wrong_id_fraction"),
                 "seconds": part["seconds"],
+                "stage_seconds": part["numbers"].get("timings_s"),
+                "findings": part["numbers"].get("findings"),
                 "error": part.get("error"),
             }
         )

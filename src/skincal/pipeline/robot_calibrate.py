@@ -130,6 +130,8 @@ def calibrate_part(plan: RobotPlan, part: PartPlan, out: Path, digest: str) -> P
             "modules_seen": summary["modules_seen"],
             "anchor": summary["anchor"]["method"],
             "anchor_rms_mm": summary["anchor"]["rms_mm"],
+            "timings_s": {k: round(v, 2) for k, v in calibration.timings.items()},
+            "findings": list(calibration.findings),
         }
         comparison = _compared(result, part.reference)
     except SkincalError as exc:
