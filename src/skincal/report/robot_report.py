@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from skincal.report.html import Page
+from skincal.report.plotly_parts import points_trace
 
 ERROR_SCALE_MM = 3.0  # the colour scale's top: past it a taxel is plainly off
 
@@ -82,18 +83,7 @@ def robot_figure(title: str, taxels: list[PartTaxels], meshes: list[LinkMesh]):
             scale_shown = True
         else:
             marker.update(color=palette[index % len(palette)])
-        traces.append(
-            go.Scatter3d(
-                x=p[:, 0],
-                y=p[:, 1],
-                z=p[:, 2],
-                mode="markers",
-                marker=marker,
-                text=text,
-                hoverinfo="text",
-                name=part.part,
-            )
-        )
+        traces.append(points_trace(p, part.part, text=text, **marker))
     fig = go.Figure(traces)
     fig.update_layout(
         title=title,
