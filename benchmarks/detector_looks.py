@@ -4,7 +4,8 @@ Twin frames of the held-out parts (``recipe.cutouts.HELD_OUT_PARTS``) rendered i
 skin look of ``synth.skin_looks`` (the twin's own, on which the network was trained, and
 ``plain``, ``gold``, ``copper``, ``dark``, which it never saw), lighting style ``mixed``.
 Methods: the shipped network (dense pass, verifier and the glare steps); the geometry stage
-(``detect.pattern``, pad size from depth); the shipped network adapted to each frame on the
+(``detect.pattern``, pad size from depth), with its modules completed and without
+(``pads only``: no module layout given); the shipped network adapted to each frame on the
 geometry stage's pads (``detect.adapt``); any other network given (``--weights NAME=PATH``,
 e.g. ``any-look=any-look`` for the shipped any-look weights). Recall of visible taxels at
 incidence <= 60 degrees, precision against all visible taxels, within 3 px, as
@@ -19,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -73,6 +75,8 @@ def main() -> None:
     others = {f"network ({label})": d for label, d in other_networks(args.weights).items()}
     base = TaxelDetector.load(use_verifier=False)
     pattern = pad_pattern_of(None)
+    # the geometry stage before modules were completed (``detect.module_fit``): side by side
+    pads_only = replace(pattern, module_pads=None)
     totals: dict = {}
     rows = []
     for li, look in enumerate(SKIN_LOOKS):
@@ -86,6 +90,10 @@ def main() -> None:
                 start = time.perf_counter()
                 found[label] = other.detect(frame.color, frame.depth, fx).of_kind("taxel").uv
                 seconds[label] = time.perf_counter() - start
+            start = time.perf_counter()
+            pads = pattern_detections(frame.color, frame.depth, fx, pads_only)
+            seconds["geometry, pads only"] = time.perf_counter() - start
+            found["geometry, pads only"] = pads.uv
             start = time.perf_counter()
             pads = pattern_detections(frame.color, frame.depth, fx, pattern)
             seconds["geometry"] = time.perf_counter() - start

@@ -6,7 +6,8 @@ as the command runs it: the shipped network (``skincal detect``, as it is and wi
 given, ``--pad-px``, which resamples the photo to the network's pitch), any other network
 given (``--weights NAME=PATH``, with ``--pad-px``), and the geometry stage
 (``skincal detect --method geometry``) with the pad size given (``--pad-px``, from the
-photos' README) and searched (no hint). A detection matches a labelled pad within a third of
+photos' README) and searched (no hint); with the pad size given, also without its modules
+completed (``pads only``, ``detect.module_fit``). A detection matches a labelled pad within a third of
 the labels' pitch (the median distance between neighbouring labels).
 
     .venv/bin/python benchmarks/real_photos.py --out benchmarks/results/real_photos.json
@@ -17,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -99,6 +101,8 @@ def main() -> None:
     args = parser.parse_args()
     network = TaxelDetector.load()
     pattern = pad_pattern_of(None)
+    # the geometry stage before modules were completed (``detect.module_fit``): side by side
+    pads_only = replace(pattern, module_pads=None)
     others = other_networks(args.weights)
     rows = []
     for label_file in sorted(LABELS.glob("*.csv")):
@@ -118,6 +122,9 @@ def main() -> None:
                 )
                 for label, d in others.items()
             },
+            f"geometry, pads only, --pad-px {PAD_PX[name]:g}": lambda c, pad=PAD_PX[name]: (
+                pattern_detections(c, None, None, pads_only, pad).uv
+            ),
             f"geometry, --pad-px {PAD_PX[name]:g}": lambda c, pad=PAD_PX[name]: (
                 pattern_detections(c, None, None, pattern, pad).uv
             ),

@@ -20,7 +20,7 @@ colour or a robot: the caller passes the part's ``PadPattern`` (from ``skincal.m
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -80,10 +80,13 @@ COLOUR_FLOOR = 0.02
 @dataclass(frozen=True)
 class PadPattern:
     """A skin part's pads, as the detector needs them: ``pitch_m`` the distance between
-    neighbouring pad centres (metres), ``radius_m`` a taxel pad's radius (metres)."""
+    neighbouring pad centres (metres), ``radius_m`` a taxel pad's radius (metres), and
+    ``module_pads`` (K, 2) float64 the taxel centres of one module in pitches (any origin and
+    turn), or None: where given, modules are completed (``detect.module_fit``)."""
 
     pitch_m: float
     radius_m: float
+    module_pads: np.ndarray | None = field(default=None, compare=False)
 
     def __post_init__(self):
         if not (np.isfinite(self.pitch_m) and self.pitch_m > 0):
@@ -92,6 +95,14 @@ class PadPattern:
             raise SkincalError(
                 f"radius must be in (0, pitch), got {self.radius_m}", field="radius_m"
             )
+        if self.module_pads is not None:
+            pads = np.asarray(self.module_pads, float)
+            if pads.ndim != 2 or pads.shape[1] != 2 or len(pads) < 3 or not np.isfinite(pads).all():
+                raise SkincalError(
+                    f"module pads must be (K >= 3, 2) finite, got shape {pads.shape}",
+                    field="module_pads",
+                )
+            object.__setattr__(self, "module_pads", pads)
 
     @property
     def radius_pitches(self) -> float:
@@ -394,10 +405,13 @@ def _alike_on_lattice(
     return PadCandidates(uv, share, alike, triangles, radius_px, pitch), rows
 
 
-def in_large_clusters(uv: np.ndarray, pitch_px: float, min_pads: int = MIN_CLUSTER) -> np.ndarray:
+def in_large_clusters(
+    uv: np.ndarray, pitch_px: float, min_pads: int = MIN_CLUSTER, counted: np.ndarray | None = None
+) -> np.ndarray:
     """(N,) bool: points of ``uv`` (N, 2) pixels in groups of at least ``min_pads`` linked by
     steps of at most ``NEIGHBOUR_PITCHES[1]`` pitches: skin is sheets of modules of 10
-    pads; blobs on clutter that pass the other tests come a few together."""
+    pads; blobs on clutter that pass the other tests come a few together. Only the points
+    ``counted`` (N,) bool (default all) count towards ``min_pads``; the others link."""
     keep = np.zeros(len(uv), bool)
     if len(uv) < min_pads or pitch_px <= 0:
         return keep
@@ -408,7 +422,8 @@ def in_large_clusters(uv: np.ndarray, pitch_px: float, min_pads: int = MIN_CLUST
     pairs = cKDTree(uv).query_pairs(NEIGHBOUR_PITCHES[1] * pitch_px, output_type="ndarray")
     graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), (len(uv), len(uv)))
     _, labels = connected_components(graph, directed=False)
-    return np.bincount(labels)[labels] >= min_pads
+    weights = None if counted is None else np.asarray(counted, float)
+    return np.bincount(labels, weights)[labels] >= min_pads
 
 
 def find_pads(
@@ -439,20 +454,23 @@ def find_pads(
         radius_map = np.full(gray.shape, float(radius_px), np.float32)
     if radius_map is not None:
         found, radii = _pads_by_depth(gray, pattern, radius_map, mask)
-        return _finished(color, gray, found, radii)
+        return _finished(color, gray, found, radii, pattern.module_pads)
     if radius_px is None:
         low, high = PHOTO_RADIUS_RANGE_PX
     else:
         low, high = (float(v) for v in radius_px)
-    best = PadCandidates.empty()
+    best, best_on = PadCandidates.empty(), PadCandidates.empty()
     for radius in searched_radii(low, high):
         candidates = candidates_at(gray, radius, pattern, mask=mask)
         on = candidates.select(candidates.on_lattice)
-        # scored as returned: centred, the colour and cluster tests passed
+        # scored centred, the colour and cluster tests passed; modules completed once chosen
         finished = _finished(color, gray, on, np.full(len(on), radius))
         if _search_score(finished, pattern) > _search_score(best, pattern):
-            best = finished
-    return best
+            best, best_on = finished, on
+    if pattern.module_pads is None or not len(best):
+        return best
+    radii = np.full(len(best_on), best.radius_px)
+    return _finished(color, gray, best_on, radii, pattern.module_pads)
 
 
 def _search_score(found: PadCandidates, pattern: PadPattern) -> float:
@@ -467,17 +485,29 @@ def _search_score(found: PadCandidates, pattern: PadPattern) -> float:
     return float(len(found)) * found.pitch_px**2 * fit
 
 
-def _finished(color, gray, found: PadCandidates, radii) -> PadCandidates:
+def _finished(color, gray, found: PadCandidates, radii, module_pads=None) -> PadCandidates:
     """``found`` centred on its rings (``radii`` (N,) the radius each was found at), then
-    only those of the capture's own pad colour, in large linked groups."""
+    only those of the capture's own pad colour; their modules completed where
+    ``module_pads`` (K, 2) gives the module's layout (``detect.module_fit``); then only the
+    pads in large linked groups."""
     if not len(found):
         return found
     uv = found.uv.copy()
     for radius in np.unique(radii):
         uv[radii == radius] = centred_on_rings(gray, uv[radii == radius], radius)
-    keep = colour_like_most(pad_chroma(color, uv, float(np.median(radii))))
-    keep[keep] = in_large_clusters(uv[keep], found.pitch_px)
-    return replace(found, uv=uv).select(keep)
+    own_colour = colour_like_most(pad_chroma(color, uv, float(np.median(radii))))
+    found = replace(found, uv=uv).select(own_colour)
+    if module_pads is not None:
+        # below the cluster test: a module of which geometry found 3-5 pads is not a
+        # large group until its other pads are found
+        from skincal.detect.module_fit import completed_modules
+
+        completed = completed_modules(color, found, module_pads)
+        # a group needs as many pads found as without completion: pads added to a few
+        # blobs of clutter that fit the layout make no group
+        was_found = np.arange(len(completed)) < len(found)
+        return completed.select(in_large_clusters(completed.uv, found.pitch_px, counted=was_found))
+    return found.select(in_large_clusters(found.uv, found.pitch_px))
 
 
 def _pads_by_depth(gray, pattern, radius_map, mask) -> tuple[PadCandidates, np.ndarray]:

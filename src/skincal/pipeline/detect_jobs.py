@@ -76,7 +76,8 @@ def pad_pattern_of(ini: Path | None = None):
             raise SkincalError("the layout has no module of a known type", path=ini, field="type")
         name = Counter(m.sensor_type for m in modules).most_common(1)[0][0]
         geometry = next(m.geometry for m in modules if m.sensor_type == name)
-    return PadPattern(geometry.pitch_m, geometry.taxel_radius_m)
+    taxels = geometry.offsets_m[geometry.taxel_pads]
+    return PadPattern(geometry.pitch_m, geometry.taxel_radius_m, taxels / geometry.pitch_m)
 
 
 def adapted_frame_detections(seeding, capture, pattern, weights=None, progress=None):

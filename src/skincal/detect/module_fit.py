@@ -1,0 +1,274 @@
+"""Modules completed from the pads found: the part's module layout placed over them.
+
+Geometry (``detect.pattern``) finds most of a module's pads but misses the faint ones: at its
+edges, in soft focus, under glare. A module's pads lie on its own layout (the iCub triangle:
+10 taxels in rows of 4-3-2-1). Two neighbouring pads found place that layout (a similarity:
+position, turn and scale in the image), in as many ways as the layout has neighbouring pads.
+Each placement is scored by the evidence of a pad at every place it predicts, less the
+evidence at the places between its pads, where there is none. The right placement has pads
+where it predicts them and none between; a wrong one puts pads between its places. The
+chosen placements then add the pads they predict where the evidence beats the evidence
+between pads: at every place between the placement's own pads, and at most places between
+pads of all the chosen placements (the capture's own contrast, not a constant). Added pads
+must have the colour of the skin's pads; the caller then keeps only large groups
+(``pattern.find_pads``).
+
+The evidence of a pad at a pixel is ``pattern.radial_votes`` (a round outline there) times
+its ``likeness_map`` (rings like the capture's typical pad), at the pads' radius.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from skincal.detect.pattern import (
+    PROFILE_FLOOR,
+    PadCandidates,
+    centred_on_rings,
+    colour_like_reference,
+    in_large_clusters,
+    pad_chroma,
+    radial_profiles,
+    radial_votes,
+)
+
+# Two pads of a module are neighbours when they lie one pitch apart, within this share
+NEIGHBOUR_SHARE = 0.1
+# A found pad belongs to a placement when it lies within this share of a pitch of one of its
+# places (``detect.lattice``'s pads sit within a quarter pitch of the lattice's points)
+ON_PLACE_PITCHES = 0.3
+# A placement is a module when it holds at least this many found pads: two place it, a third
+# confirms it
+MIN_FOUND = 3
+# A predicted pad is looked for within this share of a pitch of its place: a module on a
+# curved part is not a flat similarity of its layout, and a pad's found centre is a pixel or
+# two off
+SEARCH_PITCHES = 0.2
+# A predicted pad is kept when its evidence beats its own placement's places between pads and
+# this percentile of the evidence at all the chosen placements' places between pads (a tenth
+# of those places, which hold no pad, would pass: the rate of false pads among the predicted)
+BETWEEN_PERCENTILE = 90.0
+
+
+def module_neighbours(module_pads: np.ndarray) -> np.ndarray:
+    """(M, 2) int: the ordered pairs (i, j) of the pads of ``module_pads`` (K, 2) in pitches
+    that are neighbours (one pitch apart), both ways round."""
+    gaps = np.linalg.norm(module_pads[:, None] - module_pads[None], axis=2)
+    return np.argwhere(np.abs(gaps - 1.0) <= NEIGHBOUR_SHARE)
+
+
+def between_points(module_pads: np.ndarray) -> np.ndarray:
+    """(B, 2) float64 pitches: the centres of the triangles of three mutual neighbours among
+    ``module_pads`` (K, 2): places inside the module where no pad lies."""
+    gaps = np.abs(np.linalg.norm(module_pads[:, None] - module_pads[None], axis=2) - 1.0)
+    near = gaps <= NEIGHBOUR_SHARE
+    k = len(module_pads)
+    centres = [
+        module_pads[[a, b, c]].mean(axis=0)
+        for a in range(k)
+        for b in range(a + 1, k)
+        for c in range(b + 1, k)
+        if near[a, b] and near[a, c] and near[b, c]
+    ]
+    return np.array(centres).reshape(-1, 2)
+
+
+def likeness_map(gray: np.ndarray, radius_px: float, typical: np.ndarray) -> np.ndarray:
+    """(H, W) float32 in [-1, 1]: at every pixel, the correlation of the rings of ``gray``
+    (H, W) float32 around it with ``typical`` (12,) a unit radial profile
+    (``pattern.radial_profiles``'s rings, out to 1.15 radii of ``radius_px``): the likeness of
+    ``pattern.profile_likeness`` everywhere at once, each ring's mean a convolution with a
+    ring one pixel wide. Flat spots are 0."""
+    import cv2
+
+    rings = []
+    for rho in np.linspace(0.0, 1.15 * radius_px, len(typical)):
+        if rho < 0.5:
+            rings.append(gray)
+            continue
+        half = int(np.ceil(rho + 1))
+        yy, xx = np.mgrid[-half : half + 1, -half : half + 1]
+        kernel = np.clip(1.0 - np.abs(np.hypot(xx, yy) - rho), 0.0, None).astype(np.float32)
+        rings.append(cv2.filter2D(gray, -1, kernel / kernel.sum(), borderType=cv2.BORDER_REPLICATE))
+    profile = np.stack(rings, axis=-1)
+    profile -= profile.mean(axis=-1, keepdims=True)
+    norm = np.linalg.norm(profile, axis=-1)
+    like = (profile @ typical.astype(np.float32)) / np.maximum(norm, 1e-9)
+    return np.where(norm < PROFILE_FLOOR * np.sqrt(len(typical)), 0.0, like).astype(np.float32)
+
+
+def pad_evidence(
+    gray: np.ndarray, pads_uv: np.ndarray, radius_px: float, votes: np.ndarray | None = None
+) -> np.ndarray:
+    """(H, W) float32 >= 0: how much each pixel of ``gray`` (H, W) float32 looks like the
+    centre of a pad of ``radius_px`` like the pads ``pads_uv`` (N, 2) pixels: its outline's
+    votes (``votes``, default ``pattern.radial_votes`` of ``gray``) times its rings' likeness
+    to theirs, where positive."""
+    if votes is None:
+        votes = radial_votes(gray, radius_px)
+    typical = radial_profiles(gray, pads_uv, radius_px).mean(axis=0)
+    norm = np.linalg.norm(typical)
+    if norm < 1e-9:
+        return np.zeros(gray.shape, np.float32)
+    return votes * np.clip(likeness_map(gray, radius_px, typical / norm), 0.0, 1.0)
+
+
+def placements(uv: np.ndarray, pitch_px: float, module_pads: np.ndarray) -> np.ndarray:
+    """(P, 2) complex: the similarities ``z -> a * z + b`` (layout pitches to pixels, points
+    as complex numbers) that put a pair of neighbouring layout pads on a pair of neighbouring
+    points of ``uv`` (N, 2) pixels (0.6-1.4 pitches of ``pitch_px`` apart)."""
+    from scipy.spatial import cKDTree
+
+    if len(uv) < 2:
+        return np.zeros((0, 2), complex)
+    pairs = cKDTree(uv).query_pairs(1.4 * pitch_px, output_type="ndarray")
+    if not len(pairs):
+        return np.zeros((0, 2), complex)
+    gap = np.linalg.norm(uv[pairs[:, 0]] - uv[pairs[:, 1]], axis=1)
+    pairs = pairs[gap >= 0.6 * pitch_px]
+    pairs = np.vstack([pairs, pairs[:, ::-1]])
+    z = uv[:, 0] + 1j * uv[:, 1]
+    layout = module_pads[:, 0] + 1j * module_pads[:, 1]
+    i, j = module_neighbours(module_pads).T
+    scale = (z[pairs[:, 1], None] - z[pairs[:, 0], None]) / (layout[j] - layout[i])[None]
+    shift = z[pairs[:, 0], None] - scale * layout[i][None]
+    return np.stack([scale.ravel(), shift.ravel()], axis=1)
+
+
+def _placed(similarity: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(P, K, 2) pixels: ``points`` (K, 2) pitches under each of ``similarity`` (P, 2)."""
+    z = (points[:, 0] + 1j * points[:, 1])[None] * similarity[:, :1] + similarity[:, 1:]
+    return np.stack([z.real, z.imag], axis=-1)
+
+
+def _sampled(image: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """``image`` (H, W) at the nearest pixel of each of ``uv`` (..., 2); 0 outside."""
+    h, w = image.shape
+    u, v = np.round(uv[..., 0]).astype(int), np.round(uv[..., 1]).astype(int)
+    inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)
+    return np.where(inside, image[np.clip(v, 0, h - 1), np.clip(u, 0, w - 1)], 0.0)
+
+
+def completed_modules(
+    color: np.ndarray, found: PadCandidates, module_pads: np.ndarray
+) -> PadCandidates:
+    """``found`` (pads of ``color`` (H, W, 3) uint8 RGB, from ``pattern.find_pads``) and the
+    pads its modules miss: every placement of the layout ``module_pads`` (K, 2) pitches that
+    holds ``MIN_FOUND`` found pads and scores better than any other over them
+    (``placements``, module docstring) adds the pads it predicts where the evidence is
+    stronger than between pads. Added pads have ``triangles`` 0."""
+    import cv2
+
+    if len(found) < MIN_FOUND or found.pitch_px <= 0:
+        return found
+    gray = cv2.cvtColor(np.ascontiguousarray(color), cv2.COLOR_RGB2GRAY).astype(np.float32) / 255
+    # votes over the whole image, as the pads were found; the rest only a module's width
+    # about the pads found, where modules can lie
+    votes = radial_votes(gray, found.radius_px)
+    margin = (np.ptp(module_pads, axis=0).max() + 1.0) * found.pitch_px
+    h, w = gray.shape
+    left, top = np.maximum(np.floor(found.uv.min(axis=0) - margin), 0).astype(int)
+    right, bottom = np.minimum(np.ceil(found.uv.max(axis=0) + margin) + 1, (w, h)).astype(int)
+    window = np.s_[top:bottom, left:right]
+    offset = np.array([left, top], float)
+    inside = replace(found, uv=found.uv - offset)
+    # what the skin's pads look like: the pads in large groups, where there are some
+    # (blobs of clutter among the pads found come a few together)
+    grouped = in_large_clusters(found.uv, found.pitch_px)
+    skin = inside.uv[grouped] if grouped.sum() >= MIN_FOUND else inside.uv
+    evidence = pad_evidence(gray[window], skin, found.radius_px, votes[window])
+    added = _predicted_pads(color[window], gray[window], evidence, inside, skin, module_pads)
+    added_votes = _sampled(votes[window], added)
+    return replace(
+        found,
+        uv=np.vstack([found.uv, added + offset]),
+        votes=np.concatenate([found.votes, added_votes]),
+        likeness=np.concatenate(
+            [found.likeness, _sampled(evidence, added) / np.maximum(added_votes, 1e-9)]
+        ),
+        triangles=np.concatenate([found.triangles, np.zeros(len(added), int)]),
+    )
+
+
+def _predicted_pads(
+    color: np.ndarray,
+    gray: np.ndarray,
+    evidence: np.ndarray,
+    found: PadCandidates,
+    skin_uv: np.ndarray,
+    module_pads: np.ndarray,
+) -> np.ndarray:
+    """(M, 2) float64 pixels: the pads ``completed_modules`` adds to ``found``, with
+    ``evidence`` (H, W) the ``pad_evidence`` of ``color`` (H, W, 3) and ``gray`` (H, W), and
+    ``skin_uv`` (S, 2) the pads whose colour is the skin's."""
+    import cv2
+    from scipy.spatial import cKDTree
+
+    pitch, radius = found.pitch_px, found.radius_px
+    reach = max(1, int(round(SEARCH_PITCHES * pitch)))
+    best_near = cv2.dilate(evidence, np.ones((2 * reach + 1, 2 * reach + 1), np.uint8))
+
+    similarity = placements(found.uv, pitch, module_pads)
+    between = between_points(module_pads)
+    places = _placed(similarity, module_pads)
+    at_pads = _sampled(best_near, places)
+    at_between = _sampled(best_near, _placed(similarity, between))
+    score = at_pads.sum(axis=1) - at_between.sum(axis=1) * len(module_pads) / max(len(between), 1)
+
+    tree = cKDTree(found.uv)
+    chosen = _chosen(score, *tree.query(places), ON_PLACE_PITCHES * pitch, len(found))
+    if not chosen:
+        return np.zeros((0, 2))
+    floor = np.percentile(np.concatenate([at_between[p] for p, _ in chosen]), BETWEEN_PERCENTILE)
+    predicted = np.concatenate(
+        [places[p][free & (at_pads[p] > max(floor, at_between[p].max()))] for p, free in chosen]
+    )
+    added = centred_on_rings(gray, _peaks_near(evidence, predicted, reach), radius)
+    own_colour = pad_chroma(color, skin_uv, radius)
+    added = added[colour_like_reference(pad_chroma(color, added, radius), own_colour)]
+    if not len(added):
+        return added
+    added = added[tree.query(added)[0] > 0.5 * pitch]
+    from skincal.detect.peaks import suppress_close
+
+    return added[suppress_close(added, _sampled(evidence, added), 0.5 * pitch)]
+
+
+def _chosen(
+    score: np.ndarray, distance: np.ndarray, index: np.ndarray, tolerance_px: float, count: int
+) -> list[tuple[int, np.ndarray]]:
+    """The placements chosen, best first, each as (its row, (K,) bool its places without a
+    found pad): ``score`` (P,), ``distance`` and ``index`` (P, K) each place's nearest found
+    pad (of ``count``). A placement is chosen when it scores above 0, holds ``MIN_FOUND``
+    found pads within ``tolerance_px`` of its places, and none that a better one holds."""
+    from scipy.sparse import csr_matrix
+
+    on = distance < tolerance_px
+    valid = (score > 0) & (on.sum(axis=1) >= MIN_FOUND)
+    rows = np.repeat(np.arange(len(score)), on.sum(axis=1))
+    holds = csr_matrix((np.ones(len(rows)), (rows, index[on])), shape=(len(score), count))
+    taken = np.zeros(count)
+    chosen = []
+    while valid.any():
+        best = int(np.argmax(np.where(valid, score, -np.inf)))
+        chosen.append((best, ~on[best]))
+        taken[index[best][on[best]]] = 1.0
+        valid &= holds @ taken == 0
+    return chosen
+
+
+def _peaks_near(evidence: np.ndarray, uv: np.ndarray, reach: int) -> np.ndarray:
+    """(N, 2) float64: each point of ``uv`` (N, 2) pixels moved to the strongest pixel of
+    ``evidence`` (H, W) within ``reach`` pixels."""
+    h, w = evidence.shape
+    moved = np.asarray(uv, float).reshape(-1, 2).copy()
+    for row, (u, v) in enumerate(moved):
+        u0 = int(np.clip(round(u), 0, w - 1))
+        v0 = int(np.clip(round(v), 0, h - 1))
+        top, left = max(0, v0 - reach), max(0, u0 - reach)
+        window = evidence[top : v0 + reach + 1, left : u0 + reach + 1]
+        dv, du = np.unravel_index(np.argmax(window), window.shape)
+        moved[row] = (left + du, top + dv)
+    return moved

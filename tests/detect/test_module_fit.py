@@ -1,0 +1,109 @@
+"""Modules completed from their pads found (``detect.module_fit``): drawn modules of the iCub
+triangle whose faint pads geometry misses get them back at their known centres, and a module
+drawn without some of its pads gets none where nothing is drawn."""
+
+from dataclasses import replace
+
+import cv2
+import numpy as np
+from scipy.spatial import cKDTree
+
+from drawn_pads import PATTERN
+from skincal.detect.module_fit import (
+    between_points,
+    completed_modules,
+    likeness_map,
+    placements,
+)
+from skincal.detect.pattern import find_pads, radial_profiles
+from skincal.model.module_geometry import TRIANGLE_10PAD
+
+MODULE = TRIANGLE_10PAD.offsets_m[TRIANGLE_10PAD.taxel_pads] / TRIANGLE_10PAD.pitch_m
+WITH_MODULES = replace(PATTERN, module_pads=MODULE)
+
+
+def placed(origin, angle_deg, pitch_px):
+    """(10, 2) pixel centres of the module's taxels, turned by ``angle_deg``."""
+    a = np.radians(angle_deg)
+    turn = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    return MODULE @ turn.T * pitch_px + origin
+
+
+def drawn_modules(seed, pitch_px=24.0):
+    """A strip of four outlined modules on a board, side by side as on a skin patch (their
+    nearest pads 1.3 pitches apart), turned at random; in three, three pads drawn faint (a
+    third of their outline); in the fourth, three pads not drawn. Returns the image, the
+    faint centres, the undrawn centres, all drawn centres and the pad radius."""
+    rng = np.random.default_rng(seed)
+    image = np.empty((420, 460, 3), np.uint8)
+    image[:] = (180, 150, 60)
+    radius = PATTERN.radius_pitches * pitch_px
+    angle = rng.uniform(-30, 30)
+    along = np.array([np.cos(np.radians(angle)), np.sin(np.radians(angle))])
+    faint, undrawn, drawn = [], [], []
+    for m in range(4):
+        origin = np.array([230.0, 210.0]) + (m - 1.5) * 4.3 * pitch_px * along
+        centres = placed(origin, angle, pitch_px)
+        chosen = rng.choice(10, 3, replace=False)
+        for k, (u, v) in enumerate(centres):
+            if k in chosen and m == 3:
+                undrawn.append((u, v))
+                continue
+            (faint if k in chosen else drawn).append((u, v))
+            colour = [int(c) - 90 for c in (180, 150, 60)]
+            centre, axes = (int(u * 16), int(v * 16)), (int(radius * 16),) * 2
+            end = 120 if k in chosen else 360
+            start = rng.uniform(0, 360)
+            cv2.ellipse(image, centre, axes, 0, start, start + end, colour, 1, cv2.LINE_AA, 4)
+    noisy = image.astype(float) + rng.normal(0, 3, image.shape)
+    image = cv2.GaussianBlur(np.clip(noisy, 0, 255).astype(np.uint8), (0, 0), 0.7)
+    return image, np.array(faint), np.array(undrawn), np.array(drawn + faint), radius
+
+
+def test_faint_pads_of_modules_found_and_none_where_nothing_is_drawn():
+    pitch_px = 24.0
+    for seed in (1, 2):
+        image, faint, undrawn, drawn, radius = drawn_modules(seed, pitch_px)
+        found = find_pads(image, PATTERN, radius_px=radius)
+        near = lambda points, uv: cKDTree(uv).query(points)[0] < pitch_px / 3  # noqa: E731
+        missed = ~near(faint, found.uv)
+        assert missed.sum() >= 3, "geometry alone should miss some faint pads"
+        completed = find_pads(image, WITH_MODULES, radius_px=radius)
+        assert near(faint[missed], completed.uv).mean() >= 0.75, seed
+        assert not near(undrawn, completed.uv).any(), seed
+        # every pad lies on a drawn pad (a faint one's centre, from a third of its outline,
+        # within a quarter pitch), most within a pixel
+        distance = cKDTree(drawn).query(completed.uv)[0]
+        assert len(completed) > len(found), seed
+        assert distance.max() < pitch_px / 4 and np.median(distance) < 1.0, (seed, distance)
+        assert len(completed.votes) == len(completed.likeness) == len(completed.uv)
+
+
+def test_completion_keeps_found_pads_and_adds_to_them():
+    image, faint, _, _, radius = drawn_modules(4)
+    found = find_pads(image, PATTERN, radius_px=radius)
+    completed = completed_modules(image, found, MODULE)
+    assert np.array_equal(completed.uv[: len(found)], found.uv)
+    assert len(completed) >= len(found)
+
+
+def test_likeness_map_is_the_profile_likeness_everywhere():
+    image, _, _, drawn, radius = drawn_modules(3)
+    gray = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY).astype(np.float32) / 255
+    typical = radial_profiles(gray, drawn, radius).mean(axis=0)
+    typical /= np.linalg.norm(typical)
+    points = np.vstack([drawn[:8], drawn[:8] + radius])  # on pads, and off them
+    dense = likeness_map(gray, radius, typical)
+    at_points = dense[np.round(points[:, 1]).astype(int), np.round(points[:, 0]).astype(int)]
+    exact = radial_profiles(gray, np.round(points), radius) @ typical
+    assert np.abs(at_points - exact).max() < 0.1
+
+
+def test_placements_put_the_layout_back_where_it_was_drawn():
+    truth = placed(np.array([50.0, 60.0]), 37.0, 20.0)
+    similarity = placements(truth[:2], 20.0, MODULE)  # two neighbouring pads: 0 and 1
+    z = (MODULE[:, 0] + 1j * MODULE[:, 1])[None] * similarity[:, :1] + similarity[:, 1:]
+    errors = np.abs(z - (truth[:, 0] + 1j * truth[:, 1])[None]).max(axis=1)
+    assert errors.min() < 1e-9
+    # the module's places between pads: the centres of its 9 small triangles
+    assert between_points(MODULE).shape == (9, 2)
