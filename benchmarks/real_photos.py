@@ -7,8 +7,8 @@ given, ``--pad-px``, which resamples the photo to the network's pitch), any othe
 given (``--weights NAME=PATH``, with ``--pad-px``), and the geometry stage
 (``skincal detect --method geometry``) with the pad size given (``--pad-px``, from the
 photos' README) and searched (no hint); with the pad size given, also without its modules
-completed (``pads only``, ``detect.module_fit``). A detection matches a labelled pad within a third of
-the labels' pitch (the median distance between neighbouring labels).
+completed (``pads only``, ``detect.module_fit``). A detection matches a labelled pad within
+a third of the labels' pitch (the median distance between neighbouring labels).
 
     .venv/bin/python benchmarks/real_photos.py --out benchmarks/results/real_photos.json
 """

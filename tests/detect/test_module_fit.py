@@ -13,6 +13,7 @@ from skincal.detect.module_fit import (
     between_points,
     completed_modules,
     likeness_map,
+    on_module_places,
     placements,
 )
 from skincal.detect.pattern import find_pads, radial_profiles
@@ -22,11 +23,12 @@ MODULE = TRIANGLE_10PAD.offsets_m[TRIANGLE_10PAD.taxel_pads] / TRIANGLE_10PAD.pi
 WITH_MODULES = replace(PATTERN, module_pads=MODULE)
 
 
-def placed(origin, angle_deg, pitch_px):
-    """(10, 2) pixel centres of the module's taxels, turned by ``angle_deg``."""
+def placed(origin, angle_deg, pitch_px, points=MODULE):
+    """(K, 2) pixels: ``points`` (K, 2) in the module's pitches (default its 10 taxels),
+    turned by ``angle_deg``, scaled to ``pitch_px`` and moved to ``origin``."""
     a = np.radians(angle_deg)
     turn = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
-    return MODULE @ turn.T * pitch_px + origin
+    return points @ turn.T * pitch_px + origin
 
 
 def drawn_modules(seed, pitch_px=24.0):
@@ -107,3 +109,21 @@ def test_placements_put_the_layout_back_where_it_was_drawn():
     assert errors.min() < 1e-9
     # the module's places between pads: the centres of its 9 small triangles
     assert between_points(MODULE).shape == (9, 2)
+
+
+def test_detections_off_the_seeds_modules_are_not_on_their_places():
+    pitch_px = 20.0
+    origin = np.array([100.0, 90.0])
+    truth = placed(origin, 25.0, pitch_px)
+    seeds, others = truth[:6], truth[6:]
+    centre = truth.mean(axis=0)
+    # the centres of three of the module's small triangles, where it has no pad, and three
+    # points 3.5 pitches from its centre (a shell's edge beside the skin)
+    between = placed(origin, 25.0, pitch_px, between_points(MODULE)[:3])
+    outside = centre + 3.5 * pitch_px * np.c_[np.cos([0.3, 2.4, 4.4]), np.sin([0.3, 2.4, 4.4])]
+    uv = np.vstack([others, between, outside])
+    kept = on_module_places(uv, seeds, pitch_px, MODULE)
+    assert kept.tolist() == [True] * len(others) + [False] * 6
+    # nothing to place a module over: nothing kept, of the right shape
+    assert on_module_places(uv, seeds[:2], pitch_px, MODULE).shape == (len(uv),)
+    assert not on_module_places(uv, seeds[:2], pitch_px, MODULE).any()

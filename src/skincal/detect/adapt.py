@@ -251,13 +251,16 @@ def like_the_seeds(frame: AdaptFrame, uv: np.ndarray) -> tuple[np.ndarray, np.nd
     return uv, alike
 
 
-def detect_adapted(detector, frame: AdaptFrame):
+def detect_adapted(detector, frame: AdaptFrame, module_pads: np.ndarray | None = None):
     """(``detect.detector.Detections``) ``detector.detect`` on ``frame.color`` resampled to
     the network's pitch, mapped back, each centred on its rings; kept where it is of the
     seeds' colour (``detect.pattern.colour_like_reference``), has rings like the seeds'
     (``detect.pattern.radial_profiles``) and lies on the skin: within ``SKIN_PITCHES`` of a
     seed, or of a pad kept so before it (the skin grows from the seeds, ``GROWTH_ROUNDS``
-    times). Seeds no detection lies near are kept too."""
+    times). With ``module_pads`` (K, 2), the taxels of the part's module in pitches, a
+    detection must also lie on a place of a module placed over the seeds
+    (``detect.module_fit.on_module_places``): the skin's pads are its modules' places, a
+    shell's edge two pitches from a seed is not. Seeds no detection lies near are kept too."""
     from scipy.spatial import cKDTree
 
     from skincal.detect.detector import Detections
@@ -269,6 +272,10 @@ def detect_adapted(detector, frame: AdaptFrame):
     ).of_kind("taxel")
     seeds = np.asarray(frame.seed_uv, float).reshape(-1, 2)
     uv, alike = like_the_seeds(frame, from_resampled(found.uv, frame.scale))
+    if module_pads is not None:
+        from skincal.detect.module_fit import on_module_places
+
+        alike &= on_module_places(uv, seeds, frame.pitch_px, module_pads)
     keep = np.zeros(len(uv), bool)
     for _ in range(GROWTH_ROUNDS):
         skin = np.r_[seeds, uv[keep]]

@@ -272,3 +272,41 @@ def _peaks_near(evidence: np.ndarray, uv: np.ndarray, reach: int) -> np.ndarray:
         dv, du = np.unravel_index(np.argmax(window), window.shape)
         moved[row] = (left + du, top + dv)
     return moved
+
+
+def on_module_places(
+    uv: np.ndarray, seed_uv: np.ndarray, pitch_px: float, module_pads: np.ndarray
+) -> np.ndarray:
+    """(N,) bool: the points of ``uv`` (N, 2) pixels that lie on a place of a module placed
+    over the pads ``seed_uv`` (S, 2) pixels (``placements``, ``pitch_px`` their pitch): a
+    pad another detector found there belongs to a module the seeds show. Placements are
+    scored by the points of both on their places less those between their pads, and chosen
+    as in ``completed_modules`` (``MIN_FOUND`` seeds each, no seed in two)."""
+    from scipy.spatial import cKDTree
+
+    uv = np.asarray(uv, float).reshape(-1, 2)
+    seed_uv = np.asarray(seed_uv, float).reshape(-1, 2)
+    keep = np.zeros(len(uv), bool)
+    if len(seed_uv) < MIN_FOUND or not len(uv) or pitch_px <= 0:
+        return keep
+    similarity = placements(seed_uv, pitch_px, module_pads)
+    if not len(similarity):
+        return keep
+    tolerance = ON_PLACE_PITCHES * pitch_px
+    points = cKDTree(np.vstack([seed_uv, uv]))
+    places = _placed(similarity, module_pads)
+    near_place = points.query(places, distance_upper_bound=tolerance)[0] < tolerance
+    near_between = (
+        points.query(
+            _placed(similarity, between_points(module_pads)), distance_upper_bound=tolerance
+        )[0]
+        < tolerance
+    )
+    score = near_place.sum(axis=1) - near_between.sum(axis=1) * len(module_pads) / max(
+        near_between.shape[1], 1
+    )
+    chosen = _chosen(score, *cKDTree(seed_uv).query(places), tolerance, len(seed_uv))
+    if not chosen:
+        return keep
+    kept_places = np.concatenate([places[p] for p, _ in chosen])
+    return cKDTree(kept_places).query(uv)[0] < tolerance

@@ -189,7 +189,7 @@ def adapted_detections(frames, found_per_frame, weights, pattern, progress=None)
     detector = adapted_detector(network)
     out = []
     for frame, found in zip(seeds, found_per_frame, strict=True):
-        out.append(found if frame is None else detect_adapted(detector, frame))
+        out.append(found if frame is None else detect_adapted(detector, frame, pattern.module_pads))
     return out
 
 
