@@ -134,3 +134,21 @@ def test_known_poses_anchor_is_the_reference_pose():
     assert result and np.allclose(result.T_link_ref, T_link_cams[1]) and result.residual_m < 1e-9
     missing = anchor_by_poses([None, *T_link_cams[1:]], T_ref_cams, 1)
     assert not missing and "no pose" in missing.reason
+
+
+def test_half_turns_turn_the_patch_about_its_own_axes(leg_patch):
+    """The mesh anchor also tries each proposal turned half round the skin patch's principal
+    axes (a patch on a near-cylinder fits it turned so almost as well): each turn keeps the
+    patch's centroid and axes, is a rotation, and undoes itself."""
+    from skincal.anchor.mesh import _half_turns
+
+    _, points_link, _ = leg_patch
+    T = seeded_transform(7, translation=0.1)
+    points_ref = (points_link - T[:3, 3]) @ T[:3, :3]  # so that T moves them onto the link
+    for turned in _half_turns(points_ref, T):
+        moved = points_ref @ turned[:3, :3].T + turned[:3, 3]
+        assert np.allclose(moved.mean(axis=0), points_link.mean(axis=0), atol=1e-9)
+        assert np.isclose(np.linalg.det(turned[:3, :3]), 1.0)
+        assert not np.allclose(moved, points_link, atol=1e-3)  # a different pose
+        delta = turned @ invert_transform(T)
+        assert np.allclose(delta @ delta, np.eye(4), atol=1e-9)  # a half turn

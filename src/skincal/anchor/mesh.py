@@ -6,6 +6,9 @@ first moved down by it along their normals; then FPFH features and RANSAC propos
 (several seeds, since a limb is nearly a cylinder and one run can settle on a turned pose), each
 is refined by coarse point-to-plane ICP with a robust kernel, the leading distinct poses by a
 fine one, and the pose leaving the most of the skin on the mesh (with agreeing normals) wins.
+The leading proposals are also tried turned half round each principal axis of the skin
+patch: a patch on a near-cylinder fits it turned so almost as well, and RANSAC may propose
+only the turned pose.
 RANSAC runs on several threads, so proposals differ from run to run: the choice must not
 depend on which one came first.
 """
@@ -117,11 +120,14 @@ def anchor_by_mesh(
         tried.append((key, T))
         if key >= GOOD_AGREEMENT:
             break  # nearly all the skin on the mesh: no other pose can do better
+    # a patch of skin on a near-cylinder also fits the mesh turned half round: each leading
+    # proposal's half turns are tried too, so the choice does not rest on RANSAC's luck
+    for _, T in _distinct(tried)[:FINE_LEADERS]:
+        for turned in _half_turns(sample, T):
+            T = _icp(source, target, turned, (8e-3, 4e-3))[0]
+            tried.append((_agreement(sample, sample_normals, target_tree, target_normals, T), T))
     # the leading distinct poses, refined, judged again: a turned pose can lead coarsely
-    leaders: list[tuple[float, np.ndarray]] = []
-    for key, T in sorted(tried, key=lambda t: -t[0]):
-        if all(not _same_pose(T, other, 5e-3, 3.0) for _, other in leaders):
-            leaders.append((key, T))
+    leaders = _distinct(tried)
     refined = []
     for _, T in leaders[:FINE_LEADERS]:
         T, fine = _icp(fine_source, target_dense, T, (3e-3, 1.5e-3))
@@ -174,6 +180,31 @@ def anchor_mesh(evidence) -> AnchorResult:
         evidence.mesh,
         SKIN_THICKNESS_M if thickness is None else thickness,
     )
+
+
+def _distinct(tried: list) -> list:
+    """The (agreement, pose) pairs of ``tried``, best first, without poses within 5 mm and 3
+    degrees of a better one."""
+    kept: list[tuple[float, np.ndarray]] = []
+    for key, T in sorted(tried, key=lambda t: -t[0]):
+        if all(not _same_pose(T, other, 5e-3, 3.0) for _, other in kept):
+            kept.append((key, T))
+    return kept
+
+
+def _half_turns(sample: np.ndarray, T: np.ndarray) -> list[np.ndarray]:
+    """(3,) poses (4, 4): ``T`` followed by a half turn of the ``sample`` (P, 3) points it
+    moves about each principal axis of theirs, through their centroid (in the link frame)."""
+    moved = sample @ T[:3, :3].T + T[:3, 3]
+    centre = moved.mean(axis=0)
+    _, axes = np.linalg.eigh(np.cov((moved - centre).T))
+    turns = []
+    for axis in axes.T:
+        R = 2.0 * np.outer(axis, axis) - np.eye(3)  # a half turn about ``axis``
+        turn = np.eye(4)
+        turn[:3, :3], turn[:3, 3] = R, centre - R @ centre
+        turns.append(turn @ T)
+    return turns
 
 
 def _icp(source, target, T, distances):
