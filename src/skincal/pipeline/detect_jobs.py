@@ -171,7 +171,8 @@ def write_detections(out: Path, frames, found_per_frame) -> list[dict]:
 
 def adapted_detections(frames, found_per_frame, weights, pattern, progress=None) -> list:
     """Detections of the network fine-tuned on ``found_per_frame``'s taxels as seeds
-    (``pattern``: the part's ``detect.pattern.PadPattern``, for the pads' radius)."""
+    (``pattern``: the part's ``detect.pattern.PadPattern``, for the pads' radius and, in
+    frames without depth, its module layout: ``detect.adapt.detect_adapted``)."""
     from skincal.detect.adapt import AdaptFrame, adapt_network, adapted_detector, detect_adapted
     from skincal.detect.detector import TaxelDetector
 
@@ -188,8 +189,11 @@ def adapted_detections(frames, found_per_frame, weights, pattern, progress=None)
     network, _ = adapt_network(base.network, usable)
     detector = adapted_detector(network)
     out = []
-    for frame, found in zip(seeds, found_per_frame, strict=True):
-        out.append(found if frame is None else detect_adapted(detector, frame, pattern.module_pads))
+    for frame, found, (_, _, depth, _) in zip(seeds, found_per_frame, frames, strict=True):
+        # without depth nothing else confines the adapted network to the skin: the modules
+        # placed over the seeds do (with depth, modules with fewer seeds keep their pads)
+        modules = pattern.module_pads if depth is None else None
+        out.append(found if frame is None else detect_adapted(detector, frame, modules))
     return out
 
 
