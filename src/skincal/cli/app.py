@@ -644,40 +644,11 @@ def train_command(
 ) -> None:
     """Train the taxel classifier from cutout folders (the twin's or labelled photos), or
     fine-tune it on a finished calibration of your own skin (--from-calibration)."""
-    import tempfile
-
     if from_calibration is not None or capture is not None:
-        from skincal.pipeline.progress import bars
-        from skincal.pipeline.relabel import train_from_calibration
-
-        try:
-            if from_calibration is None or capture is None:
-                raise SkincalError(
-                    "--from-calibration RESULT.txt and a CAPTURE go together",
-                    field="--from-calibration",
-                )
-            with bars() as progress:
-                summary = train_from_calibration(
-                    from_calibration, capture, out, weights, ini, progress
-                )
-        except SkincalError as exc:
-            _fail(exc)
-        console.print(
-            f"wrote {out}: fine-tuned on {sum(summary['labels_per_frame'])} taxels projected "
-            f"into {summary['frames_used']} frame(s) in {summary['seconds']:.0f} s"
-        )
+        _train_from_calibration(capture, from_calibration, out, weights, ini)
         return
+    from skincal.pipeline.train_jobs import Recipe, TrainConfig, check_skin_looks
 
-    from skincal.pipeline.progress import bars
-    from skincal.pipeline.train_jobs import (
-        Recipe,
-        TrainConfig,
-        check_skin_looks,
-        make_twin_cutouts,
-        train_weights,
-    )
-
-    folders = list(cutouts or [])
     looks = tuple(name.strip() for name in skin_looks.split(",") if name.strip())
     try:
         check_skin_looks(looks)
@@ -692,42 +663,21 @@ def train_command(
             schedule=schedule,
             colour_maps=colour_maps,
         )
-        with tempfile.TemporaryDirectory(prefix="skincal-cutouts-") as scratch:
-            if twin:
-                counts = make_twin_cutouts(
-                    Path(scratch) / "twin", seed, scenes=twin_scenes, skin_looks=looks
-                )
-                console.print(
-                    f"rendered {counts['patches']} twin cutouts from {counts['scenes']} scenes"
-                )
-                folders.append(Path(scratch) / "twin")
-            if not folders:
-                raise SkincalError("give --cutouts DIR and/or --twin", field="--cutouts")
-            with bars() as progress:
-                epochs_done = [0]
-
-                def on_epoch(epoch, result):
-                    # one bar over every epoch of every round
-                    epochs_done[0] += 1
-                    if progress is not None:
-                        total = epochs + bootstrap * bootstrap_epochs
-                        total += verifier_epochs if verifier_scenes else 0
-                        progress("train", epochs_done[0], total)
-
-                recipe = Recipe(
-                    bootstrap_rounds=bootstrap,
-                    bootstrap_scenes=bootstrap_scenes,
-                    bootstrap_epochs=bootstrap_epochs,
-                    learn_gate=learn_gate,
-                    gate_name=gate,
-                    mining_gate_name=mining_gate,
-                    verifier_scenes=verifier_scenes,
-                    verifier_epochs=verifier_epochs,
-                    dense_seeds=dense_seeds,
-                    skin_looks=looks,
-                    mine_without_depth=mine_without_depth,
-                )
-                summary = train_weights(folders, out, config, recipe, on_epoch)
+        recipe = Recipe(
+            bootstrap_rounds=bootstrap,
+            bootstrap_scenes=bootstrap_scenes,
+            bootstrap_epochs=bootstrap_epochs,
+            learn_gate=learn_gate,
+            gate_name=gate,
+            mining_gate_name=mining_gate,
+            verifier_scenes=verifier_scenes,
+            verifier_epochs=verifier_epochs,
+            dense_seeds=dense_seeds,
+            skin_looks=looks,
+            mine_without_depth=mine_without_depth,
+        )
+        twin_scenes_used = twin_scenes if twin else 0
+        summary = _train_on_cutouts(list(cutouts or []), out, config, recipe, twin_scenes_used)
     except SkincalError as exc:
         _fail(exc)
     console.print(
@@ -735,6 +685,62 @@ def train_command(
         f"{summary['val']} cutouts; hard negatives and missed taxels per round: "
         f"{[(r['hard_negatives'], r['missed_taxels']) for r in summary['rounds']]}"
     )
+
+
+def _train_from_calibration(capture, from_calibration, out, weights, ini) -> None:
+    """``train --from-calibration RESULT.txt CAPTURE``: the shipped (or ``weights``) network
+    fine-tuned on the calibration's taxels projected into the capture's frames."""
+    from skincal.pipeline.progress import bars
+    from skincal.pipeline.relabel import train_from_calibration
+
+    try:
+        if from_calibration is None or capture is None:
+            raise SkincalError(
+                "--from-calibration RESULT.txt and a CAPTURE go together",
+                field="--from-calibration",
+            )
+        with bars() as progress:
+            summary = train_from_calibration(from_calibration, capture, out, weights, ini, progress)
+    except SkincalError as exc:
+        _fail(exc)
+    console.print(
+        f"wrote {out}: fine-tuned on {sum(summary['labels_per_frame'])} taxels projected "
+        f"into {summary['frames_used']} frame(s) in {summary['seconds']:.0f} s"
+    )
+
+
+def _train_on_cutouts(folders: list[Path], out: Path, config, recipe, twin_scenes: int) -> dict:
+    """``train_jobs.train_weights`` on the cutout ``folders`` and, with ``twin_scenes`` > 0,
+    on that many twin scenes per training part rendered first (in ``recipe.skin_looks``),
+    with one progress bar over every epoch of every round. Returns its summary."""
+    import tempfile
+
+    from skincal.pipeline.progress import bars
+    from skincal.pipeline.train_jobs import make_twin_cutouts, train_weights
+
+    with tempfile.TemporaryDirectory(prefix="skincal-cutouts-") as scratch:
+        if twin_scenes:
+            twin = Path(scratch) / "twin"
+            counts = make_twin_cutouts(
+                twin, config.seed, scenes=twin_scenes, skin_looks=recipe.skin_looks
+            )
+            console.print(
+                f"rendered {counts['patches']} twin cutouts from {counts['scenes']} scenes"
+            )
+            folders = [*folders, twin]
+        if not folders:
+            raise SkincalError("give --cutouts DIR and/or --twin", field="--cutouts")
+        total = config.epochs + recipe.bootstrap_rounds * recipe.bootstrap_epochs
+        total += recipe.verifier_epochs if recipe.verifier_scenes else 0
+        with bars() as progress:
+            epochs_done = [0]
+
+            def on_epoch(epoch, result):
+                epochs_done[0] += 1
+                if progress is not None:
+                    progress("train", epochs_done[0], total)
+
+            return train_weights(folders, out, config, recipe, on_epoch)
 
 
 @app.command("label")
