@@ -13,6 +13,9 @@ capture look like one another. So, at each searched pad radius:
 3. ``lattice_triangles``: a pad has neighbours one pitch away that close triangles with it
    (the pitch measured between the candidates, checked against the pattern's).
 
+Where the pattern carries its module's layout, the modules are then completed
+(``detect.module_fit``): the layout placed over the pads found predicts the faint ones.
+
 The radius comes from the caller (a user's hint, or depth and focal length); in a plain photo
 a range is searched and the radius whose pads cover the most area wins. Nothing here knows a
 colour or a robot: the caller passes the part's ``PadPattern`` (from ``skincal.model``).
