@@ -52,18 +52,22 @@ SEARCH_PITCHES = 0.2
 BETWEEN_PERCENTILE = 90.0
 
 
+def _neighbours(module_pads: np.ndarray) -> np.ndarray:
+    """(K, K) bool: which pads of ``module_pads`` (K, 2) in pitches lie one pitch apart."""
+    gaps = np.linalg.norm(module_pads[:, None] - module_pads[None], axis=2)
+    return np.abs(gaps - 1.0) <= NEIGHBOUR_SHARE
+
+
 def module_neighbours(module_pads: np.ndarray) -> np.ndarray:
     """(M, 2) int: the ordered pairs (i, j) of the pads of ``module_pads`` (K, 2) in pitches
     that are neighbours (one pitch apart), both ways round."""
-    gaps = np.linalg.norm(module_pads[:, None] - module_pads[None], axis=2)
-    return np.argwhere(np.abs(gaps - 1.0) <= NEIGHBOUR_SHARE)
+    return np.argwhere(_neighbours(module_pads))
 
 
 def between_points(module_pads: np.ndarray) -> np.ndarray:
     """(B, 2) float64 pitches: the centres of the triangles of three mutual neighbours among
     ``module_pads`` (K, 2): places inside the module where no pad lies."""
-    gaps = np.abs(np.linalg.norm(module_pads[:, None] - module_pads[None], axis=2) - 1.0)
-    near = gaps <= NEIGHBOUR_SHARE
+    near = _neighbours(module_pads)
     k = len(module_pads)
     centres = [
         module_pads[[a, b, c]].mean(axis=0)
