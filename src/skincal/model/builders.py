@@ -95,29 +95,7 @@ def model_from_module_frames(
     """
     by_id = layout.by_id()
     ids = np.array([m for m in frames if m in by_id], dtype=int)
-    findings: list[Finding] = list(layout.findings)
-    missing = sorted(set(by_id) - set(frames))
-    extra = sorted(set(frames) - set(by_id))
-    if missing:
-        findings.append(
-            Finding(
-                Severity.WARNING,
-                "module-sets-differ",
-                f"{len(missing)} module(s) of the layout have no 3D frame in {source}: not placed",
-                tuple(missing),
-                str(layout.path),
-            )
-        )
-    if extra:
-        findings.append(
-            Finding(
-                Severity.WARNING,
-                "module-sets-differ",
-                f"{len(extra)} frame(s) in {source} have no row in the layout",
-                tuple(extra),
-                str(layout.path),
-            )
-        )
+    findings: list[Finding] = [*layout.findings, *_frame_set_findings(layout, frames, source)]
     if not len(ids):
         raise ModelError(
             f"no module of layout '{layout.name}' has a frame in {source}",
@@ -164,18 +142,7 @@ def model_from_module_frames(
                 np.full(len(pads), f"{source}+layout"),
             )
         )
-        # Module frame: x along the pads' own x axis as placed (orientation, mirror applied).
-        a = np.radians(sensor.orientation_deg)
-        rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
-        mirror = np.diag([-1.0 if sensor.mirror else 1.0, 1.0])
-        axes_tangent = R_tangent_layout @ rot @ mirror  # columns: pad x and y axes
-        mirrored = bool(np.linalg.det(axes_tangent) < 0)
-        x_axis = T_frame_module[:3, :2] @ axes_tangent[:, 0]
-        T_module = np.eye(4)
-        T_module[:3, 0] = x_axis / np.linalg.norm(x_axis)
-        T_module[:3, 2] = normal
-        T_module[:3, 1] = np.cross(normal, T_module[:3, 0])
-        T_module[:3, 3] = T_frame_module[:3, 3]
+        T_module, mirrored = _placed_module_frame(sensor, R_tangent_layout, T_frame_module)
         misfit = estimate.residual_gui * GUI_UNIT_M * 1e3
         confidence = (
             0.5
@@ -191,29 +158,85 @@ def model_from_module_frames(
             len(estimate.neighbours),
             mirrored,
         )
-        if estimate.outliers:
-            findings.append(
-                Finding(
-                    Severity.WARNING,
-                    "layout-3d-neighbours",
-                    f"module {module}: neighbour(s) {list(estimate.outliers)} lie in another "
-                    f"direction in {source} than in the layout",
-                    (int(module), *estimate.outliers),
-                    str(layout.path),
-                )
-            )
-        elif not estimate.neighbours:
-            findings.append(
-                Finding(
-                    Severity.INFO,
-                    "isolated-module",
-                    f"module {module} has no neighbour with a frame; "
-                    f"its angle is {estimate.method}",
-                    (int(module),),
-                    str(layout.path),
-                )
-            )
+        findings.extend(_angle_findings(layout, int(module), estimate, source))
     return _assemble(frame, layout.name, per_module, placements, findings)
+
+
+def _frame_set_findings(layout: SkinLayout, frames: dict, source: str) -> list[Finding]:
+    """Findings for the layout's modules without a frame in ``source`` and the frames
+    without a layout row."""
+    by_id = layout.by_id()
+    missing = sorted(set(by_id) - set(frames))
+    extra = sorted(set(frames) - set(by_id))
+    findings = []
+    if missing:
+        findings.append(
+            Finding(
+                Severity.WARNING,
+                "module-sets-differ",
+                f"{len(missing)} module(s) of the layout have no 3D frame in {source}: not placed",
+                tuple(missing),
+                str(layout.path),
+            )
+        )
+    if extra:
+        findings.append(
+            Finding(
+                Severity.WARNING,
+                "module-sets-differ",
+                f"{len(extra)} frame(s) in {source} have no row in the layout",
+                tuple(extra),
+                str(layout.path),
+            )
+        )
+    return findings
+
+
+def _placed_module_frame(
+    sensor, R_tangent_layout: np.ndarray, T_frame_module: np.ndarray
+) -> tuple[np.ndarray, bool]:
+    """``T_frame_module`` (4, 4) with x along the pads' own x axis as placed (the layout row
+    ``sensor``'s orientation and mirror, then ``R_tangent_layout`` (2, 2) into the frame's
+    tangent plane), z its normal; and whether the pads are placed mirrored."""
+    a = np.radians(sensor.orientation_deg)
+    rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    mirror = np.diag([-1.0 if sensor.mirror else 1.0, 1.0])
+    axes_tangent = R_tangent_layout @ rot @ mirror  # columns: pad x and y axes
+    normal = T_frame_module[:3, 2] / np.linalg.norm(T_frame_module[:3, 2])
+    x_axis = T_frame_module[:3, :2] @ axes_tangent[:, 0]
+    T_module = np.eye(4)
+    T_module[:3, 0] = x_axis / np.linalg.norm(x_axis)
+    T_module[:3, 2] = normal
+    T_module[:3, 1] = np.cross(normal, T_module[:3, 0])
+    T_module[:3, 3] = T_frame_module[:3, 3]
+    return T_module, bool(np.linalg.det(axes_tangent) < 0)
+
+
+def _angle_findings(layout: SkinLayout, module: int, estimate, source: str) -> list[Finding]:
+    """A finding where module ``module``'s in-plane angle ``estimate`` disagrees with some
+    neighbours, or rests on none."""
+    if estimate.outliers:
+        return [
+            Finding(
+                Severity.WARNING,
+                "layout-3d-neighbours",
+                f"module {module}: neighbour(s) {list(estimate.outliers)} lie in another "
+                f"direction in {source} than in the layout",
+                (module, *estimate.outliers),
+                str(layout.path),
+            )
+        ]
+    if not estimate.neighbours:
+        return [
+            Finding(
+                Severity.INFO,
+                "isolated-module",
+                f"module {module} has no neighbour with a frame; its angle is {estimate.method}",
+                (module,),
+                str(layout.path),
+            )
+        ]
+    return []
 
 
 def urdf_module_frames(robot, link: str, pattern: str | None = None) -> dict[int, np.ndarray]:
