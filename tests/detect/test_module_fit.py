@@ -12,9 +12,11 @@ from drawn_pads import PATTERN
 from skincal.detect.module_fit import (
     between_points,
     completed_modules,
+    layout_symmetries,
     likeness_map,
     on_module_places,
     placements,
+    thermal_pads,
 )
 from skincal.detect.pattern import find_pads, radial_profiles
 from skincal.model.module_geometry import TRIANGLE_10PAD
@@ -127,3 +129,52 @@ def test_detections_off_the_seeds_modules_are_not_on_their_places():
     # nothing to place a module over: nothing kept, of the right shape
     assert on_module_places(uv, seeds[:2], pitch_px, MODULE).shape == (len(uv),)
     assert not on_module_places(uv, seeds[:2], pitch_px, MODULE).any()
+
+
+THERMAL = TRIANGLE_10PAD.offsets_m[TRIANGLE_10PAD.thermal_pads] / TRIANGLE_10PAD.pitch_m
+
+
+def drawn_module_with_thermal_pads(angle_deg, thermal=True, pitch_px=24.0):
+    """One outlined module turned by ``angle_deg``, with its two small thermal pads drawn
+    (or not); the pads as ``find_pads`` gives them, the thermal centres and their radius."""
+    image = np.empty((240, 240, 3), np.uint8)
+    image[:] = (180, 150, 60)
+    radius = PATTERN.radius_pitches * pitch_px
+    origin = np.array([120.0, 120.0])
+    dark = (90, 60, 0)
+    for u, v in placed(origin, angle_deg, pitch_px):
+        cv2.circle(image, (int(u * 16), int(v * 16)), int(radius * 16), dark, 1, cv2.LINE_AA, 4)
+    thermal_centres = placed(origin, angle_deg, pitch_px, THERMAL)
+    thermal_radius = 0.5 * radius  # 1.1 against 2.2 GUI units
+    if thermal:
+        for u, v in thermal_centres:
+            centre = (int(u * 16), int(v * 16))
+            cv2.circle(image, centre, int(thermal_radius * 16), dark, 1, cv2.LINE_AA, 4)
+    rng = np.random.default_rng(int(angle_deg))
+    image = np.clip(image + rng.normal(0, 3, image.shape), 0, 255).astype(np.uint8)
+    found = find_pads(image, PATTERN, radius_px=radius)
+    return image, found, thermal_centres, thermal_radius
+
+
+def test_thermal_pads_found_where_the_placed_module_puts_them():
+    for angle in (10.0, 75.0, 200.0):
+        image, found, truth, radius = drawn_module_with_thermal_pads(angle)
+        assert len(found) == 10, (angle, len(found))
+        thermal = thermal_pads(image, found, MODULE, THERMAL, radius)
+        assert len(thermal) == 2, angle
+        assert cKDTree(truth).query(thermal)[0].max() < 2.0, angle
+        # the thermal pads undrawn: the image does not tell the turn, none is given
+        image, found, _, radius = drawn_module_with_thermal_pads(angle, thermal=False)
+        assert thermal_pads(image, found, MODULE, THERMAL, radius).shape == (0, 2), angle
+
+
+def test_the_triangle_has_six_symmetries_its_thermal_pads_break():
+    symmetries = layout_symmetries(MODULE)
+    assert len(symmetries) == 6 and symmetries[0] == (1, 0, False)
+    z = THERMAL[:, 0] + 1j * THERMAL[:, 1]
+    sets: list[np.ndarray] = []
+    for a, b, mirrored in symmetries:
+        moved = a * (np.conj(z) if mirrored else z) + b
+        if not any(np.abs(moved[:, None] - other[None]).min(axis=1).max() < 0.1 for other in sets):
+            sets.append(moved)
+    assert len(sets) == 3  # a mirror keeps them: three turns are told apart

@@ -24,6 +24,7 @@ from dataclasses import replace
 import numpy as np
 
 from skincal.detect.pattern import (
+    MIN_CLUSTER,
     PROFILE_FLOOR,
     PadCandidates,
     centred_on_rings,
@@ -241,16 +242,21 @@ def _predicted_pads(
 
 
 def _chosen(
-    score: np.ndarray, distance: np.ndarray, index: np.ndarray, tolerance_px: float, count: int
+    score: np.ndarray,
+    distance: np.ndarray,
+    index: np.ndarray,
+    tolerance_px: float,
+    count: int,
+    min_found: int = MIN_FOUND,
 ) -> list[tuple[int, np.ndarray]]:
     """The placements chosen, best first, each as (its row, (K,) bool its places without a
     found pad): ``score`` (P,), ``distance`` and ``index`` (P, K) each place's nearest found
-    pad (of ``count``). A placement is chosen when it scores above 0, holds ``MIN_FOUND``
+    pad (of ``count``). A placement is chosen when it scores above 0, holds ``min_found``
     found pads within ``tolerance_px`` of its places, and none that a better one holds."""
     from scipy.sparse import csr_matrix
 
     on = distance < tolerance_px
-    valid = (score > 0) & (on.sum(axis=1) >= MIN_FOUND)
+    valid = (score > 0) & (on.sum(axis=1) >= min_found)
     rows = np.repeat(np.arange(len(score)), on.sum(axis=1))
     holds = csr_matrix((np.ones(len(rows)), (rows, index[on])), shape=(len(score), count))
     taken = np.zeros(count)
@@ -314,3 +320,115 @@ def on_module_places(
         return keep
     kept_places = np.concatenate([places[p] for p, _ in chosen])
     return cKDTree(kept_places).query(uv)[0] < tolerance
+
+
+def layout_symmetries(module_pads: np.ndarray) -> list[tuple[complex, complex, bool]]:
+    """The similarities that map the layout ``module_pads`` (K, 2) pitches onto itself, each
+    as (a, b, mirrored): ``z -> a z + b``, or ``a conj(z) + b`` where mirrored (points as
+    complex numbers); the identity first. The iCub triangle's taxels have 6: turns by 120
+    degrees and mirrors, which only its thermal pads tell apart."""
+    z = module_pads[:, 0] + 1j * module_pads[:, 1]
+    i, j = module_neighbours(module_pads)[0]
+    found: list[tuple[complex, complex, bool]] = []
+    for a, b in module_neighbours(module_pads):
+        for mirrored in (False, True):
+            zi, zj = (np.conj(z[i]), np.conj(z[j])) if mirrored else (z[i], z[j])
+            scale = (z[b] - z[a]) / (zj - zi)
+            shift = z[a] - scale * zi
+            moved = scale * (np.conj(z) if mirrored else z) + shift
+            onto = np.abs(moved[:, None] - z[None]).min(axis=1).max() < NEIGHBOUR_SHARE
+            same = any(
+                abs(scale - s) < 1e-6 and abs(shift - t) < 1e-6 and mirrored == m
+                for s, t, m in found
+            )
+            if onto and not same:
+                found.append((complex(scale), complex(shift), mirrored))
+    found.sort(key=lambda g: (g[2], abs(g[0] - 1) + abs(g[1])))
+    return found
+
+
+def thermal_pads(
+    color: np.ndarray,
+    pads: PadCandidates,
+    module_pads: np.ndarray,
+    module_thermal: np.ndarray,
+    thermal_radius_px: float,
+) -> np.ndarray:
+    """(M, 2) float64 pixels: the thermal pads of the modules placed over ``pads`` (the
+    taxels found in ``color`` (H, W, 3), ``pattern.find_pads``), where the image tells them.
+
+    A module's taxels do not tell its turn (``layout_symmetries``); its thermal pads
+    ``module_thermal`` (T, 2), in the layout's pitches, do. For each module placed over the
+    pads (most of its places holding a pad, ``MIN_CLUSTER``), every symmetry puts the thermal
+    pads at some of the places between its taxels. The set whose weaker place shows the most
+    round outline of ``thermal_radius_px`` (``pattern.radial_votes``) is the module's, if
+    both its places show more than every place between the module's taxels where no
+    symmetry puts a thermal pad. A module whose thermal pads the image does not tell apart
+    gives none."""
+    import cv2
+    from scipy.spatial import cKDTree
+
+    pitch = pads.pitch_px
+    if len(pads) < MIN_CLUSTER or pitch <= 0:
+        return np.zeros((0, 2))
+    gray = cv2.cvtColor(np.ascontiguousarray(color), cv2.COLOR_RGB2GRAY).astype(np.float32) / 255
+    votes = radial_votes(gray, thermal_radius_px)
+    reach = max(1, int(round(SEARCH_PITCHES * pitch)))
+    best_near = cv2.dilate(votes, np.ones((2 * reach + 1, 2 * reach + 1), np.uint8))
+    similarity = _modules_over(pads.uv, pitch, module_pads, MIN_CLUSTER)
+    layout_thermal = module_thermal[:, 0] + 1j * module_thermal[:, 1]
+    # the thermal pads under each symmetry (one entry per distinct set of places), and the
+    # places between taxels where no symmetry puts one: a module's places that hold no pad
+    sets: list[np.ndarray] = []
+    for a, b, mirrored in layout_symmetries(module_pads):
+        z = a * (np.conj(layout_thermal) if mirrored else layout_thermal) + b
+        if not any(np.abs(z[:, None] - other[None]).min(axis=1).max() < 0.1 for other in sets):
+            sets.append(z)
+    between = between_points(module_pads)
+    between = between[:, 0] + 1j * between[:, 1]
+    thermal_places = np.concatenate(sets)
+    empty = between[np.abs(between[:, None] - thermal_places[None]).min(axis=1) > 0.1]
+    taxels = cKDTree(pads.uv)
+    found = []
+    for scale, shift in similarity:
+
+        def strength(z, scale=scale, shift=shift):
+            w = scale * z + shift
+            return _sampled(best_near, np.stack([w.real, w.imag], axis=-1))
+
+        per_set = [strength(z) for z in sets]
+        best = int(np.argmax([v.min() for v in per_set]))
+        # both of the module's thermal pads show more of a round outline than any place of
+        # it that holds no pad; the set left out then shows less at its own place
+        if len(empty) and per_set[best].min() > strength(empty).max():
+            w = scale * sets[best] + shift
+            places = np.stack([w.real, w.imag], axis=1)
+            # a thermal pad on a taxel found: the module is placed off its pads
+            if taxels.query(places)[0].min() > ON_PLACE_PITCHES * pitch:
+                found.append(places)
+    if not found:
+        return np.zeros((0, 2))
+    return _peaks_near(votes, np.concatenate(found), reach)
+
+
+def _modules_over(
+    uv: np.ndarray, pitch_px: float, module_pads: np.ndarray, min_found: int
+) -> np.ndarray:
+    """(M, 2) complex: the similarities (``placements``) of the modules placed over the
+    points ``uv`` (N, 2) pixels: scored by the points on their places less those between
+    their pads, chosen best first, each holding ``min_found`` points and none in two."""
+    from scipy.spatial import cKDTree
+
+    similarity = placements(uv, pitch_px, module_pads)
+    if not len(similarity):
+        return similarity
+    tolerance = ON_PLACE_PITCHES * pitch_px
+    tree = cKDTree(uv)
+    places = _placed(similarity, module_pads)
+    distance, index = tree.query(places)
+    on_between = tree.query(_placed(similarity, between_points(module_pads)))[0] < tolerance
+    score = (distance < tolerance).sum(axis=1) - on_between.sum(axis=1) * len(module_pads) / max(
+        on_between.shape[1], 1
+    )
+    chosen = _chosen(score, distance, index, tolerance, len(uv), min_found)
+    return similarity[[p for p, _ in chosen]].reshape(-1, 2)

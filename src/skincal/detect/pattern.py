@@ -85,11 +85,16 @@ class PadPattern:
     """A skin part's pads, as the detector needs them: ``pitch_m`` the distance between
     neighbouring pad centres (metres), ``radius_m`` a taxel pad's radius (metres), and
     ``module_pads`` (K, 2) float64 the taxel centres of one module in pitches (any origin and
-    turn), or None: where given, modules are completed (``detect.module_fit``)."""
+    turn), or None: where given, modules are completed (``detect.module_fit``);
+    ``module_thermal`` (T, 2) its thermal pads in the same frame and ``thermal_radius_m``
+    their radius (metres), or None: where given, the thermal pads are looked for where the
+    modules placed put them (``module_fit.thermal_pads``)."""
 
     pitch_m: float
     radius_m: float
     module_pads: np.ndarray | None = field(default=None, compare=False)
+    module_thermal: np.ndarray | None = field(default=None, compare=False)
+    thermal_radius_m: float | None = None
 
     def __post_init__(self):
         if not (np.isfinite(self.pitch_m) and self.pitch_m > 0):

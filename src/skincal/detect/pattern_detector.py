@@ -9,7 +9,8 @@ import numpy as np
 def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
     """``Detections`` from geometry alone (``detect.pattern.find_pads``): the pad radius in
     pixels from ``pad_px`` (a pad's diameter given by the user), else from the depth and
-    focal length, else searched over ``PHOTO_RADIUS_RANGE_PX``."""
+    focal length, else searched over ``PHOTO_RADIUS_RANGE_PX``; with the module's thermal pads
+    in ``pattern``, those the placed modules tell (``detect.module_fit.thermal_pads``)."""
     from skincal.detect.detector import Detections
     from skincal.detect.filters import depth_gate
     from skincal.detect.pattern import find_pads
@@ -23,8 +24,21 @@ def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
         skin = depth_gate(depth)
         radius_map = np.where(skin, fx * pattern.radius_m / np.where(skin, depth, 1.0), 0.0)
     found = find_pads(color, pattern, radius_px, radius_map=radius_map)
-    return Detections(
+    taxels = Detections(
         found.uv, np.clip(found.likeness, 0.0, 1.0), np.full(len(found.uv), "taxel", dtype="<U7")
+    )
+    if pattern.module_thermal is None or pattern.module_pads is None or not len(found):
+        return taxels
+    from skincal.detect.module_fit import thermal_pads
+
+    thermal_radius = found.radius_px * pattern.thermal_radius_m / pattern.radius_m
+    thermal = thermal_pads(
+        color, found, pattern.module_pads, pattern.module_thermal, thermal_radius
+    )
+    return Detections(
+        np.vstack([taxels.uv, thermal]),
+        np.r_[taxels.score, np.ones(len(thermal))],
+        np.r_[taxels.kind, np.full(len(thermal), "thermal", dtype="<U7")],
     )
 
 

@@ -76,8 +76,15 @@ def pad_pattern_of(ini: Path | None = None):
             raise SkincalError("the layout has no module of a known type", path=ini, field="type")
         name = Counter(m.sensor_type for m in modules).most_common(1)[0][0]
         geometry = next(m.geometry for m in modules if m.sensor_type == name)
-    taxels = geometry.offsets_m[geometry.taxel_pads]
-    return PadPattern(geometry.pitch_m, geometry.taxel_radius_m, taxels / geometry.pitch_m)
+    taxels = geometry.offsets_m[geometry.taxel_pads] / geometry.pitch_m
+    thermal = geometry.thermal_pads
+    return PadPattern(
+        geometry.pitch_m,
+        geometry.taxel_radius_m,
+        taxels,
+        geometry.offsets_m[thermal] / geometry.pitch_m if len(thermal) else None,
+        float(geometry.radii_gui[thermal].max() * geometry.gui_unit_m) if len(thermal) else None,
+    )
 
 
 def adapted_frame_detections(seeding, capture, pattern, weights=None, progress=None):
@@ -174,7 +181,7 @@ def adapted_detections(frames, found_per_frame, weights, pattern, progress=None)
     (``pattern``: the part's ``detect.pattern.PadPattern``, for the pads' radius and, in
     frames without depth, its module layout: ``detect.adapt.detect_adapted``)."""
     from skincal.detect.adapt import AdaptFrame, adapt_network, adapted_detector, detect_adapted
-    from skincal.detect.detector import TaxelDetector
+    from skincal.detect.detector import Detections, TaxelDetector
 
     seeds = [
         AdaptFrame.from_seeds(color, found.of_kind("taxel").uv, pattern.radius_pitches)
@@ -193,7 +200,19 @@ def adapted_detections(frames, found_per_frame, weights, pattern, progress=None)
         # without depth nothing else confines the adapted network to the skin: the modules
         # placed over the seeds do (with depth, modules with fewer seeds keep their pads)
         modules = pattern.module_pads if depth is None else None
-        out.append(found if frame is None else detect_adapted(detector, frame, modules))
+        if frame is None:
+            out.append(found)
+            continue
+        # the adapted network finds taxels; the seeds' thermal pads (geometry's, from the
+        # modules placed) stay
+        adapted, thermal = detect_adapted(detector, frame, modules), found.of_kind("thermal")
+        out.append(
+            Detections(
+                np.vstack([adapted.uv, thermal.uv]),
+                np.r_[adapted.score, thermal.score],
+                np.r_[adapted.kind, thermal.kind],
+            )
+        )
     return out
 
 
