@@ -363,8 +363,9 @@ def thermal_pads(
     pads at some of the places between its taxels. The set whose weaker place shows the most
     round outline of ``thermal_radius_px`` (``pattern.radial_votes``) is the module's, if
     both its places show more than every place between the module's taxels where no
-    symmetry puts a thermal pad. A module whose thermal pads the image does not tell apart
-    gives none."""
+    symmetry puts a thermal pad, and neither lies on a taxel found (the module would be
+    placed a pitch off). A module whose thermal pads the image does not tell apart gives
+    none."""
     import cv2
     from scipy.spatial import cKDTree
 
