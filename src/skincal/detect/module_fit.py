@@ -25,6 +25,7 @@ import numpy as np
 
 from skincal.detect.pattern import (
     MIN_CLUSTER,
+    MIN_VOTES,
     PROFILE_FLOOR,
     PadCandidates,
     centred_on_rings,
@@ -362,10 +363,10 @@ def thermal_pads(
     pads (most of its places holding a pad, ``MIN_CLUSTER``), every symmetry puts the thermal
     pads at some of the places between its taxels. The set whose weaker place shows the most
     round outline of ``thermal_radius_px`` (``pattern.radial_votes``) is the module's, if
-    both its places show more than every place between the module's taxels where no
-    symmetry puts a thermal pad, and neither lies on a taxel found (the module would be
-    placed a pitch off). A module whose thermal pads the image does not tell apart gives
-    none."""
+    both its places show a pad's outline (``pattern.MIN_VOTES``) and more than every place
+    between the module's taxels where no symmetry puts a thermal pad, and neither lies on a
+    taxel found (the module would be placed a pitch off). A module whose thermal pads the
+    image does not tell apart gives none."""
     import cv2
     from scipy.spatial import cKDTree
 
@@ -399,9 +400,11 @@ def thermal_pads(
 
         per_set = [strength(z) for z in sets]
         best = int(np.argmax([v.min() for v in per_set]))
-        # both of the module's thermal pads show more of a round outline than any place of
-        # it that holds no pad; the set left out then shows less at its own place
-        if len(empty) and per_set[best].min() > strength(empty).max():
+        # both of the module's thermal pads are round outlines (as a pad is found,
+        # ``pattern.MIN_VOTES``), more so than any place of it that holds no pad (on a plain
+        # lattice one set of the three would pass that by chance in a module of twelve)
+        weaker = per_set[best].min()
+        if len(empty) and weaker >= MIN_VOTES and weaker > strength(empty).max():
             w = scale * sets[best] + shift
             places = np.stack([w.real, w.imag], axis=1)
             # a thermal pad on a taxel found: the module is placed off its pads
