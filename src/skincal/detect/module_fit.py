@@ -304,18 +304,8 @@ def on_module_places(
     if not len(similarity):
         return keep
     tolerance = ON_PLACE_PITCHES * pitch_px
-    points = cKDTree(np.vstack([seed_uv, uv]))
     places = _placed(similarity, module_pads)
-    near_place = points.query(places, distance_upper_bound=tolerance)[0] < tolerance
-    near_between = (
-        points.query(
-            _placed(similarity, between_points(module_pads)), distance_upper_bound=tolerance
-        )[0]
-        < tolerance
-    )
-    score = near_place.sum(axis=1) - near_between.sum(axis=1) * len(module_pads) / max(
-        near_between.shape[1], 1
-    )
+    score = _points_score(cKDTree(np.vstack([seed_uv, uv])), similarity, module_pads, tolerance)
     chosen = _chosen(score, *cKDTree(seed_uv).query(places), tolerance, len(seed_uv))
     if not chosen:
         return keep
@@ -428,11 +418,17 @@ def _modules_over(
         return similarity
     tolerance = ON_PLACE_PITCHES * pitch_px
     tree = cKDTree(uv)
-    places = _placed(similarity, module_pads)
-    distance, index = tree.query(places)
-    on_between = tree.query(_placed(similarity, between_points(module_pads)))[0] < tolerance
-    score = (distance < tolerance).sum(axis=1) - on_between.sum(axis=1) * len(module_pads) / max(
-        on_between.shape[1], 1
-    )
+    score = _points_score(tree, similarity, module_pads, tolerance)
+    distance, index = tree.query(_placed(similarity, module_pads))
     chosen = _chosen(score, distance, index, tolerance, len(uv), min_found)
     return similarity[[p for p, _ in chosen]].reshape(-1, 2)
+
+
+def _points_score(tree, similarity: np.ndarray, module_pads: np.ndarray, tolerance_px: float):
+    """(P,) float: for each placement ``similarity`` (P, 2), its places holding a point of
+    ``tree`` (a cKDTree of pixels, within ``tolerance_px``) less its places between pads
+    holding one, scaled to as many places as pads."""
+    on_pads = tree.query(_placed(similarity, module_pads))[0] < tolerance_px
+    between = between_points(module_pads)
+    on_between = tree.query(_placed(similarity, between))[0] < tolerance_px
+    return on_pads.sum(axis=1) - on_between.sum(axis=1) * len(module_pads) / max(len(between), 1)
