@@ -185,7 +185,9 @@ def completed_modules(
     grouped = in_large_clusters(found.uv, found.pitch_px)
     skin = inside.uv[grouped] if grouped.sum() >= MIN_FOUND else inside.uv
     evidence = pad_evidence(gray[window], skin, found.radius_px, votes[window])
-    added = _predicted_pads(color[window], gray[window], evidence, inside, skin, module_pads)
+    added = _predicted_pads(
+        color[window], gray[window], evidence, inside, skin, module_pads, grouped
+    )
     added_votes = _sampled(votes[window], added)
     return replace(
         found,
@@ -205,10 +207,12 @@ def _predicted_pads(
     found: PadCandidates,
     skin_uv: np.ndarray,
     module_pads: np.ndarray,
+    grouped: np.ndarray,
 ) -> np.ndarray:
     """(M, 2) float64 pixels: the pads ``completed_modules`` adds to ``found``, with
-    ``evidence`` (H, W) the ``pad_evidence`` of ``color`` (H, W, 3) and ``gray`` (H, W), and
-    ``skin_uv`` (S, 2) the pads whose colour is the skin's."""
+    ``evidence`` (H, W) the ``pad_evidence`` of ``color`` (H, W, 3) and ``gray`` (H, W),
+    ``skin_uv`` (S, 2) the pads whose colour is the skin's, and ``grouped`` (N,) bool which
+    found pads lie in large groups."""
     import cv2
     from scipy.spatial import cKDTree
 
@@ -224,10 +228,17 @@ def _predicted_pads(
     score = at_pads.sum(axis=1) - at_between.sum(axis=1) * len(module_pads) / max(len(between), 1)
 
     tree = cKDTree(found.uv)
-    chosen = _chosen(score, *tree.query(places), ON_PLACE_PITCHES * pitch, len(found))
+    nearest = tree.query(places)
+    chosen = _chosen(score, *nearest, ON_PLACE_PITCHES * pitch, len(found))
     if not chosen:
         return np.zeros((0, 2))
-    floor = np.percentile(np.concatenate([at_between[p] for p, _ in chosen]), BETWEEN_PERCENTILE)
+    # the contrast between pads measured on the skin: placements over blobs of clutter (a
+    # few together, not in a large group) see other contrasts
+    on_skin = [p for p, free in chosen if grouped[nearest[1][p][~free]].all()]
+    floor = np.percentile(
+        np.concatenate([at_between[p] for p in on_skin or [p for p, _ in chosen]]),
+        BETWEEN_PERCENTILE,
+    )
     predicted = np.concatenate(
         [places[p][free & (at_pads[p] > max(floor, at_between[p].max()))] for p, free in chosen]
     )
