@@ -130,3 +130,56 @@ def test_a_placement_off_by_its_anchor_pads_error_is_refitted_to_its_pads():
     refitted, labels = _refined(score[0], match[0], predicted[0], seen, kind, thermal)
     assert refitted > 13.0
     assert list(labels) == list(range(geometry.n_pads))
+
+
+def _corner_taxels(geometry):
+    """The 3 taxels at the triangle's corners (farthest from its centre)."""
+    taxels = geometry.taxel_pads
+    radius = np.linalg.norm(geometry.offsets_m[taxels], axis=1)
+    return taxels[np.argsort(radius)[-3:]]
+
+
+def test_lattice_placements_of_the_10_pad_module():
+    from skincal.identify.modules import lattice_placements
+
+    geometry = TRIANGLE_10PAD
+    template = geometry.offsets_m
+    thermal = np.array([k.value == "thermal" for k in geometry.kinds])
+
+    def turns_and_shifts(seen):
+        return sorted(
+            (round(np.degrees(np.arctan2(M[1, 0], M[0, 0]))) % 360, round(1e3 * np.linalg.norm(M[:2, 3]), 1))
+            for M, _ in lattice_placements(template, thermal, seen)
+        )
+
+    # every taxel seen: only the triangle's own turns
+    assert turns_and_shifts(~thermal) == [(120, 0.0), (240, 0.0)]
+    # with a thermal pad seen, no other placement puts it on a thermal pad
+    assert turns_and_shifts(np.ones(len(template), bool)) == []
+    # without its corners, the 7 taxels also fit the triangle turned upside down
+    seen = ~thermal
+    seen[_corner_taxels(geometry)] = False
+    assert (180, 0.0) in turns_and_shifts(seen)
+    for M, permutation in lattice_placements(template, thermal, seen):
+        moved = template[seen] @ M[:2, :2].T + M[:2, 3]
+        assert np.allclose(moved, template[permutation[seen]], atol=0.05 * geometry.pitch_m)
+
+
+@pytest.mark.parametrize("with_prior", [True, False])
+@pytest.mark.parametrize("seed", [21, 22, 23])
+def test_a_module_seen_without_corners_or_thermal_pads_is_labelled_by_its_place(
+    demo, seed, with_prior
+):
+    # seven taxels of a module fit its template pointing up and pointing down: its pads alone
+    # cannot tell; the prior's module frame does, and so does its place among its
+    # neighbours in the layout
+    layout, model = demo
+    points, normals, kind, ids, _ = observe(model, seed, drop=0.0)
+    corners = _corner_taxels(TRIANGLE_10PAD)
+    target = int(layout.modules[seed % len(layout.modules)].module_id)
+    pad = ids % 12
+    hidden = (ids // 12 == target) & (np.isin(pad, corners) | (kind == "thermal"))
+    points, normals, kind, ids = points[~hidden], normals[~hidden], kind[~hidden], ids[~hidden]
+    result = identify(points, normals, kind, layout, model if with_prior else None)
+    on_target = ids // 12 == target
+    assert (result.pad_ids[on_target] == ids[on_target]).all()

@@ -74,7 +74,10 @@ def _turn_deg(T_a: np.ndarray, T_b: np.ndarray) -> float:
 
 
 def _prior_suggestions(modules, prior: SkinModel, T_prior_ref):
-    """Per observed module: (prior module id or -1, labelling closest to the prior's turn)."""
+    """Per observed module: (prior module id or -1, the labelling nearest the prior's module
+    frame). A labelling's frame is scored by its centre's distance to the prior module's (in
+    ``PRIOR_MODULE_M``) plus its turn from the prior's (in 60 degrees): the turned labellings
+    share a centre, the shifted ones (``modules.lattice_placements``) a turn."""
     ids = np.full(len(modules), -1)
     labelling = np.zeros(len(modules), int)
     placed = list(prior.placements.values())
@@ -82,17 +85,17 @@ def _prior_suggestions(modules, prior: SkinModel, T_prior_ref):
         return ids, labelling
     centres = np.array([p.T_frame_module[:3, 3] for p in placed])
     for k, module in enumerate(modules):
-        centre = T_prior_ref[:3, :3] @ module.centre + T_prior_ref[:3, 3]
-        d = np.linalg.norm(centres - centre, axis=1)
-        j = int(np.argmin(d))
-        if d[j] > PRIOR_MODULE_M:
-            continue
-        ids[k] = placed[j].module_id
-        turns = [
-            abs(_turn_deg(placed[j].T_frame_module, T_prior_ref @ T))
-            for T, _, _ in module.labellings
-        ]
-        labelling[k] = int(np.argmin(turns))
+        best = np.inf
+        for v, (T, _, _) in enumerate(module.labellings):
+            T_prior_module = T_prior_ref @ T
+            d = np.linalg.norm(centres - T_prior_module[:3, 3], axis=1)
+            j = int(np.argmin(d))
+            if d[j] > PRIOR_MODULE_M:
+                continue
+            turn = abs(_turn_deg(placed[j].T_frame_module, T_prior_module))
+            cost = d[j] / PRIOR_MODULE_M + turn / 60.0
+            if cost < best:
+                best, ids[k], labelling[k] = cost, placed[j].module_id, v
     return ids, labelling
 
 

@@ -96,29 +96,29 @@ def _extend(ids, variant, residual, queue, modules, neighbours, sensors, centres
         for j in neighbours[o]:
             if ids[j] >= 0:
                 continue
-            local = (modules[j].centre - T_o[:3, 3]) @ T_o[:3, :3]
-            # unrolled: the tangent-plane direction with the 3D distance (a curved shell
-            # shortens the projection)
-            flat = local[:2] * np.linalg.norm(local) / max(np.linalg.norm(local[:2]), 1e-9)
-            predicted = c_o + A_o @ (flat / GUI_UNIT_M)
-            distance, m = tree.query(predicted)
-            if distance > snap or m in used:
-                continue
-            # the layout's turn between the two modules vs the observed one, for each labelling
-            A_m = layout_axes(sensors[m])
-            best, best_v = np.inf, -1
+            # each labelling of the neighbour: where it puts the module in the layout, and
+            # its turn against the layout's there; the nearest place with the layout's turn
+            # wins (turned labellings share a centre; shifted ones a turn)
+            best, best_v, best_m = (np.inf, np.inf), -1, -1
             for v, T_j in enumerate(_frames(modules[j])):
+                local = (T_j[:3, 3] - T_o[:3, 3]) @ T_o[:3, :3]
+                # unrolled: the tangent-plane direction with the 3D distance (a curved shell
+                # shortens the projection)
+                flat = local[:2] * np.linalg.norm(local) / max(np.linalg.norm(local[:2]), 1e-9)
+                distance, m = tree.query(c_o + A_o @ (flat / GUI_UNIT_M))
+                if distance > snap or m in used:
+                    continue
                 x_in_o = T_o[:3, :3].T @ T_j[:3, 0]
                 observed_turn = np.arctan2(x_in_o[1], x_in_o[0])
                 # mirror flags flip the sense of the turn in layout axes
-                layout_turn = _angle_of(A_o.T @ A_m)
+                layout_turn = _angle_of(A_o.T @ layout_axes(sensors[m]))
                 mismatch = abs(wrap_angle(observed_turn - layout_turn))
-                if mismatch < best:
-                    best, best_v = mismatch, v
-            if best > np.radians(TURN_DEG):
+                if mismatch <= np.radians(TURN_DEG) and (distance, mismatch) < best:
+                    best, best_v, best_m = (distance, mismatch), v, m
+            if best_v < 0:
                 continue
-            ids[j], variant[j], residual[j] = m, best_v, distance
-            used.add(m)
+            ids[j], variant[j], residual[j] = best_m, best_v, best[0]
+            used.add(best_m)
             queue.append(j)
 
 

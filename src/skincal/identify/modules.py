@@ -9,7 +9,10 @@ its mirror image: a module is a rigid board seen from outside, and the set of pa
 hypothesis would explain every module equally well with the wrong pad labels.
 Modules are then accepted greedily, best first, each pad belonging to one module. A module
 whose thermal pads were not seen keeps all the angles that explain its taxels equally well
-(``alternatives``): the layout or the prior decides between them later.
+(``alternatives``): the layout or the prior decides between them later. One that also misses
+some taxels keeps every other placement of the template on the taxel lattice that puts its
+pads on taxels too (``lattice_placements``): seven pads without the corners fit the
+triangle pointing up and pointing down, and five can fit it shifted by a pitch.
 """
 
 from __future__ import annotations
@@ -46,8 +49,9 @@ class ObservedModule:
     ``T_ref_module`` (4, 4): template frame (x = pad offsets' x axis, z = outward normal,
     origin at the template's reference point) in the fused frame; ``pad_of`` (12,) int
     fused pad index of every template pad (-1: not seen); ``alternatives``: further
-    ``Labelling`` s by the template's symmetric rotations
-    (the same taxels, turned); ``score`` agreement of the detected kinds with the labelling
+    ``Labelling`` s by the template's symmetric rotations (the same taxels, turned) and, for
+    a module seen without thermal pads and without all its taxels, by its other
+    ``lattice_placements`` (turned or shifted on the taxel lattice); ``score`` agreement of the detected kinds with the labelling
     (thermal pads double); ``rms_m``: fit residual, metres.
     """
 
@@ -274,6 +278,16 @@ def _accept(hypotheses, claimed, modules, points, kind, template, kinds_thermal,
             alternatives.append(
                 Labelling(T @ Rz, relabelled, _labelling_score(relabelled, kind, kinds_thermal))
             )
+        seen_thermal = (pad_of[kinds_thermal] >= 0).any()
+        if not seen_thermal and n_taxels < taxel_pads.sum():
+            for M, permutation in lattice_placements(template, kinds_thermal, pad_of >= 0):
+                relabelled = np.full(len(pad_of), -1)
+                moved = permutation >= 0
+                relabelled[permutation[moved]] = pad_of[moved]
+                if any(np.array_equal(relabelled, other.pad_of) for other in alternatives):
+                    continue  # one of the symmetric rotations
+                score = _labelling_score(relabelled, kind, kinds_thermal)
+                alternatives.append(Labelling(T @ np.linalg.inv(M), relabelled, score))
         modules.append(
             ObservedModule(
                 T,
@@ -312,6 +326,42 @@ def symmetric_rotations(geometry: ModuleGeometry, tolerance_m: float = 0.3e-3):
         ok = (d.min(axis=1) < tolerance_m) & (taxels == taxels[target])
         if ok[taxels].mean() >= 0.8:
             found.append((angle, np.where(ok, target, -1)))
+    return found
+
+
+def lattice_placements(template: np.ndarray, kinds_thermal: np.ndarray, seen: np.ndarray):
+    """The other placements of the module template on its taxel lattice that put every
+    ``seen`` (12,) bool pad on a pad of the same kind, each as (M (4, 4) the motion in the
+    module frame, permutation (12,) int: template pad j lands on pad permutation[j], -1 off
+    the template); the identity excluded. ``template`` (12, 2) metres, ``kinds_thermal``
+    (12,) bool. Turns by multiples of 60 degrees and shifts by up to 3 pitches."""
+    taxels = template[~kinds_thermal]
+    gaps = np.linalg.norm(taxels[:, None] - taxels[None], axis=2)
+    pitch = gaps[gaps > 0].min()
+    i, j = np.argwhere(np.abs(gaps - pitch) < 1e-6)[0]
+    step = taxels[j] - taxels[i]
+    c60, s60 = 0.5, np.sqrt(3) / 2
+    basis = np.array([step, [c60 * step[0] - s60 * step[1], s60 * step[0] + c60 * step[1]]])
+    found = []
+    for k in range(6):
+        c, s = np.cos(k * np.pi / 3), np.sin(k * np.pi / 3)
+        turned = template @ np.array([[c, -s], [s, c]]).T
+        for p in range(-3, 4):
+            for q in range(-3, 4):
+                if k == 0 and p == 0 and q == 0:
+                    continue
+                shift = p * basis[0] + q * basis[1]
+                gap = np.linalg.norm((turned + shift)[:, None] - template[None], axis=2)
+                target = gap.argmin(axis=1)
+                # a pad lands on the template's pad of its kind (pads sit on the lattice to
+                # well under a twentieth of a pitch)
+                lands = (gap.min(axis=1) < 0.05 * pitch) & (kinds_thermal[target] == kinds_thermal)
+                if not lands[seen].all():
+                    continue
+                M = np.eye(4)
+                M[:2, :2] = [[c, -s], [s, c]]
+                M[:2, 3] = shift
+                found.append((M, np.where(lands, target, -1)))
     return found
 
 
