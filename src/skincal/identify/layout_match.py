@@ -26,6 +26,11 @@ SNAP_GUI = 7.0  # a predicted layout position names the layout module within thi
 # half the spacing of neighbouring modules, about 16 GUI units)
 WIDE_SNAP_SHARE = 0.5  # second pass: of the layout's module spacing (the nearest free one)
 TURN_DEG = 25.0  # a neighbour's own orientation may disagree this much with the layout's
+# a growth's count of modules named loses this much for each module whose own pads' turn it
+# overrules, and for each module whose prior module it contradicts: another source of
+# evidence says otherwise there (a layout symmetric under a half turn fits the modules
+# seen both ways, and only the prior then tells them apart)
+CONTRADICTED = 0.75
 
 
 @dataclass(frozen=True)
@@ -131,7 +136,8 @@ def match_layout(
     """Layout ids for ``modules`` (observed, any common frame).
 
     ``preferred`` (M,) int ids another source (a prior) suggests, -1 where it says nothing:
-    among growths naming equally many modules, the one agreeing most with it wins.
+    a growth loses ``CONTRADICTED`` for each module it names otherwise, and among growths
+    ranked equal the one agreeing most with it wins.
     No module or no layout module: a falsy result."""
     from scipy.spatial import cKDTree
 
@@ -153,13 +159,17 @@ def match_layout(
                     seed, v, k, modules, neighbours, sensors, centres, tree
                 )
                 named = ids >= 0
-                agree = 0
+                named_ids = layout_ids[np.maximum(ids, 0)]
+                agree = contradicted = 0
                 if preferred is not None:
-                    agree = int(np.sum(named & (layout_ids[np.maximum(ids, 0)] == preferred)))
-                key = tuple(np.where(named, layout_ids[np.maximum(ids, 0)], -1))
+                    agree = int(np.sum(named & (named_ids == preferred)))
+                    contradicted = int(np.sum(named & (preferred >= 0) & (named_ids != preferred)))
+                key = tuple(np.where(named, named_ids, -1))
                 overruled = sum(_overruled(modules[i], variant[i]) for i in np.flatnonzero(named))
-                # an answer that overrules the pads' own turn of many modules is a wrong one
-                rank = (float(named.sum() - 0.75 * overruled), agree, -float(np.nansum(residual)))
+                # an answer that overrules the pads' own turn of many modules, or the prior's
+                # names, is a wrong one
+                doubted = CONTRADICTED * (overruled + contradicted)
+                rank = (float(named.sum() - doubted), agree, -float(np.nansum(residual)))
                 if key not in results or rank > results[key][0]:
                     results[key] = (rank, ids, variant, residual)
     ranked = sorted(results.values(), key=lambda r: r[0], reverse=True)

@@ -51,8 +51,9 @@ class ObservedModule:
     fused pad index of every template pad (-1: not seen); ``alternatives``: further
     ``Labelling`` s by the template's symmetric rotations (the same taxels, turned) and, for
     a module seen without thermal pads and without all its taxels, by its other
-    ``lattice_placements`` (turned or shifted on the taxel lattice); ``score`` agreement of the detected kinds with the labelling
-    (thermal pads double); ``rms_m``: fit residual, metres.
+    ``lattice_placements`` (turned or shifted on the taxel lattice); ``score`` agreement
+    of the detected kinds with the labelling (thermal pads double); ``rms_m``: fit
+    residual, metres.
     """
 
     T_ref_module: np.ndarray
