@@ -186,24 +186,3 @@ def test_a_module_seen_without_corners_or_thermal_pads_is_labelled_by_its_place(
     result = identify(points, normals, kind, layout, model if with_prior else None)
     on_target = ids // 12 == target
     assert (result.pad_ids[on_target] == ids[on_target]).all()
-
-
-@pytest.mark.parametrize("seed", [31, 32])
-def test_a_module_whose_layout_turn_is_wrong_keeps_the_turn_its_thermal_pads_show(demo, seed):
-    # the .ini turns one module by 120 degrees against the skin: the layout still names it
-    # from its place, its own two thermal pads decide its labels, and the run says so
-    from dataclasses import replace
-
-    layout, model = demo
-    target = int(layout.modules[seed % len(layout.modules)].module_id)
-    sensors = tuple(
-        replace(s, orientation_deg=s.orientation_deg + 120.0) if s.module_id == target else s
-        for s in layout.sensors
-    )
-    wrong = replace(layout, sensors=sensors)
-    points, normals, kind, ids, _ = observe(model, seed, drop=0.05)
-    result = identify(points, normals, kind, wrong)
-    assigned = result.pad_ids >= 0
-    assert assigned.mean() > 0.9
-    assert (result.pad_ids[assigned] == ids[assigned]).all()
-    assert any(f"module {target}: its thermal pads show it turned" in f for f in result.findings)

@@ -14,7 +14,7 @@ import numpy as np
 
 from skincal.identify.grow import grow_from_layout
 from skincal.identify.layout_match import LayoutMatch, match_layout
-from skincal.identify.modules import THERMAL_WEIGHT, ObservedModule, find_modules
+from skincal.identify.modules import ObservedModule, find_modules
 from skincal.identify.prior import PriorRegistration, register_to_prior
 from skincal.model.layout import SkinLayout
 from skincal.model.module_geometry import PADS_PER_MODULE, TRIANGLE_10PAD
@@ -102,14 +102,6 @@ def _prior_suggestions(modules, prior: SkinModel, T_prior_ref):
 MIN_PATCH = 3  # modules a separate growth must name, and its lead over the runner-up
 
 
-def _pads_tell_turn(module: ObservedModule, variant: int) -> bool:
-    """The module's own pads decide its turn against labelling ``variant``: both its thermal
-    pads seen, and its own labelling explaining a thermal pad more than that one does."""
-    return (
-        module.n_thermal >= 2 and module.score - module.labellings[variant].score >= THERMAL_WEIGHT
-    )
-
-
 def _separate_patch(modules, layout: SkinLayout, match, preferred) -> dict:
     """Observed module index -> (id, labelling) for modules the main growth did not reach,
     named by a growth of their own over the layout modules still free (a layout may draw
@@ -180,17 +172,6 @@ def identify(
         layout_id, variant = int(match.module_ids[k]), int(match.variant[k])
         note = ""
         overruled = variant > 0 and module.labellings[variant].score < module.score - 0.5
-        pads_kept = layout_id >= 0 and overruled and _pads_tell_turn(module, variant)
-        if pads_kept:
-            # both thermal pads seen where the module's own turn puts them: what the skin
-            # shows beats the files (an .ini's orientation, like a URDF frame, can be wrong)
-            frames = module.labellings
-            turn = round(_turn_deg(frames[variant].T_ref_module, frames[0].T_ref_module)) % 360
-            findings.append(
-                f"module {layout_id}: its thermal pads show it turned by {turn} degrees from "
-                "the layout's turn; the pads' labels kept (check its orientation in the .ini)"
-            )
-            variant = 0  # still overruled: the layout's turn disagrees with the module's
         if layout_id >= 0:
             method, confidence = "layout", float(np.clip(0.5 + margin, 0.5, 0.95))
             if prior_ids[k] == layout_id:
@@ -204,8 +185,7 @@ def identify(
                 note = f"the prior has module {prior_ids[k]} here; the layout says {layout_id}"
                 confidence = min(confidence, 0.8)
             if overruled:
-                if not pads_kept:
-                    note = (note + "; " if note else "") + "pad labels from the layout's turn"
+                note = (note + "; " if note else "") + "pad labels from the layout's turn"
                 confidence *= 0.8
             identities.append(
                 ModuleIdentity(k, layout_id, variant, method, confidence, note, overruled)
