@@ -9,7 +9,8 @@ evidence at the places between its pads, where there is none. The right placemen
 where it predicts them and none between; a wrong one puts pads between its places. The
 chosen placements then add the pads they predict where the evidence beats the evidence
 between pads: at every place between the placement's own pads, and at most places between
-pads of all the chosen placements (the capture's own contrast, not a constant). Added pads
+pads of the chosen placements on the skin (over pads in large groups: the capture's own
+contrast, not a constant). Added pads
 must have the colour of the skin's pads; the caller then keeps only large groups
 (``pattern.find_pads``).
 
