@@ -11,6 +11,9 @@ completed (``pads only``, ``detect.module_fit``). A detection matches a labelled
 a third of the labels' pitch (the median distance between neighbouring labels).
 
     .venv/bin/python benchmarks/real_photos.py --out benchmarks/results/real_photos.json
+
+``--shrunk 14,11`` adds each photo shrunk (area averaging) to those pad diameters, by
+geometry with the size given: the same skin as a farther camera sees it.
 """
 
 from __future__ import annotations
@@ -94,6 +97,13 @@ def main() -> None:
         help="another network to run with --pad-px (repeat for more)",
     )
     parser.add_argument(
+        "--shrunk",
+        default="",
+        metavar="PX,PX",
+        help="also each photo shrunk to these pad diameters in pixels (smaller than its own), "
+        "by geometry with the size given",
+    )
+    parser.add_argument(
         "--tuning",
         action="store_true",
         help="only the photos not held out (for building and tuning; held-out ones are a test)",
@@ -143,6 +153,26 @@ def main() -> None:
                     "photo": name,
                     "held_out": name in HELD_OUT,
                     "method": method,
+                    "seconds": seconds,
+                    **scores(found, labels[~ignored(labels, name)]),
+                }
+            )
+        for pad in [float(p) for p in args.shrunk.split(",") if p]:
+            if pad >= PAD_PX[name]:
+                continue
+            # the photo as a camera farther away, or of fewer pixels, would take it
+            scale = pad / PAD_PX[name]
+            small = cv2.resize(color, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+            start = time.perf_counter()
+            found = pattern_detections(small, None, None, pattern, pad).uv
+            seconds = time.perf_counter() - start
+            found = (found + 0.5) / scale - 0.5
+            found = found[~ignored(found, name)]
+            rows.append(
+                {
+                    "photo": name,
+                    "held_out": name in HELD_OUT,
+                    "method": f"geometry, shrunk to {pad:g} px pads, --pad-px {pad:g}",
                     "seconds": seconds,
                     **scores(found, labels[~ignored(labels, name)]),
                 }

@@ -36,7 +36,7 @@ def placed(origin, angle_deg, pitch_px, points=MODULE):
 def drawn_modules(seed, pitch_px=24.0):
     """A strip of four outlined modules on a board, side by side as on a skin patch (their
     nearest pads 1.3 pitches apart), turned at random; in three, three pads drawn faint (a
-    third of their outline); in the fourth, three pads not drawn. Returns the image, the
+    fifth of their outline); in the fourth, three pads not drawn. Returns the image, the
     faint centres, the undrawn centres, all drawn centres and the pad radius."""
     rng = np.random.default_rng(seed)
     image = np.empty((420, 460, 3), np.uint8)
@@ -56,7 +56,7 @@ def drawn_modules(seed, pitch_px=24.0):
             (faint if k in chosen else drawn).append((u, v))
             colour = [int(c) - 90 for c in (180, 150, 60)]
             centre, axes = (int(u * 16), int(v * 16)), (int(radius * 16),) * 2
-            end = 120 if k in chosen else 360
+            end = 75 if k in chosen else 360
             start = rng.uniform(0, 360)
             cv2.ellipse(image, centre, axes, 0, start, start + end, colour, 1, cv2.LINE_AA, 4)
     noisy = image.astype(float) + rng.normal(0, 3, image.shape)
@@ -75,7 +75,7 @@ def test_faint_pads_of_modules_found_and_none_where_nothing_is_drawn():
         completed = find_pads(image, WITH_MODULES, radius_px=radius)
         assert near(faint[missed], completed.uv).mean() >= 0.75, seed
         assert not near(undrawn, completed.uv).any(), seed
-        # every pad lies on a drawn pad (a faint one's centre, from a third of its outline,
+        # every pad lies on a drawn pad (a faint one's centre, from a fifth of its outline,
         # within a quarter pitch), most within a pixel
         distance = cKDTree(drawn).query(completed.uv)[0]
         assert len(completed) > len(found), seed

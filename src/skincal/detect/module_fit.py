@@ -29,6 +29,7 @@ from skincal.detect.pattern import (
     MIN_VOTES,
     PROFILE_FLOOR,
     PadCandidates,
+    PadEdges,
     centred_on_rings,
     colour_like_reference,
     in_large_clusters,
@@ -159,13 +160,14 @@ def _sampled(image: np.ndarray, uv: np.ndarray) -> np.ndarray:
 
 
 def completed_modules(
-    color: np.ndarray, found: PadCandidates, module_pads: np.ndarray
+    color: np.ndarray, found: PadCandidates, module_pads: np.ndarray, edges=None
 ) -> PadCandidates:
     """``found`` (pads of ``color`` (H, W, 3) uint8 RGB, from ``pattern.find_pads``) and the
     pads its modules miss: every placement of the layout ``module_pads`` (K, 2) pitches that
     holds ``MIN_FOUND`` found pads and scores better than any other over them
     (``placements``, module docstring) adds the pads it predicts where the evidence is
-    stronger than between pads. Added pads have ``triangles`` 0."""
+    stronger than between pads. Added pads have ``triangles`` 0. ``edges``: the image's
+    ``pattern.PadEdges`` where the caller has them."""
     import cv2
 
     if len(found) < MIN_FOUND or found.pitch_px <= 0:
@@ -173,7 +175,7 @@ def completed_modules(
     gray = cv2.cvtColor(np.ascontiguousarray(color), cv2.COLOR_RGB2GRAY).astype(np.float32) / 255
     # votes over the whole image, as the pads were found; the rest only a module's width
     # about the pads found, where modules can lie
-    votes = radial_votes(gray, found.radius_px)
+    votes = (edges or PadEdges(gray)).votes(found.radius_px)
     margin = (np.ptp(module_pads, axis=0).max() + 1.0) * found.pitch_px
     h, w = gray.shape
     left, top = np.maximum(np.floor(found.uv.min(axis=0) - margin), 0).astype(int)
@@ -415,6 +417,20 @@ def thermal_pads(
     if not found:
         return np.zeros((0, 2))
     return _peaks_near(votes, np.concatenate(found), reach)
+
+
+def pads_in_modules(uv: np.ndarray, pitch_px: float, module_pads: np.ndarray) -> np.ndarray:
+    """(N,) bool: the points of ``uv`` (N, 2) pixels on a place of a module placed over them
+    (``MIN_FOUND`` points or more on its places, ``_modules_over``): pads that the module's
+    layout explains, where blobs of clutter on a lattice of their own are not."""
+    from scipy.spatial import cKDTree
+
+    on = np.zeros(len(uv), bool)
+    similarity = _modules_over(uv, pitch_px, module_pads, MIN_FOUND)
+    if len(uv) and len(similarity):
+        places = _placed(similarity, module_pads).reshape(-1, 2)
+        on = cKDTree(places).query(uv)[0] < ON_PLACE_PITCHES * pitch_px
+    return on
 
 
 def _modules_over(

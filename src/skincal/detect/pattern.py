@@ -3,15 +3,17 @@
 A look-free first stage. The networks learnt what pads look like on the twin; a user's skin
 may look like none of it (gold flexible triangles with outlined pads, copper discs on green,
 a dielectric over the pads). What every look shares is geometry, and that the pads of one
-capture look like one another. So, at each searched pad radius:
+capture look like one another. The image is read at one pad radius in pixels
+(``WORKING_RADIUS_PX``, resampled to it), and at each searched pad radius:
 
-1. ``radial_votes``: every edge votes for the points one radius away along its gradient, on
-   both sides; a round pad's outline, filled or outlined, lighter or darker, gives its centre
-   the votes of its whole circumference;
+1. ``PadEdges.votes``: every edge, thinned to its crest, votes for the points one radius away
+   along its gradient, on both sides; a round pad's outline, filled or outlined, lighter or
+   darker, gives its centre the votes of its whole circumference;
 2. ``profile_likeness``: the candidates' radial profiles (rings of brightness around them)
    are compared with one another, and those like the capture's typical pad are kept;
 3. ``lattice_triangles``: a pad has neighbours one pitch away that close triangles with it
-   (the pitch measured between the candidates, checked against the pattern's).
+   (the pitch measured between the candidates, checked against the pattern's); a weaker
+   candidate at a triangle's centre is the gap between three pads (``at_triangle_centres``).
 
 Where the pattern carries its module's layout, the modules are then completed
 (``detect.module_fit``): the layout placed over the pads found predicts the faint ones.
@@ -51,17 +53,36 @@ RADIUS_SPREAD = 0.2
 # Skin is sheets of modules of 10 pads: pads come in linked groups of at least this many
 # (``in_large_clusters``); clutter passing the other tests comes a few blobs together
 MIN_CLUSTER = 6
-# A candidate's outline votes (``radial_votes``: the share of its circumference) from this
-# floor; those from ``STRONG_VOTES`` set what a pad looks like and the pitch. Small pads in
-# sensor noise (5 px radius) get 0.3-0.5, clear ones 0.5-2. The floor was chosen on the
-# two labelled photos, drawn lattices and one twin frame per look: 0.5 found 10-18 % of the
-# twin's small pads, 0.4 12-26 %, 0.35 and 0.3 more, with false pads in drawn skin's margins
-MIN_VOTES = 0.4
-STRONG_VOTES = 0.5
+# A candidate's outline votes (``PadEdges.votes``: the share of its circumference) from this
+# floor; those from ``STRONG_VOTES`` set what a pad looks like and the pitch. Chosen at the
+# working scale, with ``VOTE_SPREAD``, on the three building photos, each also shrunk to
+# 11-14 px pads, and on two twin frames per look (seeds 3100000-3100001): mean F1 0.91 on
+# the photos and 0.63 on the twin's frames (0.2 / 0.3: 0.91 and 0.64, at 55-86 % precision
+# on the twin's; 0.3 / 0.4: 0.91 and 0.61)
+MIN_VOTES = 0.25
+STRONG_VOTES = 0.35
+# The geometry reads an image at this pad radius in pixels: one whose pads are smaller or
+# larger (by the user's hint or the depth) is resampled to it first, and its pads mapped
+# back. The edges, the votes and the rings are measured in pixels: read at its own scale,
+# upperarm_lateral shrunk from 10 to 5.5 px radius kept 21 % of its pads found, 91 % before
+# shrinking; enlarged to 12 px it keeps 87 % (benchmarks/real_photos.py, shrunk photos)
+WORKING_RADIUS_PX = 12.0
+# ... but enlarged at most this much (a 1280x720 frame stays under 10 megapixels)
+MAX_ENLARGEMENT = 3.0
+# A vote lands within this share of the radius of a pad's centre (an oblique pad is an
+# ellipse, its edges' votes spread along its long axis; 0.15 lost 2-7 % of the copper pads
+# of a twin capture at 848x480)
+VOTE_SPREAD = 0.2
+# The edges that vote are found after this smoothing, in the image's pixels and in the
+# capture's (``PadEdges``)
+EDGE_BLUR_PX = 0.8
 # ... a faint candidate (votes under ``STRONG_VOTES``) is a pad only in this many lattice
 # triangles or more (a pad inside a module is in 6, on its edge in 2-3, at its corner in 1),
 # a clear one in any: faint blobs in the gaps around a module close a triangle or two
 WEAK_TRIANGLES = 3
+# A candidate this close to the centre of a lattice triangle (in pitches; the centre lies
+# 0.58 pitches from each corner) and weaker than its three corners is the gap between them
+CENTRE_PITCHES = 0.2
 # A radial profile varying by less than this (rms, in gray 0-1) is flat: 3 DN of sensor noise
 # averaged over a ring of 24 samples leaves about 0.6 DN
 PROFILE_FLOOR = 2.0 / 255
@@ -147,6 +168,19 @@ class PadCandidates:
             votes=self.votes[keep],
             likeness=self.likeness[keep],
             triangles=self.triangles[keep],
+        )
+
+    def in_capture(self, scale: float) -> PadCandidates:
+        """These pads, found in an image resized by ``scale``, in the capture's pixels."""
+        if scale == 1.0:
+            return self
+        from skincal.detect.scale import from_resampled
+
+        return replace(
+            self,
+            uv=from_resampled(self.uv, scale),
+            radius_px=self.radius_px / scale,
+            pitch_px=self.pitch_px / scale,
         )
 
     @property
@@ -278,24 +312,32 @@ def profile_likeness(profiles: np.ndarray, reference: np.ndarray | None = None) 
 
 def lattice_triangles(uv: np.ndarray, pitch_px: float) -> np.ndarray:
     """(N,) int: for each point of ``uv`` (N, 2) pixels, how many triangles of mutual
-    neighbours (sides ``NEIGHBOUR_PITCHES`` of ``pitch_px``, longest at most
-    ``TRIANGLE_SIDE_RATIO`` times the shortest) it is a corner of."""
-    count = np.zeros(len(uv), int)
+    neighbours (``triangle_corners``) it is a corner of."""
+    corners = triangle_corners(uv, pitch_px)
+    return np.bincount(corners.ravel(), minlength=len(uv)).astype(int)
+
+
+def triangle_corners(uv: np.ndarray, pitch_px: float) -> np.ndarray:
+    """(T, 3) int: the triangles of mutual neighbours among ``uv`` (N, 2) pixels (sides
+    ``NEIGHBOUR_PITCHES`` of ``pitch_px``, longest at most ``TRIANGLE_SIDE_RATIO`` times the
+    shortest), as rows of the points' indices."""
+    none = np.zeros((0, 3), int)
     if len(uv) < 3:
-        return count
+        return none
     from scipy.spatial import cKDTree
 
     low, high = NEIGHBOUR_PITCHES[0] * pitch_px, NEIGHBOUR_PITCHES[1] * pitch_px
     tree = cKDTree(uv)
     pairs = tree.query_pairs(high, output_type="ndarray")
     if not len(pairs):
-        return count
+        return none
     length = np.linalg.norm(uv[pairs[:, 0]] - uv[pairs[:, 1]], axis=1)
     pairs, length = pairs[length >= low], length[length >= low]
     neighbours: list[dict[int, float]] = [{} for _ in range(len(uv))]
     for (i, j), d in zip(pairs, length, strict=True):
         neighbours[i][j] = d
         neighbours[j][i] = d
+    corners = []
     for i in range(len(uv)):
         near = [j for j in neighbours[i] if j > i]
         for a in range(len(near)):
@@ -306,8 +348,30 @@ def lattice_triangles(uv: np.ndarray, pitch_px: float) -> np.ndarray:
                     continue
                 sides = (neighbours[i][j], neighbours[i][k], side)
                 if max(sides) <= TRIANGLE_SIDE_RATIO * min(sides):
-                    count[[i, j, k]] += 1
-    return count
+                    corners.append((i, j, k))
+    return np.array(corners, int).reshape(-1, 3)
+
+
+def at_triangle_centres(
+    uv: np.ndarray, votes: np.ndarray, corners: np.ndarray, pitch_px: float
+) -> np.ndarray:
+    """(N,) bool: the points of ``uv`` (N, 2) pixels within ``CENTRE_PITCHES`` of
+    ``pitch_px`` of the centre of a lattice triangle ``corners`` (T, 3) whose three corners
+    all have more ``votes`` (N,). No pad of a lattice lies at a triangle's centre, but the
+    gap between three outlined pads is bounded by three arcs about a pad's radius away: it
+    votes for itself and looks like a pad's rings."""
+    out = np.zeros(len(uv), bool)
+    if not len(corners) or not len(uv):
+        return out
+    from scipy.spatial import cKDTree
+
+    centres = uv[corners].mean(axis=1)
+    weakest = votes[corners].min(axis=1)
+    for t, near in enumerate(cKDTree(uv).query_ball_point(centres, CENTRE_PITCHES * pitch_px)):
+        for i in near:
+            if votes[i] < weakest[t]:
+                out[i] = True
+    return out
 
 
 def measured_pitch(uv: np.ndarray, expected_px: float) -> float:
@@ -323,16 +387,53 @@ def measured_pitch(uv: np.ndarray, expected_px: float) -> float:
     return float(np.median(distance[fits])) if fits.sum() >= 3 else 0.0
 
 
-def radial_votes(gray: np.ndarray, radius_px: float) -> np.ndarray:
-    """(H, W) float32: the share of a circle of ``radius_px`` around each pixel whose edges
-    point at it (a radial symmetry transform in its orientation form: each strong edge pixel
-    of ``gray`` (H, W) float32 votes for the points ``radius_px`` away along its gradient,
-    on both sides). A pad's outline gives its centre votes whatever the pad's colour,
-    polarity or fill: a filled disc's edge once, an outlined pad's thin ring twice."""
+class PadEdges:
+    """The edges of one gray image (H, W) float32 that vote for pad centres, found once for
+    every radius searched (``votes``).
+
+    Each edge is thinned to its crest (Canny's non-maximum suppression along the gradient),
+    so a round outline gives its centre one vote per pixel of circumference whatever the
+    pad's size or the image's sharpness: ``votes`` is the share of the circumference, about
+    1 for a filled disc's edge and 2 for an outlined pad's ring. The edges are found twice,
+    after a smoothing of ``EDGE_BLUR_PX`` of the image's pixels (an outlined pad's ring is a
+    line a pixel or two wide) and of ``EDGE_BLUR_PX`` of the capture's own pixels
+    (``native_px``: image pixels per capture pixel, above 1 where the image was enlarged,
+    ``find_pads``: the capture's sensor noise is a pixel wide there), and each point keeps
+    the larger of the two votes."""
+
+    def __init__(self, gray: np.ndarray, native_px: float = 1.0):
+        self.shape = gray.shape
+        blurs = sorted({EDGE_BLUR_PX, round(EDGE_BLUR_PX * max(native_px, 1.0), 3)})
+        self._edges = [_crest_edges(gray, blur) for blur in blurs]
+
+    def votes(self, radius_px: float) -> np.ndarray:
+        """(H, W) float32: the share of a circle of ``radius_px`` around each pixel whose
+        edges point at it, on either side (a radial symmetry transform in its orientation
+        form)."""
+        import cv2
+
+        h, w = self.shape
+        # a vote lands within a pixel or two of the centre: spread it, then count per circle
+        spread = max(0.7, VOTE_SPREAD * radius_px)
+        best = np.zeros(self.shape, np.float32)
+        for xs, ys, nx, ny in self._edges:
+            counts = np.zeros(h * w, np.float64)
+            for sign in (1.0, -1.0):
+                u = np.round(xs + sign * radius_px * nx).astype(np.int64)
+                v = np.round(ys + sign * radius_px * ny).astype(np.int64)
+                inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)
+                counts += np.bincount(v[inside] * w + u[inside], minlength=h * w)
+            votes = cv2.GaussianBlur(counts.reshape(h, w).astype(np.float32), (0, 0), spread)
+            np.maximum(best, votes * (2 * np.pi * spread**2 / (2 * np.pi * radius_px)), out=best)
+        return best
+
+
+def _crest_edges(gray: np.ndarray, blur_px: float):
+    """The edge pixels of ``gray`` (H, W) float32 smoothed by ``blur_px``: their columns,
+    rows and unit gradient (x, y), above the noise and at the crest of their edge."""
     import cv2
 
-    # little smoothing: an outlined pad's ring is a line a pixel or two wide
-    smooth = cv2.GaussianBlur(gray, (0, 0), 0.8)
+    smooth = cv2.GaussianBlur(gray, (0, 0), blur_px)
     gx = cv2.Sobel(smooth, cv2.CV_32F, 1, 0, ksize=3)
     gy = cv2.Sobel(smooth, cv2.CV_32F, 0, 1, ksize=3)
     magnitude = np.hypot(gx, gy)
@@ -340,20 +441,28 @@ def radial_votes(gray: np.ndarray, radius_px: float) -> np.ndarray:
     # a shell's bright border
     strong = magnitude > max(4.0 / 255, 2.0 * float(np.median(magnitude)))
     ys, xs = np.nonzero(strong)
+    # the crest: no smaller than its neighbours along the gradient (to the nearest of the
+    # 8 directions); the image's border pixels are never a crest
     h, w = gray.shape
-    votes = np.zeros((h, w), np.float32)
-    if not len(xs):
-        return votes
-    nx, ny = gx[ys, xs] / magnitude[ys, xs], gy[ys, xs] / magnitude[ys, xs]
-    for sign in (1.0, -1.0):
-        u = np.round(xs + sign * radius_px * nx).astype(int)
-        v = np.round(ys + sign * radius_px * ny).astype(int)
-        inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)
-        np.add.at(votes, (v[inside], u[inside]), 1.0)
-    # a vote lands within a pixel or two of the centre: spread it, then count per circle
-    spread = max(0.7, 0.15 * radius_px)
-    votes = cv2.GaussianBlur(votes, (0, 0), spread) * (2 * np.pi * spread**2)
-    return votes / (2 * np.pi * radius_px)
+    inner = (xs > 0) & (xs < w - 1) & (ys > 0) & (ys < h - 1)
+    xs, ys = xs[inner], ys[inner]
+    ex, ey = gx[ys, xs], gy[ys, xs]
+    norm = magnitude[ys, xs]
+    step_x = np.where(np.abs(ex) > 0.3827 * norm, np.sign(ex), 0).astype(np.int64)
+    step_y = np.where(np.abs(ey) > 0.3827 * norm, np.sign(ey), 0).astype(np.int64)
+    crest = (norm >= magnitude[ys + step_y, xs + step_x]) & (
+        norm > magnitude[ys - step_y, xs - step_x]
+    )
+    xs, ys, norm = xs[crest], ys[crest], norm[crest]
+    return xs, ys, ex[crest] / norm, ey[crest] / norm
+
+
+def radial_votes(gray: np.ndarray, radius_px: float, native_px: float = 1.0) -> np.ndarray:
+    """(H, W) float32: the share of a circle of ``radius_px`` around each pixel of ``gray``
+    (H, W) float32 whose edges point at it (``PadEdges.votes``). A pad's outline gives its
+    centre votes whatever the pad's colour, polarity or fill: a filled disc's edge once, an
+    outlined pad's thin ring twice."""
+    return PadEdges(gray, native_px).votes(radius_px)
 
 
 def candidates_at(
@@ -362,11 +471,12 @@ def candidates_at(
     pattern: PadPattern,
     min_votes: float = MIN_VOTES,
     mask: np.ndarray | None = None,
+    edges: PadEdges | None = None,
 ) -> PadCandidates:
     """Round blobs of ``radius_px`` in ``gray`` (H, W) float32 (``radial_votes`` at least
     ``min_votes``) that look like the capture's typical pad (``profile_likeness`` at least
     ``MIN_LIKENESS``), and their lattice triangles at the pitch measured between them;
-    ``mask`` (H, W) bool confines the search.
+    ``mask`` (H, W) bool confines the search; ``edges`` are ``gray``'s (default: found here).
 
     The typical pad is learnt twice: first from the candidates with strong votes, then from
     those of them on the lattice. On a photo where vias, screws and print outnumber the pads,
@@ -374,7 +484,7 @@ def candidates_at(
     pitch are the skin's own pads."""
     from skincal.detect.peaks import local_maxima, subpixel
 
-    votes = radial_votes(gray, radius_px)
+    votes = (edges or PadEdges(gray)).votes(radius_px)
     if mask is not None:
         votes = np.where(mask, votes, 0.0).astype(np.float32)
     size = max(3, int(2 * round(radius_px) + 1))
@@ -409,7 +519,14 @@ def _alike_on_lattice(
     pitch = measured_pitch(
         uv[strong] if strong.sum() >= 3 else uv, radius_px / pattern.radius_pitches
     )
-    triangles = lattice_triangles(uv, pitch) if pitch else np.zeros(len(uv), int)
+    if not pitch:
+        return PadCandidates(uv, share, alike, np.zeros(len(uv), int), radius_px, pitch), rows
+    corners = triangle_corners(uv, pitch)
+    centre = at_triangle_centres(uv, share, corners, pitch)
+    if centre.any():
+        rows, uv, share, alike = rows[~centre], uv[~centre], share[~centre], alike[~centre]
+        corners = triangle_corners(uv, pitch)
+    triangles = np.bincount(corners.ravel(), minlength=len(uv)).astype(int)
     return PadCandidates(uv, share, alike, triangles, radius_px, pitch), rows
 
 
@@ -454,50 +571,96 @@ def find_pads(
     empty arrays of the right shape.
     """
     check_rgb(color, error=SkincalError)
-    import cv2
-
-    gray = cv2.cvtColor(np.ascontiguousarray(color), cv2.COLOR_RGB2GRAY).astype(np.float32) / 255
+    gray = _gray(color)
     if radius_map is None and radius_px is not None and np.ndim(radius_px) == 0:
         # a size given: searched within a step or two of it, every radius's pads kept
         radius_map = np.full(gray.shape, float(radius_px), np.float32)
     if radius_map is not None:
-        found, radii = _pads_by_depth(gray, pattern, radius_map, mask)
-        return _finished(color, gray, found, radii, pattern.module_pads)
+        if radius_map.shape != gray.shape:
+            raise SkincalError(
+                f"radius map {radius_map.shape} is not the image's {gray.shape}",
+                field="radius_map",
+            )
+        return _pads_at_working_scale(color, pattern, radius_map, mask)
     if radius_px is None:
         low, high = PHOTO_RADIUS_RANGE_PX
     else:
         low, high = (float(v) for v in radius_px)
-    best, best_on = PadCandidates.empty(), PadCandidates.empty()
-    for radius in searched_radii(low, high):
-        candidates = candidates_at(gray, radius, pattern, mask=mask)
-        on = candidates.select(candidates.on_lattice)
-        # scored centred, the colour and cluster tests passed; modules completed once chosen
-        finished = _finished(color, gray, on, np.full(len(on), radius))
-        if _search_score(finished, pattern) > _search_score(best, pattern):
-            best, best_on = finished, on
-    if pattern.module_pads is None or not len(best):
+    # each size read at the working scale as a size given is, the modules completed once
+    # the size is chosen; a size given looks a step or two either side of it
+    pads_only = replace(pattern, module_pads=None)
+    best, best_radius = PadCandidates.empty(), None
+    for radius in searched_radii(low, high)[1::3]:
+        found = find_pads(color, pads_only, float(radius), mask)
+        if _search_score(found, pattern) > _search_score(best, pattern):
+            best, best_radius = found, float(radius)
+    if best_radius is None or pattern.module_pads is None:
         return best
-    radii = np.full(len(best_on), best.radius_px)
-    return _finished(color, gray, best_on, radii, pattern.module_pads)
+    return find_pads(color, pattern, best_radius, mask)
+
+
+def _gray(color: np.ndarray) -> np.ndarray:
+    import cv2
+
+    return cv2.cvtColor(np.ascontiguousarray(color), cv2.COLOR_RGB2GRAY).astype(np.float32) / 255
+
+
+def _pads_at_working_scale(color, pattern, radius_map, mask) -> PadCandidates:
+    """``find_pads`` with the radius known at every pixel (``radius_map``), the image
+    resampled so that its median pad radius is ``WORKING_RADIUS_PX``; the pads in the
+    capture's pixels."""
+    from skincal.detect.scale import resampled, resampled_depth
+
+    valid = np.isfinite(radius_map) & (radius_map > 0)
+    if mask is not None:
+        valid &= mask
+    if not valid.any():
+        return PadCandidates.empty()
+    scale = min(WORKING_RADIUS_PX / float(np.median(radius_map[valid])), MAX_ENLARGEMENT)
+    if abs(scale - 1.0) < 0.05:
+        scale = 1.0
+    # only the part of the image where pads are looked for, and a pitch about it
+    margin = int(np.ceil(2 * np.max(radius_map[valid]) / pattern.radius_pitches))
+    rows, cols = np.nonzero(valid)
+    top, left = max(rows.min() - margin, 0), max(cols.min() - margin, 0)
+    window = np.s_[top : rows.max() + margin + 1, left : cols.max() + margin + 1]
+    color_w = resampled(color[window], scale)
+    shape = color_w.shape[:2]
+    radius_w = np.where(valid, radius_map, 0.0)[window].astype(np.float32)
+    radius_w = resampled_depth(radius_w, shape) * scale
+    gray_w = _gray(color_w)
+    edges = PadEdges(gray_w, native_px=scale)
+    found, radii = _pads_by_depth(gray_w, pattern, radius_w, edges)
+    found = _finished(color_w, gray_w, found, radii, pattern.module_pads, edges).in_capture(scale)
+    return replace(found, uv=found.uv + np.array([left, top], float))
 
 
 def _search_score(found: PadCandidates, pattern: PadPattern) -> float:
     """The area the pads cover (their count times the pitch squared: small blobs are many),
     weighed by how well the pitch measured between them fits the pattern's for their radius
     (a log-normal weight, ``RADIUS_SPREAD`` wide: pads are drawn up to 25 % off the pattern's
-    radius)."""
+    radius). Where the pattern has its module's layout, only the pads on modules placed over
+    them count (``module_fit.pads_in_modules``): a few large blobs of clutter cover as much
+    area as the skin's pads, but not in modules."""
     if not len(found) or found.pitch_px <= 0:
         return 0.0
     expected = found.radius_px / pattern.radius_pitches
     fit = np.exp(-0.5 * (np.log(found.pitch_px / expected) / RADIUS_SPREAD) ** 2)
-    return float(len(found)) * found.pitch_px**2 * fit
+    count = len(found)
+    if pattern.module_pads is not None:
+        from skincal.detect.module_fit import pads_in_modules
+
+        count = int(pads_in_modules(found.uv, found.pitch_px, pattern.module_pads).sum())
+    return float(count) * found.pitch_px**2 * fit
 
 
-def _finished(color, gray, found: PadCandidates, radii, module_pads=None) -> PadCandidates:
+def _finished(
+    color, gray, found: PadCandidates, radii, module_pads=None, edges=None
+) -> PadCandidates:
     """``found`` centred on its rings (``radii`` (N,) the radius each was found at), then
     only those of the capture's own pad colour; their modules completed where
-    ``module_pads`` (K, 2) gives the module's layout (``detect.module_fit``); then only the
-    pads in large linked groups."""
+    ``module_pads`` (K, 2) gives the module's layout (``detect.module_fit``, with ``gray``'s
+    ``edges``); then only the pads in large linked groups."""
     if not len(found):
         return found
     uv = found.uv.copy()
@@ -510,7 +673,7 @@ def _finished(color, gray, found: PadCandidates, radii, module_pads=None) -> Pad
         # large group until its other pads are found
         from skincal.detect.module_fit import completed_modules
 
-        completed = completed_modules(color, found, module_pads)
+        completed = completed_modules(color, found, module_pads, edges)
         # a group needs as many pads found as without completion: pads added to a few
         # blobs of clutter that fit the layout make no group
         was_found = np.arange(len(completed)) < len(found)
@@ -518,18 +681,12 @@ def _finished(color, gray, found: PadCandidates, radii, module_pads=None) -> Pad
     return found.select(in_large_clusters(found.uv, found.pitch_px))
 
 
-def _pads_by_depth(gray, pattern, radius_map, mask) -> tuple[PadCandidates, np.ndarray]:
-    """``find_pads``'s pads on the lattice with the expected radius known at every pixel,
-    and the radius (N,) each was found at."""
+def _pads_by_depth(gray, pattern, radius_map, edges) -> tuple[PadCandidates, np.ndarray]:
+    """``find_pads``'s pads on the lattice with the expected radius known at every pixel
+    (0 where none is looked for), and the radius (N,) each was found at."""
     from skincal.detect.peaks import suppress_close
 
-    if radius_map.shape != gray.shape:
-        raise SkincalError(
-            f"radius map {radius_map.shape} is not the image's {gray.shape}", field="radius_map"
-        )
-    valid = np.isfinite(radius_map) & (radius_map > 0)
-    if mask is not None:
-        valid &= mask
+    valid = radius_map > 0
     if valid.sum() < 16:
         return PadCandidates.empty(), np.zeros(0)
     low, high = np.percentile(radius_map[valid], [0.5, 99.5])
@@ -537,7 +694,7 @@ def _pads_by_depth(gray, pattern, radius_map, mask) -> tuple[PadCandidates, np.n
     parts = []
     for radius in searched_radii(max(low / RADIUS_STEP, 1.0), max(high * RADIUS_STEP, 1.0)):
         near = valid & (radius_map > radius / band) & (radius_map < radius * band)
-        found = candidates_at(gray, radius, pattern, mask=near)
+        found = candidates_at(gray, radius, pattern, mask=near, edges=edges)
         parts.append(found.select(found.on_lattice))
     uv = np.concatenate([p.uv for p in parts])
     if not len(uv):
