@@ -93,13 +93,13 @@ def main() -> None:
             start = time.perf_counter()
             pads = pattern_detections(frame.color, frame.depth, fx, pads_only)
             seconds["geometry, pads only"] = time.perf_counter() - start
-            found["geometry, pads only"] = pads.uv
+            found["geometry, pads only"] = pads.of_kind("taxel").uv
             start = time.perf_counter()
             pads = pattern_detections(frame.color, frame.depth, fx, pattern)
             seconds["geometry"] = time.perf_counter() - start
-            found["geometry"] = pads.uv
+            found["geometry"] = pads.of_kind("taxel").uv
             start = time.perf_counter()
-            seeds = AdaptFrame.from_seeds(frame.color, pads.uv, pattern.radius_pitches)
+            seeds = AdaptFrame.from_seeds(frame.color, found["geometry"], pattern.radius_pitches)
             if seeds is not None:
                 adapted, _ = adapt_network(base.network, [seeds], seed=seed)
                 detector = adapted_detector(adapted)

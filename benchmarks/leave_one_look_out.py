@@ -118,7 +118,9 @@ def main() -> None:
                 found[method] = detector.detect(frame.color, frame.depth, fx).of_kind("taxel").uv
                 seconds[method] = time.perf_counter() - start
             start = time.perf_counter()
-            found["geometry"] = pattern_detections(frame.color, frame.depth, fx, pattern).uv
+            found["geometry"] = (
+                pattern_detections(frame.color, frame.depth, fx, pattern).of_kind("taxel").uv
+            )
             seconds["geometry"] = time.perf_counter() - start
             start = time.perf_counter()
             seeds = AdaptFrame.from_seeds(

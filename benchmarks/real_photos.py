@@ -133,12 +133,14 @@ def main() -> None:
                 for label, d in others.items()
             },
             f"geometry, pads only, --pad-px {PAD_PX[name]:g}": lambda c, pad=PAD_PX[name]: (
-                pattern_detections(c, None, None, pads_only, pad).uv
+                pattern_detections(c, None, None, pads_only, pad).of_kind("taxel").uv
             ),
             f"geometry, --pad-px {PAD_PX[name]:g}": lambda c, pad=PAD_PX[name]: (
-                pattern_detections(c, None, None, pattern, pad).uv
+                pattern_detections(c, None, None, pattern, pad).of_kind("taxel").uv
             ),
-            "geometry, size searched": lambda c: pattern_detections(c, None, None, pattern).uv,
+            "geometry, size searched": lambda c: (
+                pattern_detections(c, None, None, pattern).of_kind("taxel").uv
+            ),
             f"geometry --pad-px {PAD_PX[name]:g}, --adapt": lambda c, pad=PAD_PX[name]: adapted_on(
                 c, pattern_detections(c, None, None, pattern, pad)
             ),
@@ -164,7 +166,7 @@ def main() -> None:
             scale = pad / PAD_PX[name]
             small = cv2.resize(color, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
             start = time.perf_counter()
-            found = pattern_detections(small, None, None, pattern, pad).uv
+            found = pattern_detections(small, None, None, pattern, pad).of_kind("taxel").uv
             seconds = time.perf_counter() - start
             found = (found + 0.5) / scale - 0.5
             found = found[~ignored(found, name)]
