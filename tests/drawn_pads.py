@@ -21,13 +21,16 @@ def hex_lattice(pitch_px, origin, rows, cols, angle_deg):
     )
 
 
-def drawn_skin(look, pitch_px, seed, shape=(300, 320)):
-    """An RGB image with a lattice of pads of ``look`` and clutter; and the pad centres."""
+def drawn_skin(look, pitch_px, seed, shape=(300, 320), squash=1.0):
+    """An RGB image with a lattice of pads of ``look`` and clutter; and the pad centres.
+    ``squash`` < 1: the skin seen obliquely, the lattice and its pads (ellipses) shortened
+    to that share along the image's rows (a plane at arccos(squash) to the view)."""
     rng = np.random.default_rng(seed)
     board = rng.integers(0, 256, 3)
     image = np.empty((*shape, 3), np.uint8)
     image[:] = rng.integers(0, 256, 3)  # the background: some other hue
     centres = hex_lattice(pitch_px, np.array([60.0, 50.0]), 5, 6, rng.uniform(-20, 20))
+    centres[:, 1] = 50.0 + squash * (centres[:, 1] - 50.0)
     x0, y0 = centres.min(0) - pitch_px * 0.7
     x1, y1 = centres.max(0) + pitch_px * 0.7
     cv2.rectangle(image, (int(x0), int(y0)), (int(x1), int(y1)), [int(c) for c in board], -1)
@@ -36,13 +39,13 @@ def drawn_skin(look, pitch_px, seed, shape=(300, 320)):
     lighter = np.clip(board.astype(int) + 70, 0, 255)
     for u, v in centres:
         centre = (int(round(u * 16)), int(round(v * 16)))
-        r = int(round(radius * 16))
-        if look == "lighter":
-            cv2.circle(image, centre, r, [int(c) for c in lighter], -1, cv2.LINE_AA, 4)
-        elif look == "darker":
-            cv2.circle(image, centre, r, [int(c) for c in darker], -1, cv2.LINE_AA, 4)
-        else:  # outlined: a thin dark ring on the board's own colour
-            cv2.circle(image, centre, r, [int(c) for c in darker], 1, cv2.LINE_AA, 4)
+        axes = (int(round(radius * 16)), int(round(radius * squash * 16)))
+        fill = {"lighter": lighter, "darker": darker}.get(look, darker)
+        # outlined: a thin dark ring on the board's own colour
+        thickness = 1 if look == "outlined" else -1
+        cv2.ellipse(
+            image, centre, axes, 0, 0, 360, [int(c) for c in fill], thickness, cv2.LINE_AA, 4
+        )
     # clutter beside the skin: bright lines and a few lone discs of the pads' size
     for _ in range(4):
         p, q = rng.integers(0, [shape[1], shape[0]], (2, 2))

@@ -32,6 +32,17 @@ def test_pads_of_any_look_found_with_the_size_given(look, pitch_px):
     assert error < 1.0
 
 
+@pytest.mark.parametrize("look", ["lighter", "darker", "outlined"])
+def test_pads_seen_obliquely_are_centred_on_their_true_centres(look):
+    # the skin at 37 degrees to the view: ellipses, their neighbours closer along one axis
+    # (at 50 degrees the votes' peak lies 2 px off: docs/detector.md, where it fails)
+    image, centres, radius = drawn_skin(look, 24.0, seed=11 + len(look), squash=0.8)
+    found = find_pads(image, PATTERN, radius_px=radius)
+    distance = cKDTree(found.uv).query(centres)[0]
+    assert (distance < 24.0 / 3).mean() >= 0.9, distance
+    assert np.median(distance) < 0.5 and np.percentile(distance[distance < 8], 90) < 1.0
+
+
 @pytest.mark.parametrize("look", ["lighter", "outlined"])
 def test_pad_size_searched_without_a_hint(look):
     pitch_px = 24.0

@@ -30,7 +30,6 @@ from skincal.detect.pattern import (
     PROFILE_FLOOR,
     PadCandidates,
     PadEdges,
-    centred_on_rings,
     colour_like_reference,
     in_large_clusters,
     pad_chroma,
@@ -245,7 +244,7 @@ def _predicted_pads(
     predicted = np.concatenate(
         [places[p][free & (at_pads[p] > max(floor, at_between[p].max()))] for p, free in chosen]
     )
-    added = centred_on_rings(gray, _peaks_near(evidence, predicted, reach), radius)
+    added = _peaks_near(evidence, predicted, reach)
     own_colour = pad_chroma(color, skin_uv, radius)
     added = added[colour_like_reference(pad_chroma(color, added, radius), own_colour)]
     if not len(added):
@@ -286,17 +285,20 @@ def _chosen(
 
 def _peaks_near(evidence: np.ndarray, uv: np.ndarray, reach: int) -> np.ndarray:
     """(N, 2) float64: each point of ``uv`` (N, 2) pixels moved to the strongest pixel of
-    ``evidence`` (H, W) within ``reach`` pixels."""
+    ``evidence`` (H, W) within ``reach`` pixels, to a fraction of a pixel
+    (``peaks.subpixel``), as ``pattern`` centres the pads it finds."""
+    from skincal.detect.peaks import subpixel
+
     h, w = evidence.shape
-    moved = np.asarray(uv, float).reshape(-1, 2).copy()
-    for row, (u, v) in enumerate(moved):
+    peaks = np.zeros((len(np.asarray(uv).reshape(-1, 2)), 2), int)
+    for row, (u, v) in enumerate(np.asarray(uv, float).reshape(-1, 2)):
         u0 = int(np.clip(round(u), 0, w - 1))
         v0 = int(np.clip(round(v), 0, h - 1))
         top, left = max(0, v0 - reach), max(0, u0 - reach)
         window = evidence[top : v0 + reach + 1, left : u0 + reach + 1]
         dv, du = np.unravel_index(np.argmax(window), window.shape)
-        moved[row] = (left + du, top + dv)
-    return moved
+        peaks[row] = (left + du, top + dv)
+    return subpixel(evidence, peaks, half=1)
 
 
 def on_module_places(

@@ -657,17 +657,20 @@ def _search_score(found: PadCandidates, pattern: PadPattern) -> float:
 def _finished(
     color, gray, found: PadCandidates, radii, module_pads=None, edges=None
 ) -> PadCandidates:
-    """``found`` centred on its rings (``radii`` (N,) the radius each was found at), then
-    only those of the capture's own pad colour; their modules completed where
-    ``module_pads`` (K, 2) gives the module's layout (``detect.module_fit``, with ``gray``'s
-    ``edges``); then only the pads in large linked groups."""
+    """``found`` (``radii`` (N,) the radius each was found at), only those of the capture's
+    own pad colour; their modules completed where ``module_pads`` (K, 2) gives the module's
+    layout (``detect.module_fit``, with ``gray``'s ``edges``); then only the pads in large
+    linked groups.
+
+    A pad's centre is its votes' peak: centred again on its rings (``centred_on_rings``), the
+    pads of twin frames of every look lay more often over 3 px from the truth (gold 61 % of
+    them within, 90 % at the peak; seeds 3100000), and the building photos' median error
+    grew (forearm_calibration_3 0.70 to 1.15 px): seen obliquely, a neighbour's outline
+    enters one side of the rings."""
     if not len(found):
         return found
-    uv = found.uv.copy()
-    for radius in np.unique(radii):
-        uv[radii == radius] = centred_on_rings(gray, uv[radii == radius], radius)
-    own_colour = colour_like_most(pad_chroma(color, uv, float(np.median(radii))))
-    found = replace(found, uv=uv).select(own_colour)
+    own_colour = colour_like_most(pad_chroma(color, found.uv, float(np.median(radii))))
+    found = found.select(own_colour)
     if module_pads is not None:
         # below the cluster test: a module of which geometry found 3-5 pads is not a
         # large group until its other pads are found
