@@ -34,9 +34,9 @@ def test_pads_of_any_look_found_with_the_size_given(look, pitch_px):
 
 @pytest.mark.parametrize("look", ["lighter", "darker", "outlined"])
 def test_pads_seen_obliquely_are_centred_on_their_true_centres(look):
-    # the skin at 37 degrees to the view: ellipses, their neighbours closer along one axis
-    # (at 50 degrees the votes' peak lies 2 px off: docs/detector.md, where it fails)
-    image, centres, radius = drawn_skin(look, 24.0, seed=11 + len(look), squash=0.8)
+    # the skin at 50 degrees to the view: ellipses, their neighbours closer along one axis
+    # (the votes' peaks lie 1-2 px off there: the rings' centres are chosen)
+    image, centres, radius = drawn_skin(look, 24.0, seed=11 + len(look), squash=0.64)
     found = find_pads(image, PATTERN, radius_px=radius)
     distance = cKDTree(found.uv).query(centres)[0]
     assert (distance < 24.0 / 3).mean() >= 0.9, distance
@@ -108,6 +108,19 @@ def test_a_real_photo_shrunk_to_small_pads_keeps_its_pads():
     pitch = float(np.median(cKDTree(labels).query(labels, k=2)[0][:, 1]))
     recall, precision, _ = matched(outside(uv), outside(labels), pitch)
     assert recall >= 0.8 and precision >= 0.9, (recall, precision)
+
+
+def test_a_lattice_shaken_is_less_regular():
+    from drawn_pads import hex_lattice
+
+    from skincal.detect.pattern import lattice_irregularity
+
+    lattice = hex_lattice(20.0, np.array([50.0, 50.0]), 6, 6, 10.0)
+    lattice[:, 1] = 50 + 0.6 * (lattice[:, 1] - 50)  # seen obliquely: still regular
+    assert lattice_irregularity(lattice, 20.0) < 1e-6
+    shaken = lattice + np.random.default_rng(0).normal(0, 1.0, lattice.shape)
+    assert 0.4 < lattice_irregularity(shaken, 20.0) < 1.5
+    assert lattice_irregularity(lattice[:5], 20.0) == np.inf
 
 
 def test_the_gap_between_three_pads_is_not_a_pad():

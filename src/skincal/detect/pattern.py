@@ -654,21 +654,51 @@ def _search_score(found: PadCandidates, pattern: PadPattern) -> float:
     return float(count) * found.pitch_px**2 * fit
 
 
+def lattice_irregularity(uv: np.ndarray, pitch_px: float) -> float:
+    """How far the points ``uv`` (N, 2) pixels are from a lattice: the median, over every pad
+    and every two of its neighbours (0.6-1.4 ``pitch_px`` away) on opposite sides of it, of
+    the pad's distance from their midpoint, in pixels; inf with fewer than 10 such triples.
+    A lattice seen in perspective stays centrally symmetric about each pad to first order,
+    so this is the pads' own centring noise, with no truth needed."""
+    from scipy.spatial import cKDTree
+
+    if len(uv) < 7 or pitch_px <= 0:
+        return float("inf")
+    distance, index = cKDTree(uv).query(uv, k=7)
+    vectors = uv[index[:, 1:]] - uv[:, None]  # (N, 6, 2)
+    near = (distance[:, 1:] > 0.6 * pitch_px) & (distance[:, 1:] < 1.4 * pitch_px)
+    gap = np.linalg.norm(vectors[:, :, None] + vectors[:, None], axis=-1) / 2  # (N, 6, 6)
+    opposite = near[:, :, None] & near[:, None] & (gap < 0.15 * pitch_px)
+    opposite &= np.triu(np.ones((6, 6), bool), 1)[None]
+    return float(np.median(gap[opposite])) if opposite.sum() >= 10 else float("inf")
+
+
+def better_centred(gray: np.ndarray, found: PadCandidates, radii: np.ndarray) -> np.ndarray:
+    """(N, 2) float64: the centres of ``found``'s pads in ``gray`` (H, W) float32 (``radii``
+    (N,) the radius each was found at), as their votes' peaks or centred on their rings
+    (``centred_on_rings``), whichever puts this capture's pads on the more regular lattice
+    (``lattice_irregularity``). Neither is right everywhere: on skin seen at 45-60 degrees
+    the votes' peaks of copper pads lay 0.8 px from the truth and the rings' centres 0.3 px
+    (the demo part at 848x480); on the twin's 1280x720 frames and the building photos the
+    rings put more pads over 3 px off (a neighbour's outline or a module's edge enters
+    them), the peaks fewer."""
+    ringed = found.uv.copy()
+    for radius in np.unique(radii):
+        ringed[radii == radius] = centred_on_rings(gray, found.uv[radii == radius], radius)
+    at_peaks = lattice_irregularity(found.uv, found.pitch_px)
+    return ringed if lattice_irregularity(ringed, found.pitch_px) < at_peaks else found.uv
+
+
 def _finished(
     color, gray, found: PadCandidates, radii, module_pads=None, edges=None
 ) -> PadCandidates:
-    """``found`` (``radii`` (N,) the radius each was found at), only those of the capture's
-    own pad colour; their modules completed where ``module_pads`` (K, 2) gives the module's
-    layout (``detect.module_fit``, with ``gray``'s ``edges``); then only the pads in large
-    linked groups.
-
-    A pad's centre is its votes' peak: centred again on its rings (``centred_on_rings``), the
-    pads of twin frames of every look lay more often over 3 px from the truth (gold 61 % of
-    them within, 90 % at the peak; seeds 3100000), and the building photos' median error
-    grew (forearm_calibration_3 0.70 to 1.15 px): seen obliquely, a neighbour's outline
-    enters one side of the rings."""
+    """``found`` centred (``better_centred``; ``radii`` (N,) the radius each was found at),
+    then only those of the capture's own pad colour; their modules completed where
+    ``module_pads`` (K, 2) gives the module's layout (``detect.module_fit``, with ``gray``'s
+    ``edges``); then only the pads in large linked groups."""
     if not len(found):
         return found
+    found = replace(found, uv=better_centred(gray, found, radii))
     own_colour = colour_like_most(pad_chroma(color, found.uv, float(np.median(radii))))
     found = found.select(own_colour)
     if module_pads is not None:
