@@ -53,3 +53,35 @@ def test_a_view_of_something_else_is_left_out_with_a_reason(demo_views):
     results = register_views([clouds[1], stranger], reference=0)
     assert results[0] and not results[1]
     assert results[1].reason
+
+
+def _lattice_taxels(points, frame="cam0"):
+    from skincal.recon.lift import LiftedTaxels
+
+    n = len(points)
+    return LiftedTaxels(
+        frame,
+        points,
+        np.tile([0.0, 0.0, -1.0], (n, 1)),
+        np.zeros((n, 2)),
+        np.full(n, "taxel", dtype="<U7"),
+        np.ones(n),
+        np.full(n, 1e-3),
+        np.zeros(n, int),
+        np.full(n, 50),
+    )
+
+
+def test_a_tight_pose_outscores_a_loose_one_that_pairs_more_pads():
+    from skincal.recon.register import _pairing_score
+
+    # a triangular lattice of pads 6.5 mm apart at 0.4 m: the right pose lays every pad of
+    # a 60-pad view within 0.7 mm (noise), a wrong one lays 80 pads 1.5-2 mm off
+    rng = np.random.default_rng(5)
+    i, j = np.meshgrid(np.arange(12), np.arange(10))
+    grid = np.c_[(i + 0.5 * (j % 2)).ravel() * 6.5e-3, j.ravel() * 5.63e-3, np.full(i.size, 0.4)]
+    target = _lattice_taxels(grid)
+    right = _lattice_taxels(grid[:60] + rng.normal(0, 0.4e-3, (60, 3)))
+    loose = grid[:80] + np.c_[rng.uniform(1.5e-3, 2e-3, 80), np.zeros((80, 2))]
+    wrong = _lattice_taxels(loose)
+    assert _pairing_score(right, target, np.eye(4)) > 1.5 * _pairing_score(wrong, target, np.eye(4))

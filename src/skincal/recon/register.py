@@ -25,7 +25,14 @@ SKIN_MARGIN_M = 0.04  # depth kept around the detected taxels for the fine ICP
 TAXEL_PAIR_M = 2.5e-3  # under half the pad pitch: a pair is the same pad
 MIN_TAXEL_PAIRS = 12
 MIN_PAIRED_SHARE = 0.25  # of the view with fewer taxels: a real overlap pairs many
-MAX_TAXEL_RMS_M = 1.0e-3
+# a right pose pairs the same pads tighter than half the pairing distance; which of the
+# poses that do is right is told by ``_pairing_score``. 1 mm rejected the right pose of a
+# view whose pads geometry had found (1.0004 mm; twin seed 3500000, right lower leg), and
+# a half-turned pose to another view passed at 0.95 mm, 631 mm off
+MAX_TAXEL_RMS_M = 0.5 * TAXEL_PAIR_M
+# the spread of a pad's position between two views, as the views' detections and depth give
+# it: a pair this far apart counts e^-0.5 as much as a coincident one (``_pairing_score``)
+PAIR_SIGMA_M = 1.0e-3
 GOOD_PAIRED_SHARE = 0.6  # this many paired: accept without trying more proposals
 
 
@@ -197,6 +204,23 @@ def _refine(source: ViewClouds, target: ViewClouds, T: np.ndarray):
     return T, fitness, rms, pairs, thermal_pairs, taxel_rms
 
 
+def _pairing_score(source: LiftedTaxels, target: LiftedTaxels, T: np.ndarray) -> float:
+    """How well ``T`` (target <- source) lays the source's pads on the target's: over the
+    pairs of the same kind within ``TAXEL_PAIR_M``, a Gaussian weight of their distance
+    (``PAIR_SIGMA_M``), thermal pads counting double (off the taxel lattice, they pair only
+    at the right pose). A wrong pose of a near-cylinder and a near-periodic layout can pair
+    as many pads as the right one, but loosely: on the twin's right lower leg with geometry's
+    pads, 23 for a pose 140 mm off against 42 for the right one, which paired fewer (62 to
+    68)."""
+    index = SameKindIndex(target.points, target.kind)
+    moved = source.points @ T[:3, :3].T + T[:3, 3]
+    rows, _ = index.query(moved, source.kind, TAXEL_PAIR_M)
+    good = rows >= 0
+    distance = np.linalg.norm(moved[good] - target.points[rows[good]], axis=1)
+    weight = np.where(source.kind[good] == "thermal", 2.0, 1.0)
+    return float((weight * np.exp(-0.5 * (distance / PAIR_SIGMA_M) ** 2)).sum())
+
+
 def register_pair(
     source: ViewClouds,
     target: ViewClouds,
@@ -209,9 +233,9 @@ def register_pair(
     Proposals: ``proposals`` given by the caller (e.g. from modules matched between the views),
     the identity (views taken close together) and ``tries`` global matches with different
     seeds, each refined. A limb is nearly a cylinder and a layout nearly periodic,
-    so a wrong proposal can still pair many taxels; the thermal pads, off the taxel lattice,
-    pair only at the right pose, so they count double. The best proposal must pair a share
-    ``MIN_PAIRED_SHARE`` of the taxels within ``MAX_TAXEL_RMS_M``; ``reason`` says why not."""
+    so a wrong proposal can still pair many taxels, but loosely: the proposals are ranked by
+    ``_pairing_score``. The best must pair a share ``MIN_PAIRED_SHARE`` of the taxels within
+    ``MAX_TAXEL_RMS_M``; ``reason`` says why not."""
     for name, clouds in (("source", source), ("target", target)):
         if len(clouds.scene.points) < 100 or len(clouds.skin.points) < 100:
             return np.eye(4), 0.0, np.inf, 0, np.inf, f"too little depth near the {name}'s skin"
@@ -227,7 +251,7 @@ def register_pair(
             if global_fitness < 0.05:
                 continue
         T, fitness, rms, pairs, thermal_pairs, taxel_rms = _refine(source, target, proposal)
-        score = pairs + thermal_pairs
+        score = _pairing_score(source.taxels, target.taxels, T)
         if taxel_rms <= MAX_TAXEL_RMS_M and (best is None or score > best[0]):
             best = (score, T, fitness, rms, pairs, taxel_rms)
         if best is not None and best[4] >= GOOD_PAIRED_SHARE * smaller:
