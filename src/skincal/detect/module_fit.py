@@ -286,7 +286,9 @@ def _chosen(
 def _peaks_near(evidence: np.ndarray, uv: np.ndarray, reach: int) -> np.ndarray:
     """(N, 2) float64: each point of ``uv`` (N, 2) pixels moved to the strongest pixel of
     ``evidence`` (H, W) within ``reach`` pixels, to a fraction of a pixel
-    (``peaks.subpixel``), as ``pattern`` centres the pads it finds."""
+    (``peaks.subpixel``). Not centred again on their rings: on the twin's tuning frames
+    (seeds 3100000) more added pads lay within 3 px of the truth at the evidence's peak
+    (dark 84 to 98 %, gold 53 to 75 %)."""
     from skincal.detect.peaks import subpixel
 
     h, w = evidence.shape
