@@ -95,15 +95,8 @@ def expected_taxel2repr(model: SkinModel, n_rows: int, layout: SkinLayout | None
     return expected
 
 
-def lint_positions(
-    pf: PositionsFile,
-    model: SkinModel,
-    report: LintReport,
-    layout: SkinLayout | None = None,
-    mesh=None,
-) -> dict:
-    """Checks of a positions file alone; returns the module fits for the cross checks."""
-    source = _name(pf)
+def _check_taxel2repr_length(pf: PositionsFile, report: LintReport, source: str) -> None:
+    """``taxel2Repr`` must be there and have one entry per row of the file."""
     n_repr = len(pf.taxel2repr)
     if n_repr == 0:
         report.add("error", "taxel2repr-missing", "no taxel2Repr list in the header", (), source)
@@ -120,33 +113,47 @@ def lint_positions(
             uncovered,
             source,
         )
-    if n_repr:
-        expected = expected_taxel2repr(model, pf.n_rows, layout)
-        k = min(n_repr, pf.n_rows)
-        wrong = np.flatnonzero(pf.taxel2repr[:k] != expected[:k])
-        used = pf.used_rows[:k]
-        thermal_as_unused = wrong[(expected[wrong] == THERMAL) & (pf.taxel2repr[wrong] == UNUSED)]
-        other = np.setdiff1d(wrong, thermal_as_unused)
-        real = other[used[other] | (pf.taxel2repr[other] != UNUSED)]
-        if len(thermal_as_unused):
-            report.add(
-                "warning",
-                "taxel2repr-content",
-                f"{len(thermal_as_unused)} thermal pad entries are -1 (unused) instead of -2",
-                np.unique(thermal_as_unused // 12),
-                source,
-            )
-        if len(real):
-            examples = ", ".join(
-                f"row {r}: {pf.taxel2repr[r]} (expected {expected[r]})" for r in real[:3]
-            )
-            report.add(
-                "error",
-                "taxel2repr-content",
-                f"{len(real)} taxel2Repr entries disagree with the calibrated rows: {examples}",
-                np.unique(real // 12),
-                source,
-            )
+
+
+def _check_taxel2repr_content(
+    pf: PositionsFile,
+    model: SkinModel,
+    report: LintReport,
+    layout: SkinLayout | None,
+    source: str,
+) -> None:
+    """Each ``taxel2Repr`` entry vs what the calibrated modules (and the layout) require."""
+    n_repr = len(pf.taxel2repr)
+    expected = expected_taxel2repr(model, pf.n_rows, layout)
+    k = min(n_repr, pf.n_rows)
+    wrong = np.flatnonzero(pf.taxel2repr[:k] != expected[:k])
+    used = pf.used_rows[:k]
+    thermal_as_unused = wrong[(expected[wrong] == THERMAL) & (pf.taxel2repr[wrong] == UNUSED)]
+    other = np.setdiff1d(wrong, thermal_as_unused)
+    real = other[used[other] | (pf.taxel2repr[other] != UNUSED)]
+    if len(thermal_as_unused):
+        report.add(
+            "warning",
+            "taxel2repr-content",
+            f"{len(thermal_as_unused)} thermal pad entries are -1 (unused) instead of -2",
+            np.unique(thermal_as_unused // 12),
+            source,
+        )
+    if len(real):
+        examples = ", ".join(
+            f"row {r}: {pf.taxel2repr[r]} (expected {expected[r]})" for r in real[:3]
+        )
+        report.add(
+            "error",
+            "taxel2repr-content",
+            f"{len(real)} taxel2Repr entries disagree with the calibrated rows: {examples}",
+            np.unique(real // 12),
+            source,
+        )
+
+
+def _check_placeholder_normals(pf: PositionsFile, report: LintReport, source: str) -> None:
+    """Normals that are the same placeholder on every used row carry no information."""
     used = pf.used_rows
     if used.any() and is_placeholder_normals(pf.normals[used]):
         report.add(
@@ -157,8 +164,10 @@ def lint_positions(
             (),
             source,
         )
-    by_id = layout.by_id() if layout is not None else {}
-    fits = fit_modules(model, by_id, TRIANGLE_10PAD, mesh)
+
+
+def _check_collapsed_modules(fits: dict, report: LintReport, source: str) -> None:
+    """Modules whose rows are mostly one copied point are not a calibration of their taxels."""
     collapsed = [m for m, f in fits.items() if f.collapsed]
     if collapsed:
         report.add(
@@ -169,6 +178,15 @@ def lint_positions(
             collapsed,
             source,
         )
+
+
+def _module_shape_problems(
+    model: SkinModel, fits: dict
+) -> tuple[list[tuple[int, float]], list[tuple[int, float]], list[int]]:
+    """Non-collapsed modules that are not flat, misfit the pad pattern, or are mirrored.
+
+    Returns (non_flat [(module, rms mm)], misshapen [(module, rms mm)], mirrored [module]).
+    """
     non_flat, misshapen, mirrored = [], [], []
     for module, fit in fits.items():
         if fit.collapsed:
@@ -182,6 +200,12 @@ def lint_positions(
             misshapen.append((module, fit.rms_mm))
         if fit.mirrored:
             mirrored.append(module)
+    return non_flat, misshapen, mirrored
+
+
+def _check_module_shapes(model: SkinModel, fits: dict, report: LintReport, source: str) -> None:
+    """Report modules that are not flat, do not match the pad pattern, or are mirrored."""
+    non_flat, misshapen, mirrored = _module_shape_problems(model, fits)
     if non_flat:
         report.add(
             "warning",
@@ -218,6 +242,25 @@ def lint_positions(
             mirrored,
             source,
         )
+
+
+def lint_positions(
+    pf: PositionsFile,
+    model: SkinModel,
+    report: LintReport,
+    layout: SkinLayout | None = None,
+    mesh=None,
+) -> dict:
+    """Checks of a positions file alone; returns the module fits for the cross checks."""
+    source = _name(pf)
+    _check_taxel2repr_length(pf, report, source)
+    if len(pf.taxel2repr):
+        _check_taxel2repr_content(pf, model, report, layout, source)
+    _check_placeholder_normals(pf, report, source)
+    by_id = layout.by_id() if layout is not None else {}
+    fits = fit_modules(model, by_id, TRIANGLE_10PAD, mesh)
+    _check_collapsed_modules(fits, report, source)
+    _check_module_shapes(model, fits, report, source)
     return fits
 
 
