@@ -69,22 +69,88 @@ def _strip_comment(line: str) -> str:
     return line
 
 
-def read_positions(path: str | Path, link: str | None = None) -> PositionsFile:
-    """Parse a positions file; raises ``PositionsError`` naming file, line and field, also
-    when ``link`` is given and the file's ``name`` (its frame) is another."""
-    from skincal.validate import parse_number, read_text
+@dataclass
+class _Scanned:
+    """What one pass over a positions file's lines found, before any whole-file check."""
 
-    path = Path(path)
-    lines = read_text(path, error=PositionsError).splitlines()
-
-    name = None
-    sampling = None
+    name: str | None = None
+    sampling: str | None = None
     repr_tokens: list[str] | None = None
-    repr_line = None
-    header: list[tuple[str, str]] = []
-    rows: list[list[float]] = []
-    row_lines: list[int] = []
-    in_calibration = False
+    repr_line: int | None = None
+    header: list[tuple[str, str]] = field(default_factory=list)
+    rows: list[list[float]] = field(default_factory=list)
+    row_lines: list[int] = field(default_factory=list)
+    in_calibration: bool = False
+
+
+def _check_section(text: str, path: Path, number: int) -> None:
+    """A ``[section]`` line: only ``[calibration]`` is allowed."""
+    section = text.strip("[] \t")
+    if section != "calibration":
+        raise PositionsError(
+            f"unexpected section [{section}], expected [calibration]",
+            path=path,
+            line=number,
+            field="section",
+        )
+
+
+def _parse_calibration_row(text: str, path: Path, number: int) -> list[float]:
+    """One ``x y z nx ny nz`` row (metres, unit normal) of the ``[calibration]`` section."""
+    from skincal.validate import parse_number
+
+    tokens = text.split()
+    if len(tokens) != 6:
+        raise PositionsError(
+            f"calibration row has {len(tokens)} values, expected 6 (x y z nx ny nz)",
+            path=path,
+            line=number,
+            field="row",
+        )
+    values = [
+        parse_number(t, path=path, field=column, line=number, error=PositionsError)
+        for t, column in zip(tokens, ("x", "y", "z", "nx", "ny", "nz"), strict=True)
+    ]
+    if max(abs(v) for v in values[3:]) > MAX_NORMAL:
+        raise PositionsError(
+            f"a normal component above {MAX_NORMAL:g}: normals are unit vectors",
+            path=path,
+            line=number,
+            field="row",
+        )
+    if max(abs(v) for v in values[:3]) > MAX_COORDINATE_M:
+        raise PositionsError(
+            f"a coordinate above {MAX_COORDINATE_M:g} m: positions are in metres",
+            path=path,
+            line=number,
+            field="row",
+        )
+    return values
+
+
+def _read_taxel2repr_tokens(
+    lines: list[str], index: int, rest: str, path: Path, number: int
+) -> tuple[list[str], int]:
+    """The tokens of a ``taxel2Repr ( ... )`` list starting with ``rest`` on line ``number``;
+    returns them and the index of the first line after the list."""
+    body = rest
+    # The list may span lines until its closing parenthesis.
+    while ")" not in body and index < len(lines):
+        body += " " + _strip_comment(lines[index])
+        index += 1
+    if not body.startswith("(") or ")" not in body:
+        raise PositionsError(
+            "taxel2Repr must be a list in parentheses: ( a b c ... )",
+            path=path,
+            line=number,
+            field="taxel2Repr",
+        )
+    return body[1 : body.index(")")].split(), index
+
+
+def _scan_lines(lines: list[str], path: Path) -> _Scanned:
+    """One pass over the file's lines: header keys, the taxel2Repr list and calibration rows."""
+    scanned = _Scanned()
     index = 0
     while index < len(lines):
         number = index + 1
@@ -93,106 +159,81 @@ def read_positions(path: str | Path, link: str | None = None) -> PositionsFile:
         if not text:
             continue
         if text.startswith("["):
-            section = text.strip("[] \t")
-            if section != "calibration":
-                raise PositionsError(
-                    f"unexpected section [{section}], expected [calibration]",
-                    path=path,
-                    line=number,
-                    field="section",
-                )
-            in_calibration = True
+            _check_section(text, path, number)
+            scanned.in_calibration = True
             continue
-        if in_calibration:
-            tokens = text.split()
-            if len(tokens) != 6:
-                raise PositionsError(
-                    f"calibration row has {len(tokens)} values, expected 6 (x y z nx ny nz)",
-                    path=path,
-                    line=number,
-                    field="row",
-                )
-            values = [
-                parse_number(t, path=path, field=column, line=number, error=PositionsError)
-                for t, column in zip(tokens, ("x", "y", "z", "nx", "ny", "nz"), strict=True)
-            ]
-            if max(abs(v) for v in values[3:]) > MAX_NORMAL:
-                raise PositionsError(
-                    f"a normal component above {MAX_NORMAL:g}: normals are unit vectors",
-                    path=path,
-                    line=number,
-                    field="row",
-                )
-            if max(abs(v) for v in values[:3]) > MAX_COORDINATE_M:
-                raise PositionsError(
-                    f"a coordinate above {MAX_COORDINATE_M:g} m: positions are in metres",
-                    path=path,
-                    line=number,
-                    field="row",
-                )
-            rows.append(values)
-            row_lines.append(number)
+        if scanned.in_calibration:
+            scanned.rows.append(_parse_calibration_row(text, path, number))
+            scanned.row_lines.append(number)
             continue
         key, rest = (text.split(None, 1) + [""])[:2]
         rest = rest.strip()
         if key == "taxel2Repr":
-            repr_line = number
-            body = rest
-            # The list may span lines until its closing parenthesis.
-            while ")" not in body and index < len(lines):
-                body += " " + _strip_comment(lines[index])
-                index += 1
-            if not body.startswith("(") or ")" not in body:
-                raise PositionsError(
-                    "taxel2Repr must be a list in parentheses: ( a b c ... )",
-                    path=path,
-                    line=number,
-                    field="taxel2Repr",
-                )
-            repr_tokens = body[1 : body.index(")")].split()
+            scanned.repr_line = number
+            scanned.repr_tokens, index = _read_taxel2repr_tokens(lines, index, rest, path, number)
         elif key == "name":
-            name = rest
+            scanned.name = rest
         elif key == "spatial_sampling":
-            sampling = rest
+            scanned.sampling = rest
         else:
-            header.append((key, rest))
+            scanned.header.append((key, rest))
+    return scanned
 
-    if name is None:
-        raise PositionsError("missing header key 'name' (the link frame)", path=path, field="name")
-    if not in_calibration:
-        raise PositionsError("missing [calibration] section", path=path, field="[calibration]")
-    if not rows:
-        raise PositionsError("[calibration] has no rows", path=path, field="[calibration]")
+
+def _parse_taxel2repr(tokens: list[str] | None, line: int | None, path: Path) -> np.ndarray:
+    """(K,) int taxel2Repr entries; empty when the file has no such list."""
+    from skincal.validate import parse_number
+
     taxel2repr = np.zeros(0, dtype=int)
-    if repr_tokens is not None:
+    if tokens is not None:
         taxel2repr = np.array(
             [
                 parse_number(
                     t,
                     path=path,
                     field="taxel2Repr",
-                    line=repr_line,
+                    line=line,
                     error=PositionsError,
                     integer=True,
                 )
-                for t in repr_tokens
+                for t in tokens
             ],
             dtype=int,
         )
-    data = np.array(rows, dtype=float)
+    return taxel2repr
+
+
+def read_positions(path: str | Path, link: str | None = None) -> PositionsFile:
+    """Parse a positions file; raises ``PositionsError`` naming file, line and field, also
+    when ``link`` is given and the file's ``name`` (its frame) is another."""
+    from skincal.validate import read_text
+
+    path = Path(path)
+    lines = read_text(path, error=PositionsError).splitlines()
+    scanned = _scan_lines(lines, path)
+    name = scanned.name
+
+    if name is None:
+        raise PositionsError("missing header key 'name' (the link frame)", path=path, field="name")
+    if not scanned.in_calibration:
+        raise PositionsError("missing [calibration] section", path=path, field="[calibration]")
+    if not scanned.rows:
+        raise PositionsError("[calibration] has no rows", path=path, field="[calibration]")
+    taxel2repr = _parse_taxel2repr(scanned.repr_tokens, scanned.repr_line, path)
+    data = np.array(scanned.rows, dtype=float)
     if link is not None and name != link:
         raise PositionsError(
             f"the file is in frame '{name}', not in link '{link}'", path=path, field="name"
         )
     return PositionsFile(
         name=name,
-        spatial_sampling=sampling or "taxel",
+        spatial_sampling=scanned.sampling or "taxel",
         taxel2repr=taxel2repr,
         positions=data[:, :3].copy(),
         normals=data[:, 3:].copy(),
-        header=tuple(header),
+        header=tuple(scanned.header),
         path=path,
-        row_lines=np.array(row_lines, dtype=int),
+        row_lines=np.array(scanned.row_lines, dtype=int),
     )
 
 
