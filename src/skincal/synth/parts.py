@@ -119,43 +119,40 @@ def _robot_rgb(robot: RobotDescription, link: str) -> np.ndarray:
     return np.array([0.25, 0.25, 0.27])
 
 
-def load_part(
-    name: str,
-    robot: RobotDescription | None = None,
-    data_dir: Path | None = None,
-    ini: Path | None = None,
-    positions: Path | None = None,
-    link: str | None = None,
-    model_source: str | None = None,
-) -> TwinPart:
-    """A named part, or a custom one from ``ini`` plus ``positions`` or ``model_source="urdf"``."""
-    custom = ini is not None
-    if not custom and name not in PARTS:
-        raise SkincalError(
-            f"unknown part '{name}'; named parts: {', '.join(PARTS)} "
-            "(or give --ini with --positions or --model urdf)",
-            field="--part",
-        )
-    if not custom and PARTS[name].surface == "cylinder":
-        layout = demo_layout()
-        from skincal.model.builders import model_from_module_poses
+def _demo_part() -> TwinPart:
+    """The demo part: the project's own layout on a cylinder."""
+    layout = demo_layout()
+    from skincal.model.builders import model_from_module_poses
 
-        poses = {m: T for m, T in demo_module_frames(layout).items()}
-        # demo frames have x along the layout's x; turn each to its pads' own x axis
-        for sensor in layout.modules:
-            a = np.radians(sensor.orientation_deg)
-            R = poses[sensor.module_id][:3, :3].copy()
-            poses[sensor.module_id][:3, 0] = R @ [np.cos(a), np.sin(a), 0]
-            poses[sensor.module_id][:3, 1] = R @ [-np.sin(a), np.cos(a), 0]
-        model = model_from_module_poses(layout, poses, DEMO_FRAME, "demo shell")
-        return TwinPart(
-            "demo",
-            DEMO_FRAME,
-            layout,
-            model,
-            _cylinder_shell(DEMO_RADIUS_M, model),
-            np.array([0.16, 0.16, 0.18]),
-        )
+    poses = {m: T for m, T in demo_module_frames(layout).items()}
+    # demo frames have x along the layout's x; turn each to its pads' own x axis
+    for sensor in layout.modules:
+        a = np.radians(sensor.orientation_deg)
+        R = poses[sensor.module_id][:3, :3].copy()
+        poses[sensor.module_id][:3, 0] = R @ [np.cos(a), np.sin(a), 0]
+        poses[sensor.module_id][:3, 1] = R @ [-np.sin(a), np.cos(a), 0]
+    model = model_from_module_poses(layout, poses, DEMO_FRAME, "demo shell")
+    return TwinPart(
+        "demo",
+        DEMO_FRAME,
+        layout,
+        model,
+        _cylinder_shell(DEMO_RADIUS_M, model),
+        np.array([0.16, 0.16, 0.18]),
+    )
+
+
+def _part_sources(
+    name: str,
+    custom: bool,
+    data_dir: Path | None,
+    ini: Path | None,
+    positions: Path | None,
+    link: str | None,
+    model_source: str | None,
+) -> tuple[Path, Path | None, str, str]:
+    """(ini, positions or None, link, surface) of a named part (from the iCub reference
+    files) or of a custom one (checked for what it needs)."""
     spec = PARTS.get(name) if not custom else None
     if spec is not None:
         data_dir = data_dir or find_icub_data()
@@ -175,6 +172,62 @@ def load_part(
         if positions is None and model_source != "urdf":
             raise SkincalError("give --positions FILE or --model urdf", field="--positions")
         surface = "link-mesh"
+    return ini, positions, link, surface
+
+
+def _positions_on_mesh(positions: Path, link: str, layout: SkinLayout, shell):
+    """The rigid model of a positions file on the link's mesh ``shell``, and the median depth
+    (metres, positive inside) of its taxels in the mesh; refused when far from it."""
+    pf = read_positions(positions, link)
+    used = pf.positions[pf.used_rows]
+    # trimesh: positive inside the mesh
+    depth = np.median(shell.nearest.signed_distance(used[:: max(1, len(used) // 200)]))
+    if abs(depth) > ON_MESH_TOLERANCE_M:
+        raise SkincalError(
+            f"the taxels lie {abs(depth) * 1e3:.0f} mm (median) from the mesh of link "
+            f"'{link}': the file is not in that link's frame",
+            path=positions,
+            field="name",
+        )
+    return rigid_model_from_positions(pf, layout, shell), depth
+
+
+def _context_meshes(robot: RobotDescription, link: str) -> list:
+    """[(trimesh, rgb)] of the links next to ``link``, in ``link``'s frame."""
+    context = []
+    T_root_link = robot.T_root_link(link)
+    for other in adjacent_links(robot, link):
+        try:
+            mesh = robot.link_mesh(other)
+        except SkincalError:
+            continue
+        mesh.apply_transform(np.linalg.inv(T_root_link) @ robot.T_root_link(other))
+        context.append((mesh, _robot_rgb(robot, other)))
+    return context
+
+
+def load_part(
+    name: str,
+    robot: RobotDescription | None = None,
+    data_dir: Path | None = None,
+    ini: Path | None = None,
+    positions: Path | None = None,
+    link: str | None = None,
+    model_source: str | None = None,
+) -> TwinPart:
+    """A named part, or a custom one from ``ini`` plus ``positions`` or ``model_source="urdf"``."""
+    custom = ini is not None
+    if not custom and name not in PARTS:
+        raise SkincalError(
+            f"unknown part '{name}'; named parts: {', '.join(PARTS)} "
+            "(or give --ini with --positions or --model urdf)",
+            field="--part",
+        )
+    if not custom and PARTS[name].surface == "cylinder":
+        return _demo_part()
+    ini, positions, link, surface = _part_sources(
+        name, custom, data_dir, ini, positions, link, model_source
+    )
     layout = read_layout(ini)
     robot = robot or RobotDescription.load()
     if surface == "hull":
@@ -186,31 +239,12 @@ def load_part(
     robot.check_link(link)
     shell = robot.link_mesh(link)
     if positions is not None:
-        pf = read_positions(positions, link)
-        used = pf.positions[pf.used_rows]
-        # trimesh: positive inside the mesh
-        depth = np.median(shell.nearest.signed_distance(used[:: max(1, len(used) // 200)]))
-        if abs(depth) > ON_MESH_TOLERANCE_M:
-            raise SkincalError(
-                f"the taxels lie {abs(depth) * 1e3:.0f} mm (median) from the mesh of link "
-                f"'{link}': the file is not in that link's frame",
-                path=positions,
-                field="name",
-            )
-        model = rigid_model_from_positions(pf, layout, shell)
+        model, depth = _positions_on_mesh(positions, link, layout, shell)
         if depth > INSIDE_M:
             # The modules sit under a cover of the CAD mesh (the sole): calibrating them means
             # taking the cover off, so the twin shows them on a surface of their own.
             return TwinPart(name, link, layout, model, _hull_shell(model), _robot_rgb(robot, link))
     else:
         model = model_from_urdf(layout, robot, link)
-    context = []
-    T_root_link = robot.T_root_link(link)
-    for other in adjacent_links(robot, link):
-        try:
-            mesh = robot.link_mesh(other)
-        except SkincalError:
-            continue
-        mesh.apply_transform(np.linalg.inv(T_root_link) @ robot.T_root_link(other))
-        context.append((mesh, _robot_rgb(robot, other)))
+    context = _context_meshes(robot, link)
     return TwinPart(name, link, layout, model, shell, _robot_rgb(robot, link), context)
