@@ -235,18 +235,27 @@ def _bitmap(marker) -> np.ndarray:
     return _BITMAPS[key]
 
 
-def render_view(
-    scene: TwinScene,
-    T_link_cam: np.ndarray,
-    intrinsics: CameraIntrinsics,
-    look,
-    rng: np.random.Generator,
-    truth_positions: np.ndarray,
-    truth_normals: np.ndarray,
-    truth_ids: np.ndarray,
-) -> View:
-    """Render one view and the truth it shows."""
-    h, w = intrinsics.height, intrinsics.width
+@dataclass
+class _Hits:
+    """What the camera's rays hit, one entry per pixel (P = H W): ``rays_cam`` (P, 3) camera
+    frame (z = 1), ``directions`` (P, 3) link frame, ``t`` (P,) ray parameter (inf: nothing),
+    ``found`` (P,) bool, ``geometry`` (P,) object index (-1: none), ``points`` (P, 3) metres
+    and ``normals`` (P, 3) facing the camera, link frame, ``footprint_m`` (P,) a pixel's width
+    there, and the raycaster's ``raw`` answer."""
+
+    rays_cam: np.ndarray
+    directions: np.ndarray
+    t: np.ndarray
+    found: np.ndarray
+    geometry: np.ndarray
+    points: np.ndarray
+    normals: np.ndarray
+    footprint_m: np.ndarray
+    raw: dict
+
+
+def _cast_camera_rays(scene: TwinScene, T_link_cam: np.ndarray, intrinsics) -> _Hits:
+    """Cast one ray per pixel of the camera at ``T_link_cam`` into the scene."""
     rays_cam = intrinsics.pixel_rays().reshape(-1, 3)
     R, origin = T_link_cam[:3, :3], T_link_cam[:3, 3]
     directions = rays_cam @ R.T
@@ -261,38 +270,53 @@ def render_view(
     normals[facing] *= -1.0  # shade the side the camera sees
     # a pixel's width on a surface facing the camera at the hit's depth
     footprint_m = np.where(found, t * rays_cam[:, 2], 0.0) / intrinsics.fx
-    albedo = np.zeros((len(t), 3))
-    specular = np.zeros(len(t))
-    shininess = np.full(len(t), 10.0)
-    taxel_mask = np.full(len(t), -1, dtype=np.int32)
+    return _Hits(rays_cam, directions, t, found, geometry, points, normals, footprint_m, hit)
+
+
+def _materials(scene: TwinScene, hits: _Hits, look):
+    """Per pixel: albedo (P, 3), specular (P,), shininess (P,) and taxel id (P,) int32 (-1:
+    not on a pad) of the object each ray hit."""
+    n = len(hits.t)
+    albedo = np.zeros((n, 3))
+    specular = np.zeros(n)
+    shininess = np.full(n, 10.0)
+    taxel_mask = np.full(n, -1, dtype=np.int32)
     for gid, obj in enumerate(scene.objects):
-        sel = geometry == gid
+        sel = hits.geometry == gid
         if not sel.any():
             continue
         if obj.kind == SKIN:
             a, spec, pad_id = _skin_albedo(
                 scene,
-                hit["primitive_ids"][sel],
-                hit["primitive_uvs"][sel].astype(float),
-                footprint_m[sel],
+                hits.raw["primitive_ids"][sel],
+                hits.raw["primitive_uvs"][sel].astype(float),
+                hits.footprint_m[sel],
             )
             albedo[sel] = a
             specular[sel] = look.specular + spec * (look.pad_specular - look.specular)
             shininess[sel] = look.shininess
             taxel_mask[sel] = pad_id
         elif obj.kind == MARKER:
-            grey = obj.marker.albedo_at(points[sel], _bitmap(obj.marker))
+            grey = obj.marker.albedo_at(hits.points[sel], _bitmap(obj.marker))
             albedo[sel] = grey[:, None] * np.ones(3)
             specular[sel] = obj.specular
             shininess[sel] = 20.0
         else:
-            texture = scene.noise.fractal(points[sel], obj.texture_frequency)
+            texture = scene.noise.fractal(hits.points[sel], obj.texture_frequency)
             albedo[sel] = (
                 obj.rgb * (1 - obj.texture_contrast + 2 * obj.texture_contrast * texture)[:, None]
             )
             specular[sel] = obj.specular
             shininess[sel] = 20.0
-    view_dir = -directions
+    return albedo, specular, shininess, taxel_mask
+
+
+def _shade(scene: TwinScene, hits: _Hits, T_link_cam, look, albedo, specular, shininess):
+    """Radiance (P, 3): ambient, plus Lambert and Blinn-Phong from the ring light at the camera
+    and the style's side light (with shadows); 0 where the ray hit nothing."""
+    R, origin = T_link_cam[:3, :3], T_link_cam[:3, 3]
+    points, normals = hits.points, hits.normals
+    view_dir = -hits.directions
     radiance = albedo * look.ambient
     lights = [(origin + R @ np.array([0.0, -0.03, 0.0]), look.ring_light, False)]
     if look.side_light > 0.01:
@@ -303,7 +327,7 @@ def render_view(
         distance = np.linalg.norm(to_light, axis=1)
         l_dir = to_light / np.maximum(distance, 1e-9)[:, None]
         falloff = intensity * (0.4 / np.maximum(distance, 0.05)) ** 2
-        lit = np.ones(len(t), bool)
+        lit = np.ones(len(hits.t), bool)
         if shadows:
             start = points + normals * 1e-4
             shadow = _cast(scene, start, l_dir)
@@ -313,21 +337,47 @@ def render_view(
         half /= np.maximum(np.linalg.norm(half, axis=1), 1e-9)[:, None]
         spec = specular * np.clip(np.einsum("ij,ij->i", normals, half), 0, None) ** shininess
         radiance += (lit * falloff)[:, None] * (albedo * diffuse[:, None] + spec[:, None])
-    radiance[~found] = 0.0
+    radiance[~hits.found] = 0.0
+    return radiance
+
+
+def _skin_pixels(scene: TwinScene, geometry: np.ndarray) -> np.ndarray:
+    """(P,) bool: the pixels whose ray hit a skin object."""
+    skin = np.zeros(len(geometry), bool)
+    for gid, obj in enumerate(scene.objects):
+        if obj.kind == SKIN:
+            skin |= geometry == gid
+    return skin
+
+
+def render_view(
+    scene: TwinScene,
+    T_link_cam: np.ndarray,
+    intrinsics: CameraIntrinsics,
+    look,
+    rng: np.random.Generator,
+    truth_positions: np.ndarray,
+    truth_normals: np.ndarray,
+    truth_ids: np.ndarray,
+) -> View:
+    """Render one view and the truth it shows."""
+    h, w = intrinsics.height, intrinsics.width
+    hits = _cast_camera_rays(scene, T_link_cam, intrinsics)
+    albedo, specular, shininess, taxel_mask = _materials(scene, hits, look)
+    radiance = _shade(scene, hits, T_link_cam, look, albedo, specular, shininess)
     radiance = radiance.reshape(h, w, 3)
     radiance, look = _camera_quirks(radiance, look, scene.skin_look)
+    # the sensors draw from ``rng``: colour first, then depth
     color = color_sensor(radiance, look, rng)
     saturated = (radiance * look.exposure).max(axis=2) >= 1.0
-    z = np.where(found, t * rays_cam[:, 2], np.inf).reshape(h, w)
-    incidence = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", normals, view_dir), -1, 1)))
+    z = np.where(hits.found, hits.t * hits.rays_cam[:, 2], np.inf).reshape(h, w)
+    view_dir = -hits.directions
+    incidence = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", hits.normals, view_dir), -1, 1)))
     depth = depth_sensor(z, incidence.reshape(h, w), saturated, intrinsics.fx, rng)
     visible = visible_taxels(
         scene, T_link_cam, intrinsics, truth_positions, truth_normals, truth_ids
     )
-    skin = np.zeros(len(t), bool)
-    for gid, obj in enumerate(scene.objects):
-        if obj.kind == SKIN:
-            skin |= geometry == gid
+    skin = _skin_pixels(scene, hits.geometry)
     return View(
         color, depth, taxel_mask.reshape(h, w), skin.reshape(h, w), saturated, visible, T_link_cam
     )
