@@ -86,16 +86,9 @@ def _box(centre, size, rotation):
     return mesh
 
 
-def build_scene(
-    part, sheet: SkinSheet, look, rng: np.random.Generator, markers: int = 0
-) -> TwinScene:
-    """Compose the scene of ``part`` with ``sheet``, clutter drawn for ``look`` and up to
-    ``markers`` fiducial markers on the shell beside the skin (``TwinScene.markers``)."""
-    import trimesh
-    from scipy.spatial.transform import Rotation
-
-    from skincal.synth.styles import skin_green
-
+def _skin_axes(sheet: SkinSheet) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The skin's taxel centroid (3,) metres, the direction (3,) that sees the most taxels
+    well, and its long axis (3,) across that direction, link frame."""
     taxels = sheet.truth_positions
     centre = taxels.mean(axis=0)
     # the direction that sees the most taxels well (a mean normal fails on skin that wraps
@@ -110,6 +103,11 @@ def build_scene(
     spread = taxels - centre
     spread -= np.outer(spread @ outward, outward)
     long_axis = np.linalg.svd(spread, full_matrices=False)[2][0]
+    return centre, outward, long_axis
+
+
+def _part_objects(part, sheet: SkinSheet) -> list[SceneObject]:
+    """The shell, the draped skin and the neighbouring links."""
     objects = [
         SceneObject(
             SHELL,
@@ -134,39 +132,79 @@ def build_scene(
                 0.1,
             )
         )
-    # clutter behind and beside the part: seen past it, never between a camera and the skin
-    for index in range(look.clutter):
-        direction = rng.normal(size=3)
+    return objects
+
+
+def _clutter_object(
+    index: int, look, rng: np.random.Generator, centre: np.ndarray, outward: np.ndarray
+) -> SceneObject:
+    """Clutter object ``index``: a box, cylinder or sphere behind or beside the part (seen past
+    it, never between a camera and the skin). Draws from ``rng`` in a fixed order."""
+    import trimesh
+    from scipy.spatial.transform import Rotation
+
+    from skincal.synth.styles import skin_green
+
+    direction = rng.normal(size=3)
+    direction /= np.linalg.norm(direction)
+    if direction @ outward > -0.25:
+        direction = direction - (direction @ outward + 0.25 + rng.uniform(0, 0.6)) * outward
         direction /= np.linalg.norm(direction)
-        if direction @ outward > -0.25:
-            direction = direction - (direction @ outward + 0.25 + rng.uniform(0, 0.6)) * outward
-            direction /= np.linalg.norm(direction)
-        distance = rng.uniform(0.15, 0.6)
-        size = rng.uniform(0.03, 0.18, size=3)
-        kind = rng.integers(3)
-        rotation = Rotation.random(random_state=int(rng.integers(1 << 31))).as_matrix()
-        position = centre + direction * distance
-        if kind == 0:
-            mesh = _box(position, size, rotation)
-        elif kind == 1:
-            mesh = trimesh.creation.cylinder(radius=size[0] / 2, height=size[1], sections=24)
-            mesh.apply_transform(np.r_[np.c_[rotation, position], [[0, 0, 0, 1]]])
-        else:
-            mesh = trimesh.creation.icosphere(subdivisions=2, radius=size[0] / 2)
-            mesh.apply_translation(position)
-        green = look.green_clutter and index % 2 == 0
-        rgb = skin_green(rng) if green else rng.uniform(0.05, 0.9, size=3)
-        objects.append(
-            SceneObject(
-                CLUTTER,
-                np.asarray(mesh.vertices),
-                np.asarray(mesh.faces),
-                rgb,
-                float(rng.uniform(0.02, 0.4)),
-                float(rng.uniform(10, 200)),
-                float(rng.uniform(0.1, 0.5)),
-            )
-        )
+    distance = rng.uniform(0.15, 0.6)
+    size = rng.uniform(0.03, 0.18, size=3)
+    kind = rng.integers(3)
+    rotation = Rotation.random(random_state=int(rng.integers(1 << 31))).as_matrix()
+    position = centre + direction * distance
+    if kind == 0:
+        mesh = _box(position, size, rotation)
+    elif kind == 1:
+        mesh = trimesh.creation.cylinder(radius=size[0] / 2, height=size[1], sections=24)
+        mesh.apply_transform(np.r_[np.c_[rotation, position], [[0, 0, 0, 1]]])
+    else:
+        mesh = trimesh.creation.icosphere(subdivisions=2, radius=size[0] / 2)
+        mesh.apply_translation(position)
+    green = look.green_clutter and index % 2 == 0
+    rgb = skin_green(rng) if green else rng.uniform(0.05, 0.9, size=3)
+    return SceneObject(
+        CLUTTER,
+        np.asarray(mesh.vertices),
+        np.asarray(mesh.faces),
+        rgb,
+        float(rng.uniform(0.02, 0.4)),
+        float(rng.uniform(10, 200)),
+        float(rng.uniform(0.1, 0.5)),
+    )
+
+
+def _room_object(centre: np.ndarray, look, rng: np.random.Generator) -> SceneObject:
+    """The textured room around the part: a sphere seen from inside (faces turned)."""
+    import trimesh
+
+    room = trimesh.creation.icosphere(subdivisions=3, radius=ROOM_RADIUS_M)
+    room.apply_translation(centre)
+    return SceneObject(
+        ROOM,
+        np.asarray(room.vertices),
+        np.asarray(room.faces)[:, ::-1],
+        rng.uniform(0.3, 0.8, size=3),
+        0.02,
+        4.0,
+        look.background_contrast,
+    )
+
+
+def build_scene(
+    part, sheet: SkinSheet, look, rng: np.random.Generator, markers: int = 0
+) -> TwinScene:
+    """Compose the scene of ``part`` with ``sheet``, clutter drawn for ``look`` and up to
+    ``markers`` fiducial markers on the shell beside the skin (``TwinScene.markers``)."""
+    taxels = sheet.truth_positions
+    centre, outward, long_axis = _skin_axes(sheet)
+    objects = _part_objects(part, sheet)
+    # the draws from ``rng`` keep their order (clutter, markers, room, noise): a seed's scene
+    # is the same scene
+    for index in range(look.clutter):
+        objects.append(_clutter_object(index, look, rng, centre, outward))
     placed = []
     if markers:
         from skincal.synth.markers import place_markers
@@ -176,19 +214,7 @@ def build_scene(
         for marker in placed:
             vertices, faces = marker.mesh()
             objects.append(SceneObject(MARKER, vertices, faces, np.ones(3), 0.05, marker=marker))
-    room = trimesh.creation.icosphere(subdivisions=3, radius=ROOM_RADIUS_M)
-    room.apply_translation(centre)
-    objects.append(
-        SceneObject(
-            ROOM,
-            np.asarray(room.vertices),
-            np.asarray(room.faces)[:, ::-1],
-            rng.uniform(0.3, 0.8, size=3),
-            0.02,
-            4.0,
-            look.background_contrast,
-        )
-    )
+    objects.append(_room_object(centre, look, rng))
     # look at the part of the skin that faces that way
     seen = sheet.truth_normals @ outward > 0.6
     centre = taxels[seen].mean(axis=0) if seen.any() else centre
