@@ -78,6 +78,82 @@ def _drape(points: np.ndarray, scene) -> tuple[np.ndarray, np.ndarray]:
     return closest, normals
 
 
+def _shell_raycaster(shell):
+    """An Open3D raycasting scene of the shell (trimesh), for closest-point queries."""
+    import open3d as o3d
+
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(
+        o3d.core.Tensor(np.asarray(shell.vertices, dtype=np.float32)),
+        o3d.core.Tensor(np.asarray(shell.faces, dtype=np.uint32)),
+    )
+    return scene
+
+
+def _module_grid_uv(geometry, weights: np.ndarray) -> np.ndarray:
+    """(V, 2) flat module coordinates (metres, pad-offset frame) of the barycentric grid
+    ``weights`` (V, 3) over the module's outline, shrunk so it moves in by ``GAP_M``."""
+    outline = geometry.outline_gui * geometry.gui_unit_m
+    centroid = outline.mean(axis=0)
+    # shrink towards the centroid so the outline moves in by GAP_M
+    edge, to_centroid = outline[1] - outline[0], centroid - outline[0]
+    inradius = abs(edge[0] * to_centroid[1] - edge[1] * to_centroid[0]) / np.linalg.norm(edge)
+    outline = centroid + (outline - centroid) * (1 - GAP_M / inradius)
+    return weights @ outline
+
+
+def _drape_module(uv: np.ndarray, T: np.ndarray, scene, thickness_m: float) -> np.ndarray:
+    """(V, 3) link-frame vertices: the module's flat grid ``uv`` (V, 2) placed by
+    ``T_frame_module`` ``T``, moved onto the shell and ``thickness_m`` out from it."""
+    flat = np.c_[uv, np.zeros(len(uv))] @ T[:3, :3].T + T[:3, 3]
+    closest, normals = _drape(flat, scene)
+    # keep the shell's side facing like the module's normal
+    sign = np.where(np.einsum("ij,j->i", normals, T[:3, 2]) < 0, -1.0, 1.0)[:, None]
+    return closest + sign * normals * thickness_m
+
+
+def _pads_on_sheet(
+    q: np.ndarray, module_faces: np.ndarray, uv_all: np.ndarray, vertices_all: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Pads at flat coordinates ``q`` (K, 2) located in the module's sheet triangles
+    ``module_faces`` (F, 3): their draped points (K, 3), link frame, and those triangles
+    (K, 3, 3)."""
+    a, b, c = (uv_all[module_faces[:, k]] for k in range(3))
+    # barycentric coordinates of every pad in every face of the module
+    v0, v1 = b - a, c - a
+    d = v0[:, 0] * v1[:, 1] - v0[:, 1] * v1[:, 0]
+    rel = q[:, None, :] - a[None]
+    w1 = (rel[..., 0] * v1[None, :, 1] - rel[..., 1] * v1[None, :, 0]) / d[None]
+    w2 = (v0[None, :, 0] * rel[..., 1] - v0[None, :, 1] * rel[..., 0]) / d[None]
+    w0 = 1 - w1 - w2
+    inside = np.minimum(np.minimum(w0, w1), w2)
+    face = np.argmax(inside, axis=1)  # the containing face (or the nearest, at an edge)
+    k = np.arange(len(q))
+    tri = vertices_all[module_faces[face]]
+    points = (
+        w0[k, face, None] * tri[:, 0]
+        + w1[k, face, None] * tri[:, 1]
+        + w2[k, face, None] * tri[:, 2]
+    )
+    return points, tri
+
+
+def _sheet_truth(model: SkinModel, pad_uv: dict, vertices_all, faces_all, uv_all, face_module_all):
+    """Truth positions (P, 3) and normals (P, 3), rows matching ``model``: each pad centre on
+    the sheet exactly as rendered (its uv located in the sheet's triangles, the draped
+    vertices interpolated), so pixels, depth and truth agree."""
+    positions = np.zeros((len(model.module_ids), 3))
+    normals = np.zeros((len(model.module_ids), 3))
+    for module in np.unique(model.module_ids):
+        rows = np.flatnonzero(model.module_ids == module)
+        module_faces = faces_all[face_module_all == module]
+        q = pad_uv[int(module)][model.pads[rows]]
+        positions[rows], tri = _pads_on_sheet(q, module_faces, uv_all, vertices_all)
+        module_normal = model.placements[int(module)].T_frame_module[:3, 2]
+        normals[rows] = triangle_normals(tri, module_normal)
+    return positions, normals
+
+
 def build_skin_sheet(
     model: SkinModel,
     layout,
@@ -88,13 +164,7 @@ def build_skin_sheet(
 ) -> SkinSheet:
     """Drape every module of ``model`` on ``shell`` (a trimesh with outward face normals),
     ``thickness_m`` above it (0: painted on the shell's facets)."""
-    import open3d as o3d
-
-    scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(
-        o3d.core.Tensor(np.asarray(shell.vertices, dtype=np.float32)),
-        o3d.core.Tensor(np.asarray(shell.faces, dtype=np.uint32)),
-    )
+    scene = _shell_raycaster(shell)
     weights, grid_faces = _triangle_grid(SUBDIVISIONS)
     by_id = layout.by_id()
     vertices, faces, uvs, face_module = [], [], [], []
@@ -105,18 +175,8 @@ def build_skin_sheet(
         module = int(module)
         geometry = by_id[module].geometry
         T = model.placements[module].T_frame_module
-        outline = geometry.outline_gui * geometry.gui_unit_m
-        centroid = outline.mean(axis=0)
-        # shrink towards the centroid so the outline moves in by GAP_M
-        edge, to_centroid = outline[1] - outline[0], centroid - outline[0]
-        inradius = abs(edge[0] * to_centroid[1] - edge[1] * to_centroid[0]) / np.linalg.norm(edge)
-        outline = centroid + (outline - centroid) * (1 - GAP_M / inradius)
-        uv = weights @ outline
-        flat = np.c_[uv, np.zeros(len(uv))] @ T[:3, :3].T + T[:3, 3]
-        closest, normals = _drape(flat, scene)
-        # keep the shell's side facing like the module's normal
-        sign = np.where(np.einsum("ij,j->i", normals, T[:3, 2]) < 0, -1.0, 1.0)[:, None]
-        draped = closest + sign * normals * thickness_m
+        uv = _module_grid_uv(geometry, weights)
+        draped = _drape_module(uv, T, scene, thickness_m)
         faces.append(grid_faces + sum(len(v) for v in vertices))
         vertices.append(draped)
         uvs.append(uv)
@@ -124,38 +184,15 @@ def build_skin_sheet(
         pad_uv[module] = geometry.offsets_m.copy()
         pad_thermal[module] = np.array([k is PadKind.THERMAL for k in geometry.kinds])
         pad_radius[module] = geometry.radii_gui * geometry.gui_unit_m
+        # skin_green draws from rng for every module, given a colour or not (same draws)
         rgb[module] = (module_rgb or {}).get(module, skin_green(rng))
     vertices_all = np.vstack(vertices)
     faces_all = np.vstack(faces)
     uv_all = np.vstack(uvs)
     face_module_all = np.concatenate(face_module)
-    # truth: each pad centre on the sheet exactly as rendered (its uv located in the sheet's
-    # triangles, the draped vertices interpolated), so pixels, depth and truth agree
-    positions = np.zeros((len(model.module_ids), 3))
-    normals = np.zeros((len(model.module_ids), 3))
-    for module in np.unique(model.module_ids):
-        rows = np.flatnonzero(model.module_ids == module)
-        module_faces = faces_all[face_module_all == module]
-        a, b, c = (uv_all[module_faces[:, k]] for k in range(3))
-        q = pad_uv[int(module)][model.pads[rows]]
-        # barycentric coordinates of every pad in every face of the module
-        v0, v1 = b - a, c - a
-        d = v0[:, 0] * v1[:, 1] - v0[:, 1] * v1[:, 0]
-        rel = q[:, None, :] - a[None]
-        w1 = (rel[..., 0] * v1[None, :, 1] - rel[..., 1] * v1[None, :, 0]) / d[None]
-        w2 = (v0[None, :, 0] * rel[..., 1] - v0[None, :, 1] * rel[..., 0]) / d[None]
-        w0 = 1 - w1 - w2
-        inside = np.minimum(np.minimum(w0, w1), w2)
-        face = np.argmax(inside, axis=1)  # the containing face (or the nearest, at an edge)
-        k = np.arange(len(rows))
-        tri = vertices_all[module_faces[face]]
-        positions[rows] = (
-            w0[k, face, None] * tri[:, 0]
-            + w1[k, face, None] * tri[:, 1]
-            + w2[k, face, None] * tri[:, 2]
-        )
-        module_normal = model.placements[int(module)].T_frame_module[:3, 2]
-        normals[rows] = triangle_normals(tri, module_normal)
+    positions, normals = _sheet_truth(
+        model, pad_uv, vertices_all, faces_all, uv_all, face_module_all
+    )
     return SkinSheet(
         vertices=vertices_all,
         faces=faces_all,
