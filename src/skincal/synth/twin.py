@@ -74,52 +74,24 @@ def apply_variant(model, layout, variant: Variant, rng: np.random.Generator):
     return mounted, sorted(dead), sorted(missing)
 
 
-def render_capture(
-    part,
-    n_views: int = 3,
-    resolution=(1280, 720),
-    seed: int = 0,
-    style: str = "default",
-    variant: Variant = Variant(),
-    poses=None,
-    markers: int = 0,
-    progress=None,
-    skin_look: str = "twin",
-    wide_look: bool = False,
-):
-    """Render ``part``; returns (Capture with T_link_cam per frame, truth dict, views).
-
-    ``skin_look``: the skin's own look (``synth.skin_looks``): the twin's, or one of real
-    skin's that the detector never trained on. ``wide_look``: that look drawn far more widely
-    (``synth.skin_looks``, for training).
-
-    ``markers``: fiducial markers fixed on the shell beside the skin (truth ``markers``);
-    ``progress(description, done, total)`` is told of each view rendered.
-
-    ``truth`` follows the contract of ``truth.json``; ``views`` keep each frame's masks.
-    """
+def _check_render_arguments(n_views: int, style: str) -> None:
     if n_views < 1:
         raise SkincalError("must be at least 1", field="--views")
     if style not in STYLES:
         raise SkincalError(f"unknown style '{style}'; styles: {', '.join(STYLES)}", field="--style")
-    rng = np.random.default_rng(seed)
-    model, dead, missing = apply_variant(part.model, part.layout, variant, rng)
-    look = draw_look(style, rng)
-    skin = draw_skin_look(skin_look, look_rng(seed), wide_look)
-    boards = None
-    if skin is not None:
-        board_rng = look_rng(seed + 1)
-        boards = {int(m): skin.board_albedo(board_rng) for m in model.modules}
-    sheet = build_skin_sheet(
-        model, part.layout, part.shell, rng, boards, variant.skin_thickness_mm * 1e-3
-    )
-    scene = build_scene(part, sheet, look, rng, markers)
-    scene.skin_look = skin
-    intrinsics = CameraIntrinsics.from_fov(resolution[0], resolution[1], HFOV_DEG)
-    if poses is None:
-        poses = arc_views(
-            scene.centre, scene.outward, scene.long_axis, n_views, rng, STYLES[style].distance_m
-        )
+
+
+def _board_albedos(skin, seed: int, model) -> dict | None:
+    """Module id -> board albedo of a skin look (None: the twin's own look), drawn from a
+    generator of its own so the scene's draws do not depend on the look."""
+    if skin is None:
+        return None
+    board_rng = look_rng(seed + 1)
+    return {int(m): skin.board_albedo(board_rng) for m in model.modules}
+
+
+def _render_frames(scene, sheet, model, poses, intrinsics, look, rng, progress):
+    """Render every pose of ``poses``: (frames, truth per frame, views)."""
     taxels = ~model.thermal
     ids = model.taxel_ids[taxels]
     positions = sheet.truth_positions[taxels]
@@ -149,13 +121,22 @@ def render_capture(
             }
         )
         views.append(view)
-    truth = {
+    return frames, truth_frames, views
+
+
+def _truth(
+    part, model, sheet, scene, look, variant, dead, missing, truth_frames, settings: dict
+) -> dict:
+    """The ``truth.json`` contract of a capture; ``settings``: its seed, style, skin_look and
+    wide_look, in that order (the file's key order)."""
+    taxels = ~model.thermal
+    ids = model.taxel_ids[taxels]
+    positions = sheet.truth_positions[taxels]
+    normals = sheet.truth_normals[taxels]
+    return {
         "link": part.link,
         "part": part.name,
-        "seed": seed,
-        "style": style,
-        "skin_look": skin_look,
-        "wide_look": wide_look,
+        **settings,
         "look": {k: v for k, v in look.__dict__.items()},
         "variant": variant.__dict__,
         "dead_modules": dead,
@@ -180,4 +161,52 @@ def render_capture(
             for m in scene.markers
         ],
     }
+
+
+def render_capture(
+    part,
+    n_views: int = 3,
+    resolution=(1280, 720),
+    seed: int = 0,
+    style: str = "default",
+    variant: Variant = Variant(),
+    poses=None,
+    markers: int = 0,
+    progress=None,
+    skin_look: str = "twin",
+    wide_look: bool = False,
+):
+    """Render ``part``; returns (Capture with T_link_cam per frame, truth dict, views).
+
+    ``skin_look``: the skin's own look (``synth.skin_looks``): the twin's, or one of real
+    skin's that the detector never trained on. ``wide_look``: that look drawn far more widely
+    (``synth.skin_looks``, for training).
+
+    ``markers``: fiducial markers fixed on the shell beside the skin (truth ``markers``);
+    ``progress(description, done, total)`` is told of each view rendered.
+
+    ``truth`` follows the contract of ``truth.json``; ``views`` keep each frame's masks.
+    """
+    _check_render_arguments(n_views, style)
+    # one generator for the part, scene and views, drawn from in this order
+    rng = np.random.default_rng(seed)
+    model, dead, missing = apply_variant(part.model, part.layout, variant, rng)
+    look = draw_look(style, rng)
+    skin = draw_skin_look(skin_look, look_rng(seed), wide_look)
+    boards = _board_albedos(skin, seed, model)
+    sheet = build_skin_sheet(
+        model, part.layout, part.shell, rng, boards, variant.skin_thickness_mm * 1e-3
+    )
+    scene = build_scene(part, sheet, look, rng, markers)
+    scene.skin_look = skin
+    intrinsics = CameraIntrinsics.from_fov(resolution[0], resolution[1], HFOV_DEG)
+    if poses is None:
+        poses = arc_views(
+            scene.centre, scene.outward, scene.long_axis, n_views, rng, STYLES[style].distance_m
+        )
+    frames, truth_frames, views = _render_frames(
+        scene, sheet, model, poses, intrinsics, look, rng, progress
+    )
+    settings = {"seed": seed, "style": style, "skin_look": skin_look, "wide_look": wide_look}
+    truth = _truth(part, model, sheet, scene, look, variant, dead, missing, truth_frames, settings)
     return Capture(intrinsics, frames, f"twin:{part.name}"), truth, views
