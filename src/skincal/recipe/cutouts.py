@@ -62,6 +62,146 @@ def cutout(image: np.ndarray, u: float, v: float, size: int) -> np.ndarray | Non
     return cv2.getRectSubPix(image, (size, size), (float(u), float(v)))
 
 
+def _taxel_samples(visible: list, rng: np.random.Generator) -> list[tuple]:
+    """Per visible taxel: a ``taxel`` sample within half a pixel of its centre, an ``offset``
+    one 4-7 px off and a ``near`` one 1-3.5 px off with a soft label."""
+    samples = []
+    for t in visible:
+        samples.append(("taxel", t["u"] + rng.uniform(-0.5, 0.5), t["v"] + rng.uniform(-0.5, 0.5)))
+        angle = rng.uniform(0, 2 * np.pi)
+        r = rng.uniform(4.0, 7.0)
+        samples.append(("offset", t["u"] + r * np.cos(angle), t["v"] + r * np.sin(angle)))
+        # near misses get a soft label, so that scores peak sharply at the centre
+        angle = rng.uniform(0, 2 * np.pi)
+        r = rng.uniform(1.0, 3.5)
+        soft = float(np.exp(-(r**2) / (2 * NEAR_SIGMA_PX**2)))
+        samples.append(("near", t["u"] + r * np.cos(angle), t["v"] + r * np.sin(angle), soft))
+    return samples
+
+
+def _thermal_samples(
+    visible_thermal: list, max_incidence_deg: float, n_neg: int, rng: np.random.Generator
+) -> list[tuple]:
+    """Up to ``n_neg // 6`` (at least 1) ``thermal`` samples at thermal pads the camera sees
+    (not those behind the part or under an occluder)."""
+    uv = np.array(
+        [[t["u"], t["v"]] for t in visible_thermal if t["incidence_deg"] <= max_incidence_deg]
+    ).reshape(-1, 2)
+    return [("thermal", u, v) for u, v in uv[rng.permutation(len(uv))[: max(1, n_neg // 6)]]]
+
+
+def _negative_pools(view) -> dict[str, np.ndarray]:
+    """(H, W) bool masks of the pixels each kind of negative sample is drawn from."""
+    import cv2
+
+    skin = view.skin_mask & (view.taxel_mask < 0)
+    kernel = np.ones((5, 5), np.uint8)
+    edge = skin & ~cv2.erode(view.skin_mask.astype(np.uint8), kernel).astype(bool)
+    near_pad = cv2.dilate((view.taxel_mask >= 0).astype(np.uint8), np.ones((3, 3), np.uint8))
+    # corners of modules: skin pixels with much shell around them, which look
+    # like a lone pad to a small window
+    skin_share = cv2.blur(view.skin_mask.astype(np.float32), (9, 9))
+    corner = view.skin_mask & (skin_share < 0.55) & (view.taxel_mask < 0)
+    around = cv2.dilate(view.skin_mask.astype(np.uint8), np.ones((17, 17), np.uint8))
+    return {
+        "pcb": skin & ~edge & ~near_pad.astype(bool),
+        "edge": edge,
+        "corner": corner,
+        "gap": around.astype(bool) & ~view.skin_mask,
+        "glare": view.saturated & view.skin_mask,
+        "background": ~cv2.dilate(view.skin_mask.astype(np.uint8), kernel).astype(bool),
+    }
+
+
+NEGATIVE_SHARES = {
+    "pcb": 0.25,
+    "edge": 0.15,
+    "corner": 0.15,
+    "gap": 0.1,
+    "glare": 0.1,
+    "background": 0.25,
+}
+
+
+def _negative_samples(view, n_neg: int, rng: np.random.Generator) -> list[tuple]:
+    """About ``n_neg`` negative samples, each kind its share of them, at distinct pixels."""
+    samples = []
+    for kind, pool in _negative_pools(view).items():
+        ys, xs = np.nonzero(pool)
+        if not len(xs):
+            continue
+        pick = rng.choice(
+            len(xs), size=min(len(xs), int(n_neg * NEGATIVE_SHARES[kind]) + 1), replace=False
+        )
+        samples += [(kind, float(xs[i]), float(ys[i])) for i in pick]
+    return samples
+
+
+def _frame_samples(
+    view, visible_thermal: list, rng, max_incidence_deg: float, negatives_per_positive: float
+) -> list[tuple]:
+    """(kind, u, v[, label]) samples of one rendered view: taxels and near misses, thermal
+    pads, then negatives; ``rng`` is drawn from in that order."""
+    visible = [t for t in view.visible if t["incidence_deg"] <= max_incidence_deg]
+    samples = _taxel_samples(visible, rng)
+    n_neg = int(len(visible) * negatives_per_positive) + 10
+    samples += _thermal_samples(visible_thermal, max_incidence_deg, n_neg, rng)
+    samples += _negative_samples(view, n_neg, rng)
+    return samples
+
+
+def _write_patches(
+    samples: list[tuple], image: np.ndarray, size: int, scene_id: str, index: int, rows, out
+) -> None:
+    """Cut and write ``images/*.png`` of each sample inside the image; appends their rows."""
+    import cv2
+
+    for sample in samples:
+        kind, u, v = sample[:3]
+        label = sample[3] if len(sample) > 3 else float(kind == "taxel")
+        patch = cutout(image, u, v, size)
+        if patch is None:
+            continue
+        name = f"{scene_id}_{index:02d}_{len(rows):07d}.png"
+        cv2.imwrite(str(out / "images" / name), patch[:, :, ::-1])
+        rows.append(
+            {
+                "file": f"images/{name}",
+                "label": f"{label:.3g}",
+                "kind": kind,
+                "scene": scene_id,
+                "u": f"{u:.2f}",
+                "v": f"{v:.2f}",
+            }
+        )
+
+
+def _write_splits(
+    rows: list[dict], scenes: list[str], validation_fraction: float, rng, out: Path
+) -> dict:
+    """Put whole scenes in the validation split; write ``labels.csv`` and ``splits.json``;
+    returns the splits."""
+    from skincal.fileio import atomic_write_text
+
+    order = rng.permutation(len(scenes))
+    n_val = max(1, int(round(validation_fraction * len(scenes)))) if len(scenes) > 1 else 0
+    validation = {scenes[i] for i in order[:n_val]}
+    for row in rows:
+        row["split"] = "val" if row["scene"] in validation else "train"
+    buffer = io.StringIO()
+    writer = csv.DictWriter(
+        buffer,
+        fieldnames=["file", "label", "kind", "scene", "split", "u", "v"],
+        lineterminator="\n",
+    )
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_text(out / "labels.csv", buffer.getvalue())
+    splits = {"train": sorted(set(scenes) - validation), "val": sorted(validation)}
+    atomic_write_text(out / "splits.json", json.dumps(splits, indent=1))
+    return splits
+
+
 @into_staged_folder  # the whole dataset, or the old one left as it was
 def synth_cutouts(
     out: Path,
@@ -83,9 +223,6 @@ def synth_cutouts(
 
     ``skin_looks``: the skin looks the scenes take in turn (``synth.skin_looks``; default the
     twin's own), each drawn widely unless ``wide_looks`` is false."""
-    import cv2
-
-    from skincal.fileio import atomic_write_text
     from skincal.model.urdf import RobotDescription
     from skincal.synth.styles import STYLES
 
@@ -118,105 +255,12 @@ def synth_cutouts(
                 wide_look=wide_looks,
             )
             for index, (frame, view) in enumerate(zip(capture.frames, rendered, strict=True)):
-                image = frame.color
-                samples = []
-                visible = [t for t in view.visible if t["incidence_deg"] <= max_incidence_deg]
-                for t in visible:
-                    samples.append(
-                        ("taxel", t["u"] + rng.uniform(-0.5, 0.5), t["v"] + rng.uniform(-0.5, 0.5))
-                    )
-                    angle = rng.uniform(0, 2 * np.pi)
-                    r = rng.uniform(4.0, 7.0)
-                    samples.append(
-                        ("offset", t["u"] + r * np.cos(angle), t["v"] + r * np.sin(angle))
-                    )
-                    # near misses get a soft label, so that scores peak sharply at the centre
-                    angle = rng.uniform(0, 2 * np.pi)
-                    r = rng.uniform(1.0, 3.5)
-                    soft = float(np.exp(-(r**2) / (2 * NEAR_SIGMA_PX**2)))
-                    samples.append(
-                        ("near", t["u"] + r * np.cos(angle), t["v"] + r * np.sin(angle), soft)
-                    )
-                n_neg = int(len(visible) * negatives_per_positive) + 10
-                # thermal pads the camera sees (not those behind the part or under an occluder)
-                uv = np.array(
-                    [
-                        [t["u"], t["v"]]
-                        for t in truth["frames"][index]["visible_thermal"]
-                        if t["incidence_deg"] <= max_incidence_deg
-                    ]
-                ).reshape(-1, 2)
-                for u, v in uv[rng.permutation(len(uv))[: max(1, n_neg // 6)]]:
-                    samples.append(("thermal", u, v))
-                skin = view.skin_mask & (view.taxel_mask < 0)
-                kernel = np.ones((5, 5), np.uint8)
-                edge = skin & ~cv2.erode(view.skin_mask.astype(np.uint8), kernel).astype(bool)
-                near_pad = cv2.dilate(
-                    (view.taxel_mask >= 0).astype(np.uint8), np.ones((3, 3), np.uint8)
+                visible_thermal = truth["frames"][index]["visible_thermal"]
+                samples = _frame_samples(
+                    view, visible_thermal, rng, max_incidence_deg, negatives_per_positive
                 )
-                # corners of modules: skin pixels with much shell around them, which look
-                # like a lone pad to a small window
-                skin_share = cv2.blur(view.skin_mask.astype(np.float32), (9, 9))
-                corner = view.skin_mask & (skin_share < 0.55) & (view.taxel_mask < 0)
-                around = cv2.dilate(view.skin_mask.astype(np.uint8), np.ones((17, 17), np.uint8))
-                pools = {
-                    "pcb": skin & ~edge & ~near_pad.astype(bool),
-                    "edge": edge,
-                    "corner": corner,
-                    "gap": around.astype(bool) & ~view.skin_mask,
-                    "glare": view.saturated & view.skin_mask,
-                    "background": ~cv2.dilate(view.skin_mask.astype(np.uint8), kernel).astype(bool),
-                }
-                shares = {
-                    "pcb": 0.25,
-                    "edge": 0.15,
-                    "corner": 0.15,
-                    "gap": 0.1,
-                    "glare": 0.1,
-                    "background": 0.25,
-                }
-                for kind, pool in pools.items():
-                    ys, xs = np.nonzero(pool)
-                    if not len(xs):
-                        continue
-                    pick = rng.choice(
-                        len(xs), size=min(len(xs), int(n_neg * shares[kind]) + 1), replace=False
-                    )
-                    samples += [(kind, float(xs[i]), float(ys[i])) for i in pick]
-                for sample in samples:
-                    kind, u, v = sample[:3]
-                    label = sample[3] if len(sample) > 3 else float(kind == "taxel")
-                    patch = cutout(image, u, v, size)
-                    if patch is None:
-                        continue
-                    name = f"{scene_id}_{index:02d}_{len(rows):07d}.png"
-                    cv2.imwrite(str(out / "images" / name), patch[:, :, ::-1])
-                    rows.append(
-                        {
-                            "file": f"images/{name}",
-                            "label": f"{label:.3g}",
-                            "kind": kind,
-                            "scene": scene_id,
-                            "u": f"{u:.2f}",
-                            "v": f"{v:.2f}",
-                        }
-                    )
-    order = rng.permutation(len(scenes))
-    n_val = max(1, int(round(validation_fraction * len(scenes)))) if len(scenes) > 1 else 0
-    validation = {scenes[i] for i in order[:n_val]}
-    for row in rows:
-        row["split"] = "val" if row["scene"] in validation else "train"
-    buffer = io.StringIO()
-    writer = csv.DictWriter(
-        buffer,
-        fieldnames=["file", "label", "kind", "scene", "split", "u", "v"],
-        lineterminator="\n",
-    )
-    writer.writeheader()
-    writer.writerows(rows)
-    atomic_write_text(out / "labels.csv", buffer.getvalue())
-    splits = {"train": sorted(set(scenes) - validation), "val": sorted(validation)}
-    atomic_write_text(out / "splits.json", json.dumps(splits, indent=1))
+                _write_patches(samples, frame.color, size, scene_id, index, rows, out)
+    splits = _write_splits(rows, scenes, validation_fraction, rng, out)
     counts = {kind: sum(r["kind"] == kind for r in rows) for kind in CUTOUT_KINDS}
     return {"patches": len(rows), "scenes": len(scenes), "kinds": counts, "splits": splits}
 
