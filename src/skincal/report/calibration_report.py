@@ -107,28 +107,27 @@ def figure_3d(model: SkinModel, prior: SkinModel | None, distance: np.ndarray):
     return fig
 
 
-def write_calibration_report(
-    calibration: Calibration, capture, layout, prior: SkinModel | None, out: Path
-):
-    """Write the report folder ``out``; returns the paths written."""
-    import cv2
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from skincal.report.model_plot import draw_model_3d
-
-    out = Path(out)
-    (out / "views").mkdir(parents=True, exist_ok=True)
+def _module_centres_ref(calibration: Calibration) -> tuple[list, np.ndarray]:
+    """The model's placements sorted by module id, and their centres (M, 3) metres in the
+    capture's reference frame (through the anchor's ``T_link_ref``)."""
     model = calibration.model
-    written = []
-    view_pngs: list[tuple[bytes, str]] = []
-    identification = calibration.identification
     T_ref_link = np.linalg.inv(calibration.anchor.T_link_ref)
     placements = sorted(model.placements.items())
     centres_link = np.array([p.T_frame_module[:3, 3] for _, p in placements]).reshape(-1, 3)
     centres_ref = centres_link @ T_ref_link[:3, :3].T + T_ref_link[:3, 3]
+    return placements, centres_ref
+
+
+def _write_view_overlays(
+    calibration: Calibration, capture, out: Path
+) -> tuple[list[Path], list[tuple[bytes, str]]]:
+    """``views/NNNNNN.png``: each view with its detections and the ids of the modules in front
+    of its camera. Returns the paths written and the page's half-size JPEGs with captions."""
+    import cv2
+
+    written = []
+    view_pngs: list[tuple[bytes, str]] = []
+    placements, centres_ref = _module_centres_ref(calibration)
     for index, (frame, detections, registration) in enumerate(
         zip(capture.frames, calibration.detections, calibration.registrations, strict=True)
     ):
@@ -148,7 +147,17 @@ def write_calibration_report(
         small = cv2.resize(image, None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA)
         ok, jpeg = cv2.imencode(".jpg", small, [cv2.IMWRITE_JPEG_QUALITY, 85])
         view_pngs.append((jpeg.tobytes(), f"view {index}"))
-    distance = prior_distances(model, prior)
+    return written, view_pngs
+
+
+def _write_taxels_3d(model: SkinModel, prior: SkinModel | None, distance: np.ndarray, out: Path):
+    """``taxels_3d.png`` (matplotlib) and ``taxels_3d.html`` (plotly); returns the paths
+    written and the plotly figure for the page."""
+    import matplotlib.pyplot as plt
+
+    from skincal.report.model_plot import draw_model_3d
+
+    written = []
     fig = plt.figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
     draw_model_3d(ax, model)
@@ -159,6 +168,16 @@ def write_calibration_report(
     figure = figure_3d(model, prior, distance)
     atomic_write_text(out / "taxels_3d.html", figure.to_html(include_plotlyjs=True))
     written.append(out / "taxels_3d.html")
+    return written, figure
+
+
+def _write_histograms(
+    model: SkinModel, prior: SkinModel | None, distance: np.ndarray, out: Path
+) -> tuple[Path, list[bytes]]:
+    """``histograms.png``: the views' spread per taxel and, with a prior, the distance to it
+    (mm). Returns the path and the PNG bytes for the page."""
+    import matplotlib.pyplot as plt
+
     taxels = ~model.thermal
     histograms = []
     spread = model.std_m if model.std_m is not None else np.full(len(model.taxel_ids), np.nan)
@@ -173,7 +192,14 @@ def write_calibration_report(
         ax.set_ylabel("taxels")
     histograms.append(_png(out / "histograms.png", fig))
     plt.close(fig)
-    written.append(out / "histograms.png")
+    return out / "histograms.png", histograms
+
+
+def _module_rows(calibration: Calibration, distance: np.ndarray) -> list[dict]:
+    """One row per identified module for ``modules.csv`` and the page's table."""
+    model = calibration.model
+    identification = calibration.identification
+    taxels = ~model.thermal
     rows = []
     for identity in identification.identities:
         module = identification.modules[identity.index]
@@ -195,12 +221,14 @@ def write_calibration_report(
                 "note": identity.note,
             }
         )
-    atomic_write_text(out / "modules.csv", rows_csv(rows))
-    written.append(out / "modules.csv")
-    summary = calibration_summary(calibration, distance)
-    atomic_write_text(out / "summary.json", json.dumps(summary, indent=1))
-    written.append(out / "summary.json")
-    page = Page(f"skincal calibration: {model.part} in {calibration.link}")
+    return rows
+
+
+def _write_page(
+    calibration: Calibration, figure, view_pngs, summary: dict, histograms, rows, out: Path
+) -> Path:
+    """``report.html``: everything above on one self-contained page; returns its path."""
+    page = Page(f"skincal calibration: {calibration.model.part} in {calibration.link}")
     page.paragraph(calibration.summary())
     page.items(calibration.findings, "note")
     page.heading("Taxels in 3D")
@@ -217,7 +245,34 @@ def write_calibration_report(
     page.heading("Timings (s)")
     page.table([{k: round(v, 2) for k, v in calibration.timings.items()}])
     page.write(out / "report.html")
-    written.append(out / "report.html")
+    return out / "report.html"
+
+
+def write_calibration_report(
+    calibration: Calibration, capture, layout, prior: SkinModel | None, out: Path
+):
+    """Write the report folder ``out``; returns the paths written."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: F401  (after the backend is chosen)
+
+    out = Path(out)
+    (out / "views").mkdir(parents=True, exist_ok=True)
+    model = calibration.model
+    written, view_pngs = _write_view_overlays(calibration, capture, out)
+    distance = prior_distances(model, prior)
+    paths_3d, figure = _write_taxels_3d(model, prior, distance, out)
+    written.extend(paths_3d)
+    histograms_path, histograms = _write_histograms(model, prior, distance, out)
+    written.append(histograms_path)
+    rows = _module_rows(calibration, distance)
+    atomic_write_text(out / "modules.csv", rows_csv(rows))
+    written.append(out / "modules.csv")
+    summary = calibration_summary(calibration, distance)
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=1))
+    written.append(out / "summary.json")
+    written.append(_write_page(calibration, figure, view_pngs, summary, histograms, rows, out))
     return written
 
 
