@@ -51,6 +51,95 @@ def _surface(c: np.ndarray, xy: np.ndarray):
     return z, n / np.linalg.norm(n, axis=1, keepdims=True)
 
 
+def _fill_heights_from_depth(
+    heights: np.ndarray,
+    seen: np.ndarray,
+    offsets: np.ndarray,
+    T_ref_module: np.ndarray,
+    surface_tree,
+    surface_ref: np.ndarray,
+) -> None:
+    """Set ``heights`` (12,) metres, in place, of the pads not ``seen`` to the observed depth
+    ``surface_ref`` (P, 3) under them, where enough of it agrees with the height field."""
+    for j in np.flatnonzero(~seen):
+        # the depth under the pad: surface points near its position on the plane
+        guess = T_ref_module[:3, :3] @ np.r_[offsets[j], heights[j]] + T_ref_module[:3, 3]
+        near = surface_tree.query_ball_point(guess, FILL_SEARCH_M)
+        if len(near) >= 5:
+            under = (surface_ref[near] - T_ref_module[:3, 3]) @ T_ref_module[:3, :3]
+            lateral = np.linalg.norm(under[:, :2] - offsets[j], axis=1) < FILL_LATERAL_M
+            if lateral.sum() >= 5:
+                z = float(np.median(under[lateral, 2]))
+                # another surface (an edge, a neighbouring link) is not this pad's
+                if abs(z - heights[j]) < FILL_AGREE_M:
+                    heights[j] = z
+
+
+def _module_pads_ref(
+    geometry,
+    T_ref_module: np.ndarray,
+    local: np.ndarray,
+    seen: np.ndarray,
+    surface_tree,
+    surface_ref: np.ndarray | None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Every pad of one module in the reference frame: positions (12, 3) metres (measured
+    ones from ``local`` (S, 3), module frame; the others filled) and unit normals (12, 3)."""
+    offsets = geometry.offsets_m
+    field = _height_field(local[:, :2], local[:, 2], offsets[geometry.taxel_pads])
+    heights, local_normals = _surface(field, offsets)
+    heights = np.clip(heights, -MAX_FILL_HEIGHT_M, MAX_FILL_HEIGHT_M)
+    if surface_tree is not None:
+        _fill_heights_from_depth(heights, seen, offsets, T_ref_module, surface_tree, surface_ref)
+    positions_local = np.c_[offsets, heights]
+    positions_local[seen] = local
+    positions_ref = positions_local @ T_ref_module[:3, :3].T + T_ref_module[:3, 3]
+    normals_ref = local_normals @ T_ref_module[:3, :3].T
+    return positions_ref, normals_ref
+
+
+def _empty_model(frame: str, layout: SkinLayout) -> SkinModel:
+    """A model with no taxel (no module identified)."""
+    empty = np.zeros(0)
+    return SkinModel(
+        frame,
+        empty.astype(int),
+        empty.astype(int),
+        empty.astype(int),
+        np.zeros((0, 3)),
+        np.zeros((0, 3)),
+        empty.astype(bool),
+        empty.astype(str),
+        {},
+        (),
+        layout.name,
+        empty.astype(int),
+        empty,
+    )
+
+
+def _model_from_columns(
+    columns: dict[str, list[np.ndarray]], placements: dict, frame: str, layout: SkinLayout
+) -> SkinModel:
+    """The per-module columns concatenated into one model, rows sorted by taxel id."""
+    cat = {k: np.concatenate(v) for k, v in columns.items()}
+    order = np.argsort(cat["ids"], kind="stable")
+    return SkinModel(
+        frame=frame,
+        taxel_ids=cat["ids"][order],
+        module_ids=cat["modules"][order],
+        pads=cat["pads"][order],
+        positions=cat["p"][order],
+        normals=cat["n"][order],
+        thermal=cat["thermal"][order],
+        sources=cat["src"][order],
+        placements=placements,
+        part=layout.name,
+        n_views=cat["views"][order],
+        std_m=cat["std"][order],
+    )
+
+
 def calibrated_model(
     identification: Identification,
     points_ref: np.ndarray,
@@ -86,28 +175,10 @@ def calibrated_model(
         pad_of = identification.pad_of(identity.index)
         seen = pad_of >= 0
         local = (points_ref[pad_of[seen]] - T_ref_module[:3, 3]) @ T_ref_module[:3, :3]
-        offsets = geometry.offsets_m
-        field = _height_field(local[:, :2], local[:, 2], offsets[geometry.taxel_pads])
-        heights, local_normals = _surface(field, offsets)
-        heights = np.clip(heights, -MAX_FILL_HEIGHT_M, MAX_FILL_HEIGHT_M)
-        if surface_tree is not None:
-            for j in np.flatnonzero(~seen):
-                # the depth under the pad: surface points near its position on the plane
-                guess = T_ref_module[:3, :3] @ np.r_[offsets[j], heights[j]] + T_ref_module[:3, 3]
-                near = surface_tree.query_ball_point(guess, FILL_SEARCH_M)
-                if len(near) >= 5:
-                    under = (surface_ref[near] - T_ref_module[:3, 3]) @ T_ref_module[:3, :3]
-                    lateral = np.linalg.norm(under[:, :2] - offsets[j], axis=1) < FILL_LATERAL_M
-                    if lateral.sum() >= 5:
-                        z = float(np.median(under[lateral, 2]))
-                        # another surface (an edge, a neighbouring link) is not this pad's
-                        if abs(z - heights[j]) < FILL_AGREE_M:
-                            heights[j] = z
+        positions_ref, normals_ref = _module_pads_ref(
+            geometry, T_ref_module, local, seen, surface_tree, surface_ref
+        )
         pad_ids, pads, thermal = module_pad_rows(module, geometry)
-        positions_local = np.c_[offsets, heights]
-        positions_local[seen] = local
-        positions_ref = positions_local @ T_ref_module[:3, :3].T + T_ref_module[:3, 3]
-        normals_ref = local_normals @ T_ref_module[:3, :3].T
         keep = seen | fill
         views = np.zeros(PADS_PER_MODULE, int)
         views[seen] = n_views[pad_of[seen]]
@@ -131,35 +202,5 @@ def calibrated_model(
             0,
         )
     if not placements:
-        empty = np.zeros(0)
-        return SkinModel(
-            frame,
-            empty.astype(int),
-            empty.astype(int),
-            empty.astype(int),
-            np.zeros((0, 3)),
-            np.zeros((0, 3)),
-            empty.astype(bool),
-            empty.astype(str),
-            {},
-            (),
-            layout.name,
-            empty.astype(int),
-            empty,
-        )
-    cat = {k: np.concatenate(v) for k, v in columns.items()}
-    order = np.argsort(cat["ids"], kind="stable")
-    return SkinModel(
-        frame=frame,
-        taxel_ids=cat["ids"][order],
-        module_ids=cat["modules"][order],
-        pads=cat["pads"][order],
-        positions=cat["p"][order],
-        normals=cat["n"][order],
-        thermal=cat["thermal"][order],
-        sources=cat["src"][order],
-        placements=placements,
-        part=layout.name,
-        n_views=cat["views"][order],
-        std_m=cat["std"][order],
-    )
+        return _empty_model(frame, layout)
+    return _model_from_columns(columns, placements, frame, layout)
