@@ -136,16 +136,10 @@ def layout_geometry(layout: SkinLayout):
     return next(s.geometry for s in layout.modules if s.geometry.name == common)
 
 
-def identify(
-    points: np.ndarray,
-    normals: np.ndarray,
-    kind: np.ndarray,
-    layout: SkinLayout,
-    prior: SkinModel | None = None,
-) -> Identification:
-    """Identify fused pads ``points`` (N, 3) metres, ``normals`` (N, 3), ``kind`` (N,)."""
-    modules = find_modules(points, normals, kind, layout_geometry(layout))
-    findings: list[str] = []
+def _register_prior(modules, points, kind, prior: SkinModel | None, findings: list[str]):
+    """The prior registration (None without a prior) and, per observed module, the prior's
+    suggestion: (M,) module id (-1: none) and (M,) labelling index. Appends why a prior was
+    not used to ``findings``."""
     registration = None
     prior_ids = np.full(len(modules), -1)
     prior_labelling = np.zeros(len(modules), int)
@@ -157,38 +151,48 @@ def identify(
             )
         else:
             findings.append(f"prior not used: {registration.reason}")
-    match = match_layout(modules, layout, preferred=prior_ids if registration else None)
-    if match and not match.unique and not registration:
-        findings.append(
-            f"the layout fits the modules seen in more than one way ({match.score:g} vs "
-            f"{match.runner_up:g} modules): give a prior (--prior) to decide"
-        )
-    margin = (match.score - match.runner_up) / max(match.score, 1.0)
-    patch = _separate_patch(modules, layout, match, prior_ids if registration else None)
+    return registration, prior_ids, prior_labelling
+
+
+def _layout_identity(
+    k: int, module, layout_id: int, variant: int, margin: float, prior_id, prior_labelling
+) -> ModuleIdentity:
+    """Observed module ``k`` named ``layout_id`` by the layout growth: its method, confidence
+    and note from how the prior's suggestion and the module's own thermal pads agree."""
+    note = ""
+    overruled = variant > 0 and module.labellings[variant].score < module.score - 0.5
+    method, confidence = "layout", float(np.clip(0.5 + margin, 0.5, 0.95))
+    if prior_id == layout_id:
+        method, confidence = "layout+prior", 1.0
+        if prior_labelling != variant:
+            T_prior = module.labellings[prior_labelling].T_ref_module
+            T_chosen = module.labellings[variant].T_ref_module
+            turn = round(_turn_deg(T_prior, T_chosen)) % 360
+            note = f"turned by {turn} degrees against the prior"
+    elif prior_id >= 0:
+        note = f"the prior has module {prior_id} here; the layout says {layout_id}"
+        confidence = min(confidence, 0.8)
+    if overruled:
+        note = (note + "; " if note else "") + "pad labels from the layout's turn"
+        confidence *= 0.8
+    return ModuleIdentity(k, layout_id, variant, method, confidence, note, overruled)
+
+
+def _name_modules(
+    modules, match, margin: float, patch: dict, prior_ids, prior_labelling, findings: list[str]
+) -> list[ModuleIdentity]:
+    """One identity per observed module: from the layout growth, else the separate patch, else
+    the prior's id when still free, else unidentified. Notes go to ``findings``."""
     identities: list[ModuleIdentity] = []
     used: set[int] = set()
     used.update(int(m) for m in match.module_ids if m >= 0)
     for k, module in enumerate(modules):
         layout_id, variant = int(match.module_ids[k]), int(match.variant[k])
-        note = ""
-        overruled = variant > 0 and module.labellings[variant].score < module.score - 0.5
         if layout_id >= 0:
-            method, confidence = "layout", float(np.clip(0.5 + margin, 0.5, 0.95))
-            if prior_ids[k] == layout_id:
-                method, confidence = "layout+prior", 1.0
-                if prior_labelling[k] != variant:
-                    T_prior = module.labellings[prior_labelling[k]].T_ref_module
-                    T_chosen = module.labellings[variant].T_ref_module
-                    turn = round(_turn_deg(T_prior, T_chosen)) % 360
-                    note = f"turned by {turn} degrees against the prior"
-            elif prior_ids[k] >= 0:
-                note = f"the prior has module {prior_ids[k]} here; the layout says {layout_id}"
-                confidence = min(confidence, 0.8)
-            if overruled:
-                note = (note + "; " if note else "") + "pad labels from the layout's turn"
-                confidence *= 0.8
             identities.append(
-                ModuleIdentity(k, layout_id, variant, method, confidence, note, overruled)
+                _layout_identity(
+                    k, module, layout_id, variant, margin, prior_ids[k], prior_labelling[k]
+                )
             )
         elif k in patch:
             module_id, labelling = patch[k]
@@ -219,7 +223,12 @@ def identify(
             identities.append(ModuleIdentity(k, -1, 0, "unidentified", 0.0, "not identified"))
         if identities[-1].note and identities[-1].module_id >= 0:
             findings.append(f"module {identities[-1].module_id}: {identities[-1].note}")
-    # modules the finder missed or grouped wrongly: placed from identified neighbours
+    return identities
+
+
+def _place_from_neighbours(points, kind, layout: SkinLayout, modules, identities):
+    """Modules the finder missed or grouped wrongly, placed from identified neighbours: they
+    replace the unidentified modules whose pads they claim. Returns (modules, identities)."""
     placed = {
         i.module_id: modules[i.index].labellings[i.labelling]
         for i in identities
@@ -229,41 +238,71 @@ def identify(
     for labelling in placed.values():
         owner[labelling.pad_of[labelling.pad_of >= 0]] = True
     added = grow_from_layout(points, kind, layout, placed, owner)
-    if added:
-        claimed = np.zeros(len(points), bool)
-        for module in added.values():
-            claimed[module.pad_of[module.pad_of >= 0]] = True
-        kept = [
-            i
-            for i in identities
-            if i.module_id >= 0
-            or not claimed[modules[i.index].pad_of[modules[i.index].pad_of >= 0]].any()
-        ]
-        identities = []
-        new_modules = []
-        for i in kept:
-            identities.append(replace(i, index=len(new_modules)))  # all else as it was
-            new_modules.append(modules[i.index])
-        for module_id, module in sorted(added.items()):
-            identities.append(
-                ModuleIdentity(
-                    len(new_modules), module_id, 0, "layout (placed from neighbours)", 0.7
-                )
-            )
-            new_modules.append(module)
-        modules = new_modules
-    unidentified = sum(i.module_id < 0 for i in identities)
-    if unidentified:
-        findings.append(
-            f"{unidentified} module(s) seen but not identified: their pads are left out"
+    if not added:
+        return modules, identities
+    claimed = np.zeros(len(points), bool)
+    for module in added.values():
+        claimed[module.pad_of[module.pad_of >= 0]] = True
+    kept = [
+        i
+        for i in identities
+        if i.module_id >= 0
+        or not claimed[modules[i.index].pad_of[modules[i.index].pad_of >= 0]].any()
+    ]
+    identities = []
+    new_modules = []
+    for i in kept:
+        identities.append(replace(i, index=len(new_modules)))  # all else as it was
+        new_modules.append(modules[i.index])
+    for module_id, module in sorted(added.items()):
+        identities.append(
+            ModuleIdentity(len(new_modules), module_id, 0, "layout (placed from neighbours)", 0.7)
         )
-    pad_ids = np.full(len(points), -1)
+        new_modules.append(module)
+    return new_modules, identities
+
+
+def _pad_ids(n_points: int, modules, identities) -> np.ndarray:
+    """(N,) int taxel id of every fused pad (-1: in no identified module)."""
+    pad_ids = np.full(n_points, -1)
     for identity in identities:
         if identity.module_id < 0:
             continue
         pad_of = modules[identity.index].labellings[identity.labelling].pad_of
         seen = np.flatnonzero(pad_of >= 0)
         pad_ids[pad_of[seen]] = identity.module_id * PADS_PER_MODULE + seen
+    return pad_ids
+
+
+def identify(
+    points: np.ndarray,
+    normals: np.ndarray,
+    kind: np.ndarray,
+    layout: SkinLayout,
+    prior: SkinModel | None = None,
+) -> Identification:
+    """Identify fused pads ``points`` (N, 3) metres, ``normals`` (N, 3), ``kind`` (N,)."""
+    modules = find_modules(points, normals, kind, layout_geometry(layout))
+    findings: list[str] = []
+    registration, prior_ids, prior_labelling = _register_prior(
+        modules, points, kind, prior, findings
+    )
+    match = match_layout(modules, layout, preferred=prior_ids if registration else None)
+    if match and not match.unique and not registration:
+        findings.append(
+            f"the layout fits the modules seen in more than one way ({match.score:g} vs "
+            f"{match.runner_up:g} modules): give a prior (--prior) to decide"
+        )
+    margin = (match.score - match.runner_up) / max(match.score, 1.0)
+    patch = _separate_patch(modules, layout, match, prior_ids if registration else None)
+    identities = _name_modules(modules, match, margin, patch, prior_ids, prior_labelling, findings)
+    modules, identities = _place_from_neighbours(points, kind, layout, modules, identities)
+    unidentified = sum(i.module_id < 0 for i in identities)
+    if unidentified:
+        findings.append(
+            f"{unidentified} module(s) seen but not identified: their pads are left out"
+        )
+    pad_ids = _pad_ids(len(points), modules, identities)
     return Identification(modules, identities, pad_ids, match, registration, tuple(findings))
 
 
