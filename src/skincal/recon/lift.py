@@ -93,6 +93,58 @@ def _robust_planes(points: np.ndarray, valid: np.ndarray, iterations: int = 3):
     return centroid, normal, rms, count.astype(int)
 
 
+def _pad_distances(depth: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """(N,) metres: the median valid depth in a 7 x 7 window around each pad's pixel (the
+    pixel may be a hole); NaN where the window has none."""
+    h, w = depth.shape
+    n = len(rows)
+    small = np.arange(-3, 4)
+    rr = np.clip(rows[:, None, None] + small[None, :, None], 0, h - 1)
+    cc = np.clip(cols[:, None, None] + small[None, None, :], 0, w - 1)
+    near = depth[rr, cc].reshape(n, -1).astype(float)
+    near[near <= 0] = np.nan
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a window of holes: NaN, dropped below
+        z0 = np.nanmedian(near, axis=1)
+    return z0
+
+
+def _window_samples(
+    depth: np.ndarray, rows: np.ndarray, cols: np.ndarray, half: int, intrinsics
+) -> tuple[np.ndarray, np.ndarray]:
+    """Camera-frame points (N, M, 3) metres of the (2 half + 1)^2 = M depth pixels around each
+    pad, and their depths (N, M) (0: no data)."""
+    h, w = depth.shape
+    n = len(rows)
+    offsets = np.arange(-half, half + 1)
+    rr = np.clip(rows[:, None, None] + offsets[None, :, None], 0, h - 1)
+    cc = np.clip(cols[:, None, None] + offsets[None, None, :], 0, w - 1)
+    rr, cc = (a.reshape(n, -1) for a in np.broadcast_arrays(rr, cc))
+    z = depth[rr, cc].astype(float)
+    x = (cc - intrinsics.cx) / intrinsics.fx * z
+    y = (rr - intrinsics.cy) / intrinsics.fy * z
+    return np.stack([x, y, z], axis=-1), z
+
+
+def _pixel_rays(uv: np.ndarray, intrinsics) -> np.ndarray:
+    """(N, 3) rays (z = 1) through the pixels ``uv`` (N, 2), camera frame."""
+    ray = np.c_[
+        (uv[:, 0] - intrinsics.cx) / intrinsics.fx, (uv[:, 1] - intrinsics.cy) / intrinsics.fy
+    ]
+    return np.c_[ray, np.ones(len(uv))]
+
+
+def _cut_rays_with_planes(ray: np.ndarray, centroid: np.ndarray, normal: np.ndarray):
+    """The rays (N, 3) cut with the planes (centroids, normals (N, 3)): normals turned towards
+    the camera (N, 3), ray-normal cosines (N,) (<= 0), ray scales (N,) and points (N, 3)."""
+    facing = np.einsum("ni,ni->n", ray, normal)
+    normal = np.where((facing > 0)[:, None], -normal, normal)
+    facing = -np.abs(facing)
+    with np.errstate(all="ignore"):
+        s = np.einsum("ni,ni->n", centroid, normal) / np.einsum("ni,ni->n", ray, normal)
+    return normal, facing, s, ray * s[:, None]
+
+
 def lift_detections(
     uv: np.ndarray,
     depth: np.ndarray,
@@ -117,42 +169,19 @@ def lift_detections(
     h, w = depth.shape
     cols = np.clip(np.rint(uv[:, 0]).astype(int), 0, w - 1)
     rows = np.clip(np.rint(uv[:, 1]).astype(int), 0, h - 1)
-    # the pad's distance: median of the valid depth in a small window (the pixel may be a hole)
-    small = np.arange(-3, 4)
-    rr = np.clip(rows[:, None, None] + small[None, :, None], 0, h - 1)
-    cc = np.clip(cols[:, None, None] + small[None, None, :], 0, w - 1)
-    near = depth[rr, cc].reshape(n, -1).astype(float)
-    near[near <= 0] = np.nan
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # a window of holes: NaN, dropped below
-        z0 = np.nanmedian(near, axis=1)
+    z0 = _pad_distances(depth, rows, cols)
     ok = np.isfinite(z0)
     if not ok.any():
         return LiftedTaxels.empty(camera_frame(view))
     half = int(np.clip(np.ceil(intrinsics.fx * radius_m / np.median(z0[ok])), 3, MAX_WINDOW_PX))
-    offsets = np.arange(-half, half + 1)
-    rr = np.clip(rows[:, None, None] + offsets[None, :, None], 0, h - 1)
-    cc = np.clip(cols[:, None, None] + offsets[None, None, :], 0, w - 1)
-    rr, cc = (a.reshape(n, -1) for a in np.broadcast_arrays(rr, cc))
-    z = depth[rr, cc].astype(float)
-    x = (cc - intrinsics.cx) / intrinsics.fx * z
-    y = (rr - intrinsics.cy) / intrinsics.fy * z
-    samples = np.stack([x, y, z], axis=-1)
-    ray = np.c_[
-        (uv[:, 0] - intrinsics.cx) / intrinsics.fx, (uv[:, 1] - intrinsics.cy) / intrinsics.fy
-    ]
-    ray = np.c_[ray, np.ones(n)]
+    samples, z = _window_samples(depth, rows, cols, half, intrinsics)
+    ray = _pixel_rays(uv, intrinsics)
     rough = ray * np.nan_to_num(z0)[:, None]
     inside = np.linalg.norm(samples - rough[:, None], axis=-1) < radius_m
     valid = (z > 0) & inside & ok[:, None]
     centroid, normal, rms, support = _robust_planes(samples, valid)
     # the ray through the detected pixel cut with the plane
-    facing = np.einsum("ni,ni->n", ray, normal)
-    normal = np.where((facing > 0)[:, None], -normal, normal)
-    facing = -np.abs(facing)
-    with np.errstate(all="ignore"):
-        s = np.einsum("ni,ni->n", centroid, normal) / np.einsum("ni,ni->n", ray, normal)
-    points = ray * s[:, None]
+    normal, facing, s, points = _cut_rays_with_planes(ray, centroid, normal)
     cos_incidence = np.abs(facing) / np.linalg.norm(ray, axis=1)
     keep = (
         ok
