@@ -50,6 +50,103 @@ def mesh_cloud(mesh, spacing_m: float = 2e-3):
     return o3d_mesh.sample_points_uniformly(n, use_triangle_normal=True)
 
 
+def _skin_sample(source, taxels_ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The voxel cloud's points (S, 3) and normals (S, 3) that proposals are judged on: those
+    on the skin when there are at least 20, else all of them."""
+    from scipy.spatial import cKDTree
+
+    # proposals are judged on the skin only: it lies on this link by definition, while the
+    # surroundings (neighbouring links, the room) help the features but are not on the mesh
+    sample = np.asarray(source.points)
+    sample_normals = np.asarray(source.normals)
+    skin_sample = np.isfinite(
+        cKDTree(taxels_ref).query(sample, distance_upper_bound=SKIN_REACH_M)[0]
+    )
+    if skin_sample.sum() >= 20:
+        sample, sample_normals = sample[skin_sample], sample_normals[skin_sample]
+    return sample, sample_normals
+
+
+def _ransac_proposals(source, target, fs, ft, judge: tuple, tries, seed, debug_keys) -> list:
+    """(agreement, pose) of up to ``tries`` RANSAC proposals, each refined by coarse ICP;
+    stops early once one puts nearly all the skin on the mesh. ``judge``: the arguments of
+    ``_agreement`` before the pose."""
+    import open3d as o3d
+
+    reg = o3d.pipelines.registration
+    tried = []
+    for attempt in range(tries):
+        o3d.utility.random.seed(seed + attempt)
+        result = reg.registration_ransac_based_on_feature_matching(
+            source,
+            target,
+            fs,
+            ft,
+            True,
+            2 * VOXEL_M,
+            reg.TransformationEstimationPointToPoint(False),
+            3,
+            [
+                reg.CorrespondenceCheckerBasedOnEdgeLength(0.9),
+                reg.CorrespondenceCheckerBasedOnDistance(2 * VOXEL_M),
+                reg.CorrespondenceCheckerBasedOnNormal(np.radians(30)),
+            ],
+            reg.RANSACConvergenceCriteria(100000, 0.999),
+        )
+        # coarse ICP on the voxel clouds to judge the proposal; fine ICP for the leaders only
+        T = _icp(source, target, np.asarray(result.transformation), (8e-3, 4e-3))[0]
+        key = _agreement(*judge, T)
+        if debug_keys is not None:
+            debug_keys.append(key)
+        tried.append((key, T))
+        if key >= GOOD_AGREEMENT:
+            break  # nearly all the skin on the mesh: no other pose can do better
+    return tried
+
+
+def _refine_leaders(tried: list, fine_source, target_dense, judge: tuple):
+    """The leading distinct poses of ``tried`` refined by fine ICP and judged again (a turned
+    pose can lead coarsely). Returns the best (agreement, pose, ICP result) or None, and the
+    (agreement, pose) of the other distinct poses."""
+    leaders = _distinct(tried)
+    refined = []
+    for _, T in leaders[:FINE_LEADERS]:
+        T, fine = _icp(fine_source, target_dense, T, (3e-3, 1.5e-3))
+        refined.append((_agreement(*judge, T), T, fine))
+    refined.sort(key=lambda r: -r[0])
+    best = refined[0] if refined else None
+    others = [(k, T) for k, T, _ in refined[1:]] + [(k, T) for k, T in leaders[FINE_LEADERS:]]
+    return best, others
+
+
+def _mesh_anchor_result(best, others: list, n_surface: int) -> AnchorResult:
+    """The anchor of the best refined pose: refused below ``MIN_FITNESS``, with a note when
+    another pose fits almost as well."""
+    if best is None or best[0] < MIN_FITNESS:
+        fitness = 0.0 if best is None else best[0]
+        return AnchorResult(
+            np.eye(4) if best is None else best[1],
+            "link-mesh",
+            False,
+            np.inf,
+            n_surface,
+            f"only {fitness:.0%} of the observed skin lies on the link's mesh "
+            "after registration: wrong --link, or too little of the link seen",
+        )
+    _, T, fine = best
+    rivals = [k for k, other in others if not _same_pose(other, T, 5e-3, 3.0)]
+    note = ""
+    if rivals and max(rivals) >= best[0] - AMBIGUOUS_AGREEMENT:
+        note = (
+            f"the link mesh fits another pose almost as well ({max(rivals):.0%} vs "
+            f"{best[0]:.0%} of the skin on it): check the report, add views showing more "
+            "of the link, or anchor with a prior or known poses"
+        )
+    return AnchorResult(
+        T, "link-mesh", True, float(fine.inlier_rmse), int(len(fine.correspondence_set)), "", note
+    )
+
+
 def anchor_by_mesh(
     surface_ref: np.ndarray,
     surface_normals_ref: np.ndarray,
@@ -82,84 +179,19 @@ def anchor_by_mesh(
     fs = reg.compute_fpfh_feature(source, feature)
     ft = reg.compute_fpfh_feature(target, feature)
     fine_source = _o3d_cloud(shell_points, surface_normals_ref).voxel_down_sample(1.5e-3)
-    # proposals are judged on the skin only: it lies on this link by definition, while the
-    # surroundings (neighbouring links, the room) help the features but are not on the mesh
-    sample = np.asarray(source.points)
-    sample_normals = np.asarray(source.normals)
-    skin_sample = np.isfinite(
-        cKDTree(taxels_ref).query(sample, distance_upper_bound=SKIN_REACH_M)[0]
-    )
-    if skin_sample.sum() >= 20:
-        sample, sample_normals = sample[skin_sample], sample_normals[skin_sample]
+    sample, sample_normals = _skin_sample(source, taxels_ref)
     target_normals = np.asarray(target_dense.normals)
     target_tree = cKDTree(np.asarray(target_dense.points))
-    tried = []
-    for attempt in range(tries):
-        o3d.utility.random.seed(seed + attempt)
-        result = reg.registration_ransac_based_on_feature_matching(
-            source,
-            target,
-            fs,
-            ft,
-            True,
-            2 * VOXEL_M,
-            reg.TransformationEstimationPointToPoint(False),
-            3,
-            [
-                reg.CorrespondenceCheckerBasedOnEdgeLength(0.9),
-                reg.CorrespondenceCheckerBasedOnDistance(2 * VOXEL_M),
-                reg.CorrespondenceCheckerBasedOnNormal(np.radians(30)),
-            ],
-            reg.RANSACConvergenceCriteria(100000, 0.999),
-        )
-        # coarse ICP on the voxel clouds to judge the proposal; fine ICP for the leaders only
-        T = _icp(source, target, np.asarray(result.transformation), (8e-3, 4e-3))[0]
-        key = _agreement(sample, sample_normals, target_tree, target_normals, T)
-        if debug_keys is not None:
-            debug_keys.append(key)
-        tried.append((key, T))
-        if key >= GOOD_AGREEMENT:
-            break  # nearly all the skin on the mesh: no other pose can do better
+    judge = (sample, sample_normals, target_tree, target_normals)
+    tried = _ransac_proposals(source, target, fs, ft, judge, tries, seed, debug_keys)
     # a patch of skin on a near-cylinder also fits the mesh turned half round: each leading
     # proposal's half turns are tried too, so the choice does not rest on RANSAC's luck
     for _, T in _distinct(tried)[:FINE_LEADERS]:
         for turned in _half_turns(sample, T):
             T = _icp(source, target, turned, (8e-3, 4e-3))[0]
-            tried.append((_agreement(sample, sample_normals, target_tree, target_normals, T), T))
-    # the leading distinct poses, refined, judged again: a turned pose can lead coarsely
-    leaders = _distinct(tried)
-    refined = []
-    for _, T in leaders[:FINE_LEADERS]:
-        T, fine = _icp(fine_source, target_dense, T, (3e-3, 1.5e-3))
-        refined.append(
-            (_agreement(sample, sample_normals, target_tree, target_normals, T), T, fine)
-        )
-    refined.sort(key=lambda r: -r[0])
-    best = refined[0] if refined else None
-    tried = [(k, T) for k, T, _ in refined[1:]] + [(k, T) for k, T in leaders[FINE_LEADERS:]]
-    if best is None or best[0] < MIN_FITNESS:
-        fitness = 0.0 if best is None else best[0]
-        return AnchorResult(
-            np.eye(4) if best is None else best[1],
-            "link-mesh",
-            False,
-            np.inf,
-            len(surface_ref),
-            f"only {fitness:.0%} of the observed skin lies on the link's mesh "
-            "after registration: wrong --link, or too little of the link seen",
-        )
-    _, T, fine = best
-    rivals = [k for k, other in tried if not _same_pose(other, T, 5e-3, 3.0)]
-    note = ""
-    if rivals and max(rivals) >= best[0] - AMBIGUOUS_AGREEMENT:
-        note = (
-            f"the link mesh fits another pose almost as well ({max(rivals):.0%} vs "
-            f"{best[0]:.0%} of the skin on it): check the report, add views showing more "
-            "of the link, or anchor with a prior or known poses"
-        )
-    return AnchorResult(
-        T, "link-mesh", True, float(fine.inlier_rmse), int(len(fine.correspondence_set)), "", note
-    )
+            tried.append((_agreement(*judge, T), T))
+    best, others = _refine_leaders(tried, fine_source, target_dense, judge)
+    return _mesh_anchor_result(best, others, len(surface_ref))
 
 
 def anchor_mesh(evidence) -> AnchorResult:
