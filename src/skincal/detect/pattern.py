@@ -19,7 +19,10 @@ Where the pattern carries its module's layout, the modules are then completed
 (``detect.module_fit``): the layout placed over the pads found predicts the faint ones.
 
 The radius comes from the caller (a user's hint, or depth and focal length); in a plain photo
-a range is searched and the radius whose pads cover the most area wins. Nothing here knows a
+a range is searched and the radius whose pads cover the most area wins. With depth, the
+caller also says how obliquely each pixel's skin is seen (``detect.foreshortening``): the
+votes, the rings and the lattice's distances are then those of the ellipses the pads
+project to. Nothing here knows a
 colour or a robot: the caller passes the part's ``PadPattern`` (from ``skincal.model``).
 """
 
@@ -29,6 +32,12 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from skincal.detect.foreshortening import (
+    centre_offsets,
+    ellipse_points,
+    perimeter_share,
+    shape_at,
+)
 from skincal.errors import SkincalError
 from skincal.validate import check_rgb
 
@@ -198,9 +207,34 @@ def searched_radii(low_px: float, high_px: float) -> np.ndarray:
     return low_px * RADIUS_STEP ** np.arange(count)
 
 
-def radial_profiles(gray: np.ndarray, uv: np.ndarray, radius_px: float) -> np.ndarray:
+def _rings(uv: np.ndarray, radii: np.ndarray, angles: np.ndarray, squash=None):
+    """(N, R, A) columns and rows of the rings of ``radii`` (R,) pixels sampled at
+    ``angles`` (A,) around each point ``uv`` (N, 2): circles, or where ``squash`` (N, 3)
+    gives each point's Q (``detect.foreshortening``) the ellipses circles on the skin
+    project to."""
+    if squash is None:
+        u = uv[:, 0, None, None] + radii[None, :, None] * np.cos(angles)[None, None, :]
+        v = uv[:, 1, None, None] + radii[None, :, None] * np.sin(angles)[None, None, :]
+        return u, v
+    unit = np.stack(
+        [
+            (radii[:, None] * np.cos(angles)[None]).ravel(),
+            (radii[:, None] * np.sin(angles)[None]).ravel(),
+        ],
+        axis=1,
+    )
+    step = ellipse_points(np.asarray(squash, float), unit).reshape(
+        len(uv), len(radii), len(angles), 2
+    )
+    return uv[:, 0, None, None] + step[..., 0], uv[:, 1, None, None] + step[..., 1]
+
+
+def radial_profiles(
+    gray: np.ndarray, uv: np.ndarray, radius_px: float, squash: np.ndarray | None = None
+) -> np.ndarray:
     """(N, 12) float64: the mean of ``gray`` (H, W) float32 over rings from 0 to 1.15 pad radii
-    around each point ``uv`` (N, 2) pixels, less its mean and scaled to unit length: a
+    around each point ``uv`` (N, 2) pixels (ellipses where ``squash`` (N, 3) says how each
+    is foreshortened, ``detect.foreshortening``), less its mean and scaled to unit length: a
     description of what a pad looks like that turning it does not change (rows of zeros for
     flat spots, whose rings vary by less than ``PROFILE_FLOOR``)."""
     from scipy.ndimage import map_coordinates
@@ -209,8 +243,7 @@ def radial_profiles(gray: np.ndarray, uv: np.ndarray, radius_px: float) -> np.nd
         return np.zeros((0, 12))
     radii = np.linspace(0.0, 1.15 * radius_px, 12)
     angles = np.linspace(0.0, 2 * np.pi, 24, endpoint=False)
-    u = uv[:, 0, None, None] + radii[None, :, None] * np.cos(angles)[None, None, :]
-    v = uv[:, 1, None, None] + radii[None, :, None] * np.sin(angles)[None, None, :]
+    u, v = _rings(uv, radii, angles, squash)
     samples = map_coordinates(gray, [v.ravel(), u.ravel()], order=1, mode="nearest")
     profile = samples.reshape(u.shape).mean(axis=2)
     profile -= profile.mean(axis=1, keepdims=True)
@@ -222,7 +255,7 @@ def radial_profiles(gray: np.ndarray, uv: np.ndarray, radius_px: float) -> np.nd
 
 
 def centred_on_rings(
-    gray: np.ndarray, uv: np.ndarray, radius_px: float, steps: int = 2
+    gray: np.ndarray, uv: np.ndarray, radius_px: float, steps: int = 2, squash=None
 ) -> np.ndarray:
     """(N, 2) float64: each point of ``uv`` (N, 2) pixels moved to where the rings of
     ``gray`` (H, W) float32 around it, out to 1.15 pad radii, are most even (the least
@@ -235,14 +268,17 @@ def centred_on_rings(
         return uv
     radii = np.linspace(0.25 * radius_px, 1.15 * radius_px, 10)
     angles = np.linspace(0.0, 2 * np.pi, 24, endpoint=False)
-    ring_u = (radii[:, None] * np.cos(angles)[None]).ravel()
-    ring_v = (radii[:, None] * np.sin(angles)[None]).ravel()
+    if squash is None:
+        ring_u = (radii[:, None] * np.cos(angles)[None]).ravel()[None, None, :]
+        ring_v = (radii[:, None] * np.sin(angles)[None]).ravel()[None, None, :]
+    else:
+        ring_u, ring_v = (r.reshape(len(uv), 1, -1) for r in _rings(0 * uv, radii, angles, squash))
     span = radius_px / 3
     for _ in range(steps):
         shifts = np.linspace(-span, span, 5)
         du, dv = (a.ravel() for a in np.meshgrid(shifts, shifts))
-        u = uv[:, 0, None, None] + du[None, :, None] + ring_u[None, None, :]
-        v = uv[:, 1, None, None] + dv[None, :, None] + ring_v[None, None, :]
+        u = uv[:, 0, None, None] + du[None, :, None] + ring_u
+        v = uv[:, 1, None, None] + dv[None, :, None] + ring_v
         samples = map_coordinates(gray, [v.ravel(), u.ravel()], order=1, mode="nearest")
         samples = samples.reshape(len(uv), len(du), len(radii), len(angles))
         uneven = samples.var(axis=3).mean(axis=2)  # (N, shifts)
@@ -252,18 +288,19 @@ def centred_on_rings(
     return uv
 
 
-def pad_chroma(color: np.ndarray, uv: np.ndarray, radius_px: float) -> np.ndarray:
+def pad_chroma(
+    color: np.ndarray, uv: np.ndarray, radius_px: float, squash: np.ndarray | None = None
+) -> np.ndarray:
     """(N, 3) float64: the mean chromaticity (r, g, b over their sum) of ``color`` (H, W, 3)
-    uint8 inside 0.8 pad radii of each point ``uv`` (N, 2) pixels: a pad's colour, whatever
-    the light's strength."""
+    uint8 inside 0.8 pad radii of each point ``uv`` (N, 2) pixels (ellipses where ``squash``
+    (N, 3) gives each one's foreshortening): a pad's colour, whatever the light's strength."""
     from scipy.ndimage import map_coordinates
 
     if not len(uv):
         return np.zeros((0, 3))
     radii = np.linspace(0.0, 0.8 * radius_px, 4)
     angles = np.linspace(0.0, 2 * np.pi, 12, endpoint=False)
-    u = (uv[:, 0, None, None] + radii[None, :, None] * np.cos(angles)[None, None, :]).ravel()
-    v = (uv[:, 1, None, None] + radii[None, :, None] * np.sin(angles)[None, None, :]).ravel()
+    u, v = (a.ravel() for a in _rings(uv, radii, angles, squash))
     rgb = np.stack(
         [
             map_coordinates(color[:, :, c].astype(np.float32), [v, u], order=1, mode="nearest")
@@ -317,10 +354,25 @@ def lattice_triangles(uv: np.ndarray, pitch_px: float) -> np.ndarray:
     return np.bincount(corners.ravel(), minlength=len(uv)).astype(int)
 
 
-def triangle_corners(uv: np.ndarray, pitch_px: float) -> np.ndarray:
+def rectified_lengths(uv: np.ndarray, pairs: np.ndarray, squash=None) -> np.ndarray:
+    """(P,) float64: the distance between the points of each of ``pairs`` (P, 2) int of
+    ``uv`` (N, 2) pixels, as it would be on skin facing the camera: where ``squash`` (N, 3)
+    gives each point's foreshortening Q (``detect.foreshortening``), ``sqrt(d^T Q^-1 d)``
+    with Q the pair's mean, so a lattice seen obliquely keeps its pitch."""
+    step = uv[pairs[:, 1]] - uv[pairs[:, 0]]
+    if squash is None:
+        return np.linalg.norm(step, axis=1)
+    a, b, d = ((squash[pairs[:, 0]] + squash[pairs[:, 1]]) / 2).T
+    det = np.maximum(a * d - b * b, 1e-12)
+    x, y = step[:, 0], step[:, 1]
+    return np.sqrt(np.maximum((d * x * x - 2 * b * x * y + a * y * y) / det, 0.0))
+
+
+def triangle_corners(uv: np.ndarray, pitch_px: float, squash=None) -> np.ndarray:
     """(T, 3) int: the triangles of mutual neighbours among ``uv`` (N, 2) pixels (sides
     ``NEIGHBOUR_PITCHES`` of ``pitch_px``, longest at most ``TRIANGLE_SIDE_RATIO`` times the
-    shortest), as rows of the points' indices."""
+    shortest; lengths ``rectified_lengths`` where ``squash`` (N, 3) is given), as rows of
+    the points' indices."""
     none = np.zeros((0, 3), int)
     if len(uv) < 3:
         return none
@@ -328,10 +380,12 @@ def triangle_corners(uv: np.ndarray, pitch_px: float) -> np.ndarray:
 
     low, high = NEIGHBOUR_PITCHES[0] * pitch_px, NEIGHBOUR_PITCHES[1] * pitch_px
     tree = cKDTree(uv)
+    # foreshortening only shortens: every pair within reach on the skin is within it here
     pairs = tree.query_pairs(high, output_type="ndarray")
     if not len(pairs):
         return none
-    length = np.linalg.norm(uv[pairs[:, 0]] - uv[pairs[:, 1]], axis=1)
+    length = rectified_lengths(uv, pairs, squash)
+    pairs, length = pairs[length <= high], length[length <= high]
     pairs, length = pairs[length >= low], length[length >= low]
     neighbours: list[dict[int, float]] = [{} for _ in range(len(uv))]
     for (i, j), d in zip(pairs, length, strict=True):
@@ -374,15 +428,22 @@ def at_triangle_centres(
     return out
 
 
-def measured_pitch(uv: np.ndarray, expected_px: float) -> float:
+def measured_pitch(uv: np.ndarray, expected_px: float, squash=None) -> float:
     """The median of the distances from each point of ``uv`` (N, 2) pixels to its nearest
-    other point that lie within ``PITCH_TOLERANCE`` of ``expected_px``; 0 where fewer than 3
-    do."""
-    if len(uv) < 3:
-        return 0.0
+    other point (``rectified_lengths`` where ``squash`` (N, 3) is given, among its 6
+    nearest in the image) that lie within ``PITCH_TOLERANCE`` of ``expected_px``; 0 where
+    fewer than 3 do."""
     from scipy.spatial import cKDTree
 
-    distance = cKDTree(uv).query(uv, k=2)[0][:, 1]
+    if len(uv) < 2:
+        return 0.0
+    if squash is None:
+        distance = cKDTree(uv).query(uv, k=2)[0][:, 1]
+    else:
+        k = min(7, len(uv))
+        index = cKDTree(uv).query(uv, k=k)[1][:, 1:]
+        pairs = np.c_[np.repeat(np.arange(len(uv)), k - 1), index.ravel()]
+        distance = rectified_lengths(uv, pairs, squash).reshape(len(uv), k - 1).min(axis=1)
     fits = (distance >= expected_px / PITCH_TOLERANCE) & (distance <= expected_px * PITCH_TOLERANCE)
     return float(np.median(distance[fits])) if fits.sum() >= 3 else 0.0
 
@@ -401,10 +462,25 @@ class PadEdges:
     ``find_pads``: the capture's sensor noise is a pixel wide there), and each point keeps
     the larger of the two votes."""
 
-    def __init__(self, gray: np.ndarray, native_px: float = 1.0):
+    def __init__(self, gray: np.ndarray, native_px: float = 1.0, squash: np.ndarray | None = None):
         self.shape = gray.shape
+        # (H, W, 3) Q of ``detect.foreshortening`` where the skin is seen obliquely: an edge
+        # votes for the centre of the ellipse a pad there projects to, not of a circle
+        self.squash = squash
         blurs = sorted({EDGE_BLUR_PX, round(EDGE_BLUR_PX * max(native_px, 1.0), 3)})
-        self._edges = [_crest_edges(gray, blur) for blur in blurs]
+        self._edges = [self._with_steps(*_crest_edges(gray, blur)) for blur in blurs]
+        self._perimeter = None if squash is None else perimeter_share(squash)
+
+    def _with_steps(self, xs, ys, nx, ny):
+        """An edge set with each edge's step to its pad's centre per pixel of radius."""
+        if self.squash is None:
+            return xs, ys, nx, ny
+        steps = centre_offsets(self.squash[ys, xs].astype(np.float64), np.c_[nx, ny])
+        return xs, ys, steps[:, 0], steps[:, 1]
+
+    def at(self, uv: np.ndarray) -> np.ndarray | None:
+        """(N, 3) the squash Q at each of ``uv`` (N, 2) pixels; None where pads are circles."""
+        return None if self.squash is None else shape_at(self.squash, uv)
 
     def votes(self, radius_px: float) -> np.ndarray:
         """(H, W) float32: the share of a circle of ``radius_px`` around each pixel whose
@@ -425,6 +501,8 @@ class PadEdges:
                 counts += np.bincount(v[inside] * w + u[inside], minlength=h * w)
             votes = cv2.GaussianBlur(counts.reshape(h, w).astype(np.float32), (0, 0), spread)
             np.maximum(best, votes * (2 * np.pi * spread**2 / (2 * np.pi * radius_px)), out=best)
+        if self._perimeter is not None:
+            best /= self._perimeter
         return best
 
 
@@ -484,7 +562,8 @@ def candidates_at(
     pitch are the skin's own pads."""
     from skincal.detect.peaks import local_maxima, subpixel
 
-    votes = (edges or PadEdges(gray)).votes(radius_px)
+    edges = edges or PadEdges(gray)
+    votes = edges.votes(radius_px)
     if mask is not None:
         votes = np.where(mask, votes, 0.0).astype(np.float32)
     size = max(3, int(2 * round(radius_px) + 1))
@@ -493,39 +572,52 @@ def candidates_at(
         return PadCandidates.empty(radius_px)
     uv = subpixel(votes, peaks, half=1)
     share = votes[peaks[:, 1], peaks[:, 0]].astype(float)
-    profiles = radial_profiles(gray, uv, radius_px)
+    squash = edges.at(uv)
+    profiles = radial_profiles(gray, uv, radius_px, squash)
     strong = share >= STRONG_VOTES
     found, rows = _alike_on_lattice(
-        uv, share, profile_likeness(profiles, strong), radius_px, pattern
+        uv, share, profile_likeness(profiles, strong), radius_px, pattern, squash
     )
     pads = found.on_lattice
     if pads.sum() >= MIN_LATTICE_PADS:
         typical = profiles[rows[pads]].mean(axis=0)
         norm = np.linalg.norm(typical)
         if norm > 1e-9:
-            found, _ = _alike_on_lattice(uv, share, profiles @ (typical / norm), radius_px, pattern)
+            alike = profiles @ (typical / norm)
+            found, _ = _alike_on_lattice(uv, share, alike, radius_px, pattern, squash)
     return found
 
 
 def _alike_on_lattice(
-    uv: np.ndarray, share: np.ndarray, alike: np.ndarray, radius_px: float, pattern: PadPattern
+    uv: np.ndarray,
+    share: np.ndarray,
+    alike: np.ndarray,
+    radius_px: float,
+    pattern: PadPattern,
+    squash: np.ndarray | None = None,
 ) -> tuple[PadCandidates, np.ndarray]:
     """The candidates ``uv`` (N, 2) alike at ``MIN_LIKENESS`` or more, with their lattice
     triangles at the pitch measured between the strong ones (all of them where fewer than 3
-    are strong), and (M,) which of the N each is."""
+    are strong; distances as on skin facing the camera where ``squash`` (N, 3) gives each
+    one's foreshortening), and (M,) which of the N each is."""
     rows = np.flatnonzero(alike >= MIN_LIKENESS)
     uv, share, alike = uv[rows], share[rows], alike[rows]
+    squash = None if squash is None else squash[rows]
     strong = share >= STRONG_VOTES
+    enough = strong.sum() >= 3
     pitch = measured_pitch(
-        uv[strong] if strong.sum() >= 3 else uv, radius_px / pattern.radius_pitches
+        uv[strong] if enough else uv,
+        radius_px / pattern.radius_pitches,
+        None if squash is None else squash[strong] if enough else squash,
     )
     if not pitch:
         return PadCandidates(uv, share, alike, np.zeros(len(uv), int), radius_px, pitch), rows
-    corners = triangle_corners(uv, pitch)
+    corners = triangle_corners(uv, pitch, squash)
     centre = at_triangle_centres(uv, share, corners, pitch)
     if centre.any():
         rows, uv, share, alike = rows[~centre], uv[~centre], share[~centre], alike[~centre]
-        corners = triangle_corners(uv, pitch)
+        squash = None if squash is None else squash[~centre]
+        corners = triangle_corners(uv, pitch, squash)
     triangles = np.bincount(corners.ravel(), minlength=len(uv)).astype(int)
     return PadCandidates(uv, share, alike, triangles, radius_px, pitch), rows
 
@@ -557,6 +649,7 @@ def find_pads(
     radius_px: float | tuple[float, float] | None = None,
     mask: np.ndarray | None = None,
     radius_map: np.ndarray | None = None,
+    squash: np.ndarray | None = None,
 ) -> PadCandidates:
     """Pads in one colour image (H, W, 3) uint8 RGB, from geometry alone.
 
@@ -567,8 +660,10 @@ def find_pads(
     radius in pixels (a number, searched within 20 % of it), a (low, high) range, or None
     for ``PHOTO_RADIUS_RANGE_PX``; the searched radius whose pads on the lattice cover the
     most area (their count times the pitch squared: small blobs are many) wins, and its pads
-    on the lattice are returned. ``mask`` (H, W) bool confines the search. Nothing found:
-    empty arrays of the right shape.
+    on the lattice are returned. ``mask`` (H, W) bool confines the search. ``squash`` (H, W,
+    3), with a radius map: how a round pad is foreshortened at each pixel
+    (``detect.foreshortening``), pads then looked for as the ellipses they project to.
+    Nothing found: empty arrays of the right shape.
     """
     check_rgb(color, error=SkincalError)
     gray = _gray(color)
@@ -581,7 +676,7 @@ def find_pads(
                 f"radius map {radius_map.shape} is not the image's {gray.shape}",
                 field="radius_map",
             )
-        return _pads_at_working_scale(color, pattern, radius_map, mask)
+        return _pads_at_working_scale(color, pattern, radius_map, mask, squash)
     if radius_px is None:
         low, high = PHOTO_RADIUS_RANGE_PX
     else:
@@ -605,7 +700,7 @@ def _gray(color: np.ndarray) -> np.ndarray:
     return cv2.cvtColor(np.ascontiguousarray(color), cv2.COLOR_RGB2GRAY).astype(np.float32) / 255
 
 
-def _pads_at_working_scale(color, pattern, radius_map, mask) -> PadCandidates:
+def _pads_at_working_scale(color, pattern, radius_map, mask, squash=None) -> PadCandidates:
     """``find_pads`` with the radius known at every pixel (``radius_map``), the image
     resampled so that its median pad radius is ``WORKING_RADIUS_PX``; the pads in the
     capture's pixels."""
@@ -629,7 +724,8 @@ def _pads_at_working_scale(color, pattern, radius_map, mask) -> PadCandidates:
     radius_w = np.where(valid, radius_map, 0.0)[window].astype(np.float32)
     radius_w = resampled_depth(radius_w, shape) * scale
     gray_w = _gray(color_w)
-    edges = PadEdges(gray_w, native_px=scale)
+    squash_w = None if squash is None else resampled_depth(squash[window], shape)
+    edges = PadEdges(gray_w, native_px=scale, squash=squash_w)
     found, radii = _pads_by_depth(gray_w, pattern, radius_w, edges)
     found = _finished(color_w, gray_w, found, radii, pattern.module_pads, edges).in_capture(scale)
     return replace(found, uv=found.uv + np.array([left, top], float))
@@ -673,7 +769,9 @@ def lattice_irregularity(uv: np.ndarray, pitch_px: float) -> float:
     return float(np.median(gap[opposite])) if opposite.sum() >= 10 else float("inf")
 
 
-def better_centred(gray: np.ndarray, found: PadCandidates, radii: np.ndarray) -> np.ndarray:
+def better_centred(
+    gray: np.ndarray, found: PadCandidates, radii: np.ndarray, squash: np.ndarray | None = None
+) -> np.ndarray:
     """(N, 2) float64: the centres of ``found``'s pads in ``gray`` (H, W) float32 (``radii``
     (N,) the radius each was found at), as their votes' peaks or centred on their rings
     (``centred_on_rings``), whichever puts this capture's pads on the more regular lattice
@@ -681,10 +779,14 @@ def better_centred(gray: np.ndarray, found: PadCandidates, radii: np.ndarray) ->
     the votes' peaks of copper pads lay 0.8 px from the truth and the rings' centres 0.3 px
     (the demo part at 848x480); on the twin's 1280x720 frames and the building photos the
     rings put more pads over 3 px off (a neighbour's outline or a module's edge enters
-    them), the peaks fewer."""
+    them), the peaks fewer. ``squash`` (N, 3): how each pad is foreshortened, if known
+    (``detect.foreshortening``)."""
     ringed = found.uv.copy()
     for radius in np.unique(radii):
-        ringed[radii == radius] = centred_on_rings(gray, found.uv[radii == radius], radius)
+        at = radii == radius
+        ringed[at] = centred_on_rings(
+            gray, found.uv[at], radius, squash=None if squash is None else squash[at]
+        )
     at_peaks = lattice_irregularity(found.uv, found.pitch_px)
     return ringed if lattice_irregularity(ringed, found.pitch_px) < at_peaks else found.uv
 
@@ -698,8 +800,10 @@ def _finished(
     ``edges``); then only the pads in large linked groups."""
     if not len(found):
         return found
-    found = replace(found, uv=better_centred(gray, found, radii))
-    own_colour = colour_like_most(pad_chroma(color, found.uv, float(np.median(radii))))
+    squash = edges.at(found.uv) if edges is not None else None
+    found = replace(found, uv=better_centred(gray, found, radii, squash))
+    squash = edges.at(found.uv) if edges is not None else None
+    own_colour = colour_like_most(pad_chroma(color, found.uv, float(np.median(radii)), squash))
     found = found.select(own_colour)
     if module_pads is not None:
         # below the cluster test: a module of which geometry found 3-5 pads is not a
@@ -717,8 +821,6 @@ def _finished(
 def _pads_by_depth(gray, pattern, radius_map, edges) -> tuple[PadCandidates, np.ndarray]:
     """``find_pads``'s pads on the lattice with the expected radius known at every pixel
     (0 where none is looked for), and the radius (N,) each was found at."""
-    from skincal.detect.peaks import suppress_close
-
     valid = radius_map > 0
     if valid.sum() < 16:
         return PadCandidates.empty(), np.zeros(0)
@@ -736,7 +838,7 @@ def _pads_by_depth(gray, pattern, radius_map, edges) -> tuple[PadCandidates, np.
     pitches = np.concatenate([np.full(len(p.uv), p.pitch_px) for p in parts])
     likeness = np.concatenate([p.likeness for p in parts])
     # neighbouring radii find the same pad: the one it is most alike at stays
-    keep = suppress_close(uv, likeness, 0.5 * float(np.median(pitches)))
+    keep = _apart_on_skin(uv, likeness, 0.5 * float(np.median(pitches)), edges.at(uv))
     found = PadCandidates(
         uv[keep],
         np.concatenate([p.votes for p in parts])[keep],
@@ -746,3 +848,28 @@ def _pads_by_depth(gray, pattern, radius_map, edges) -> tuple[PadCandidates, np.
         float(np.median(pitches[keep])),
     )
     return found, radii[keep]
+
+
+def _apart_on_skin(uv: np.ndarray, score: np.ndarray, radius_px: float, squash=None) -> np.ndarray:
+    """(N,) bool: the points of ``uv`` (N, 2) pixels no stronger kept point (by ``score``
+    (N,)) lies within ``radius_px`` of, distances as on skin facing the camera where
+    ``squash`` (N, 3) gives each point's foreshortening (``rectified_lengths``): seen
+    obliquely, two neighbouring pads are closer in the image than half a pitch."""
+    from scipy.spatial import cKDTree
+
+    from skincal.detect.peaks import suppress_close
+
+    if squash is None or not len(uv):
+        return suppress_close(uv, score, radius_px)
+    keep = np.zeros(len(uv), bool)
+    beaten = np.zeros(len(uv), bool)
+    tree = cKDTree(uv)
+    for i in np.argsort(-np.asarray(score), kind="stable"):
+        if beaten[i]:
+            continue
+        keep[i] = True
+        near = np.array([j for j in tree.query_ball_point(uv[i], radius_px) if j != i], int)
+        if len(near):
+            pairs = np.c_[np.full(len(near), i), near]
+            beaten[near[rectified_lengths(uv, pairs, squash) < radius_px]] = True
+    return keep

@@ -16,14 +16,18 @@ def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
     from skincal.detect.pattern import find_pads
 
     radius_px = None
-    radius_map = None
+    radius_map = squash = None
     if pad_px is not None:
         radius_px = pad_px / 2
     elif depth is not None and fx is not None and np.any(depth > 0):
-        # the skin is the nearest strong surface; there, a pad's radius in pixels is known
+        from skincal.detect.foreshortening import shape_from_depth
+
+        # the skin is the nearest strong surface; there, a pad's radius in pixels is known,
+        # and how obliquely it is seen
         skin = depth_gate(depth)
         radius_map = np.where(skin, fx * pattern.radius_m / np.where(skin, depth, 1.0), 0.0)
-    found = find_pads(color, pattern, radius_px, radius_map=radius_map)
+        squash = shape_from_depth(depth, fx, skin, float(np.median(radius_map[skin])))
+    found = find_pads(color, pattern, radius_px, radius_map=radius_map, squash=squash)
     taxels = Detections(
         found.uv, np.clip(found.likeness, 0.0, 1.0), np.full(len(found.uv), "taxel", dtype="<U7")
     )
