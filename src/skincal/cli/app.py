@@ -6,16 +6,21 @@ no traceback).
 
 from __future__ import annotations
 
+import functools
+import inspect
 import json
 import sys
 from pathlib import Path
-from typing import Optional
+from typing import TYPE_CHECKING, Optional
 
 import typer
 from rich.console import Console
 from rich.table import Table
 
 from skincal.errors import SkincalError
+
+if TYPE_CHECKING:
+    from skincal.pipeline.model_jobs import ModelRequest
 
 app = typer.Typer(
     add_completion=False,
@@ -61,20 +66,46 @@ RepairOpt = typer.Option(
 )
 
 
-def _request(ini, robot, urdf, link, positions, mirror_from, mirror_ini, pattern, repair=False):
-    from skincal.pipeline.model_jobs import ModelRequest
+# the options every `model` command takes, in their --help order: one ModelRequest
+_MODEL_OPTIONS = (
+    ("ini", Path, IniOpt),
+    ("robot", Optional[str], RobotOpt),
+    ("urdf", Optional[Path], UrdfOpt),
+    ("link", Optional[str], LinkOpt),
+    ("positions", Optional[Path], PositionsOpt),
+    ("mirror_from", Optional[str], MirrorFromOpt),
+    ("mirror_ini", Optional[Path], MirrorIniOpt),
+    ("frame_pattern", str, PatternOpt),
+    ("repair", bool, RepairOpt),
+)
 
-    return ModelRequest(
-        ini=ini,
-        robot=robot,
-        urdf=urdf,
-        link=link,
-        positions=positions,
-        mirror_from=mirror_from,
-        mirror_ini=mirror_ini,
-        frame_pattern=pattern,
-        repair=repair,
-    )
+
+def _with_model_request(command):
+    """``command(request, **own_options)`` as a typer command taking the model options
+    (``_MODEL_OPTIONS``) before its own and handing them over as one ``ModelRequest``."""
+    keyword = inspect.Parameter.KEYWORD_ONLY
+    shared = [
+        inspect.Parameter(name, keyword, default=option, annotation=annotation)
+        for name, annotation, option in _MODEL_OPTIONS
+    ]
+    own = [
+        p.replace(kind=keyword)
+        for name, p in inspect.signature(command).parameters.items()
+        if name != "request"
+    ]
+
+    @functools.wraps(command)
+    def with_request(**options):
+        from skincal.pipeline.model_jobs import ModelRequest
+
+        request = ModelRequest(**{name: options.pop(name) for name, _, _ in _MODEL_OPTIONS})
+        return command(request, **options)
+
+    # typer reads the signature, and resolves the own options' annotations (text) in the
+    # command's module through __wrapped__
+    with_request.__signature__ = inspect.Signature(shared + own, return_annotation=None)
+    with_request.__annotations__ = {p.name: p.annotation for p in shared + own}
+    return with_request
 
 
 def _print_findings(findings, title: str = "findings") -> None:
@@ -96,26 +127,13 @@ def _print_findings(findings, title: str = "findings") -> None:
 
 
 @model_app.command("show")
-def model_show(
-    ini: Path = IniOpt,
-    robot: Optional[str] = RobotOpt,
-    urdf: Optional[Path] = UrdfOpt,
-    link: Optional[str] = LinkOpt,
-    positions: Optional[Path] = PositionsOpt,
-    mirror_from: Optional[str] = MirrorFromOpt,
-    mirror_ini: Optional[Path] = MirrorIniOpt,
-    frame_pattern: str = PatternOpt,
-    repair: bool = RepairOpt,
-) -> None:
+@_with_model_request
+def model_show(request: ModelRequest) -> None:
     """Print a summary of a skin model."""
     from skincal.pipeline.model_jobs import build_model
 
     try:
-        model, layout = build_model(
-            _request(
-                ini, robot, urdf, link, positions, mirror_from, mirror_ini, frame_pattern, repair
-            )
-        )
+        model, layout = build_model(request)
     except SkincalError as exc:
         _fail(exc)
     console.print(
@@ -147,16 +165,9 @@ def model_show(
 
 
 @model_app.command("export")
+@_with_model_request
 def model_export(
-    ini: Path = IniOpt,
-    robot: Optional[str] = RobotOpt,
-    urdf: Optional[Path] = UrdfOpt,
-    link: Optional[str] = LinkOpt,
-    positions: Optional[Path] = PositionsOpt,
-    mirror_from: Optional[str] = MirrorFromOpt,
-    mirror_ini: Optional[Path] = MirrorIniOpt,
-    frame_pattern: str = PatternOpt,
-    repair: bool = RepairOpt,
+    request: ModelRequest,
     out: Path = typer.Option(..., "--out", help="positions file to write (+ .taxels.csv)"),
     rows: Optional[int] = typer.Option(
         None, "--rows", help="rows in the file (default: boards x 192)"
@@ -166,12 +177,10 @@ def model_export(
     from skincal.pipeline.model_jobs import build_model, export_model
 
     try:
-        model, layout = build_model(
-            _request(
-                ini, robot, urdf, link, positions, mirror_from, mirror_ini, frame_pattern, repair
-            )
+        model, layout = build_model(request)
+        protect = tuple(
+            p for p in (request.ini, request.positions, request.mirror_ini) if p is not None
         )
-        protect = tuple(p for p in (ini, positions, mirror_ini) if p is not None)
         text_path, side = export_model(model, layout, out, rows, protect=protect)
     except SkincalError as exc:
         _fail(exc)
@@ -188,16 +197,9 @@ def model_export(
 
 
 @model_app.command("plot")
+@_with_model_request
 def model_plot(
-    ini: Path = IniOpt,
-    robot: Optional[str] = RobotOpt,
-    urdf: Optional[Path] = UrdfOpt,
-    link: Optional[str] = LinkOpt,
-    positions: Optional[Path] = PositionsOpt,
-    mirror_from: Optional[str] = MirrorFromOpt,
-    mirror_ini: Optional[Path] = MirrorIniOpt,
-    frame_pattern: str = PatternOpt,
-    repair: bool = RepairOpt,
+    request: ModelRequest,
     out: Path = typer.Option(..., "--out", help="FILE.png (2D layout + 3D view) or FILE.html"),
 ) -> None:
     """Plot the layout (module outlines, module and taxel ids) and the 3D model."""
@@ -206,11 +208,7 @@ def model_plot(
     if out.suffix.lower() not in (".png", ".html"):
         _fail(SkincalError("must end in .png or .html", path=out, field="--out"))
     try:
-        model, layout = build_model(
-            _request(
-                ini, robot, urdf, link, positions, mirror_from, mirror_ini, frame_pattern, repair
-            )
-        )
+        model, layout = build_model(request)
         plot_model(model, layout, out)
     except SkincalError as exc:
         _fail(exc)
