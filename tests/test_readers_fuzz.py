@@ -145,20 +145,23 @@ def capture_with(root, intrinsics: bytes | None = None, poses: bytes | None = No
     return root
 
 
-@EXAMPLES
-@given(data=mutated(LAYOUT))
-def test_layout_reader_and_lint(folder, data):
-    path = folder / "part.ini"
-    path.write_bytes(data)
-    answers(lambda p: lint(layout=read_layout(p)), path)
+# per kind of file: the name it is written as, its drawn bytes, and the reader that must answer
+READ_FILES = {
+    "layout": ("part.ini", mutated(LAYOUT), lambda p: lint(layout=read_layout(p))),
+    "positions": ("part.txt", mutated(POSITIONS), lambda p: lint(positions=read_positions(p))),
+    "detections": ("000000.csv", mutated(DETECTIONS), lambda p: read_detections(p, 16, 12)),
+    "truth": ("truth.json", json_inputs(TRUTH), lambda p: (read_taxels(p), visible_ids(p))),
+}
 
 
+@pytest.mark.parametrize("kind", list(READ_FILES))
 @EXAMPLES
-@given(data=mutated(POSITIONS))
-def test_positions_reader_and_lint(folder, data):
-    path = folder / "part.txt"
-    path.write_bytes(data)
-    answers(lambda p: lint(positions=read_positions(p)), path)
+@given(data=st.data())
+def test_a_file_reader_answers(folder, kind, data):
+    name, contents, reader = READ_FILES[kind]
+    path = folder / name
+    path.write_bytes(data.draw(contents))
+    answers(reader, path)
 
 
 @EXAMPLES
@@ -169,22 +172,6 @@ def test_markers_and_reference_csv(folder, data):
     answers(read_markers, path)
     path.write_bytes(data.replace(b"marker_id", b"taxel_id", 1))
     answers(read_taxels, path)
-
-
-@EXAMPLES
-@given(data=mutated(DETECTIONS))
-def test_detections_csv(folder, data):
-    path = folder / "000000.csv"
-    path.write_bytes(data)
-    answers(lambda p: read_detections(p, 16, 12), path)
-
-
-@EXAMPLES
-@given(data=json_inputs(TRUTH))
-def test_truth_json_as_a_reference(folder, data):
-    path = folder / "truth.json"
-    path.write_bytes(data)
-    answers(lambda p: (read_taxels(p), visible_ids(p)), path)
 
 
 @EXAMPLES
