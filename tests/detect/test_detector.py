@@ -367,6 +367,19 @@ def detect_on_scores(monkeypatch, scores, **settings):
     return detector.detect(np.zeros((*scores.shape[1:], 3), np.uint8))
 
 
+def verified_on_scores(monkeypatch, scores, logit, **settings):
+    """``detect_on_scores`` with a verifier answering ``logit`` for every window, and neither
+    the clipped-pad nor the lattice rules."""
+    return detect_on_scores(
+        monkeypatch,
+        scores,
+        verifier=constant_verifier(logit),
+        clipped_pads=False,
+        lattice_rules=False,
+        **settings,
+    )
+
+
 def test_with_a_verifier_every_3x3_maximum_is_a_candidate(monkeypatch):
     # two taxel peaks 5.7 px apart on the diagonal, beyond the default 4 px NMS radius: the
     # dense pass alone keeps the stronger only (the weaker is no maximum of the 9 x 9 square
@@ -390,14 +403,12 @@ def test_a_candidate_the_verifier_cannot_see_needs_the_dense_pass_alones_thresho
     scores = np.zeros((2, 200, 300), np.float32)
     scores[0, 100, 150], scores[0, 3, 150] = 0.7, 0.7
     kept = {
-        alone: detect_on_scores(
+        alone: verified_on_scores(
             monkeypatch,
             scores,
+            5.0,
             threshold=0.5,
-            verifier=constant_verifier(5.0),
             candidate_threshold=0.5,
-            clipped_pads=False,
-            lattice_rules=False,
             unverified_threshold=alone,
         ).uv
         for alone in (None, 0.75)
@@ -414,15 +425,8 @@ def test_a_candidate_the_dense_pass_is_sure_of_survives_the_verifiers_veto(monke
     scores = np.zeros((2, 200, 300), np.float32)
     scores[0, 100, 100], scores[0, 100, 200] = 0.99, 0.9
     kept = {
-        sure: detect_on_scores(
-            monkeypatch,
-            scores,
-            threshold=0.6,
-            verifier=constant_verifier(-5.0),
-            candidate_threshold=0.2,
-            clipped_pads=False,
-            lattice_rules=False,
-            sure_threshold=sure,
+        sure: verified_on_scores(
+            monkeypatch, scores, -5.0, threshold=0.6, candidate_threshold=0.2, sure_threshold=sure
         )
         for sure in (SURE_DENSE_SCORE, None)
     }
