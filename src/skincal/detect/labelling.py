@@ -112,6 +112,20 @@ def apply_clicks(images: list[Path], clicks_csv: Path, out: Path, size: int = 16
     return saved
 
 
+def open_click_window(
+    title: str, refusal: str, field: str | None = None
+) -> None:  # pragma: no cover
+    """Open the resizable OpenCV window ``title`` to click in; where OpenCV cannot show one (no
+    display, or a build without GUI support), a ``SkincalError`` saying ``refusal`` about
+    ``field``."""
+    import cv2
+
+    try:
+        cv2.namedWindow(title, cv2.WINDOW_NORMAL)
+    except cv2.error as exc:
+        raise SkincalError(refusal, field=field) from exc
+
+
 def label_interactively(images: list[Path], out: Path, size: int = 16) -> int:  # pragma: no cover
     """The click loop (needs a display and an OpenCV build with GUI support)."""
     import cv2
@@ -119,13 +133,11 @@ def label_interactively(images: list[Path], out: Path, size: int = 16) -> int:  
     store = LabelStore(out, size)
     start = len(store.rows)
     window = "skincal label: left taxel, right other, middle thermal; n next, u undo, q quit"
-    try:
-        cv2.namedWindow(window, cv2.WINDOW_NORMAL)
-    except cv2.error as exc:
-        raise SkincalError(
-            "interactive labelling needs a display and opencv-python with GUI "
-            "support; use --clicks FILE.csv to label headless"
-        ) from exc
+    open_click_window(
+        window,
+        "interactive labelling needs a display and opencv-python with GUI "
+        "support; use --clicks FILE.csv to label headless",
+    )
     for path in images:
         image = _read_rgb(path)
         shown = np.ascontiguousarray(image[:, :, ::-1].copy())

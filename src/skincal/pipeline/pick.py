@@ -31,17 +31,16 @@ def pick_origin_module(
     ids, uv = module_pixels(capture, reference, identification)
     frame = capture.frames[reference]
     from skincal.detect.detector import Detections
+    from skincal.detect.labelling import open_click_window
 
     image = view_overlay(frame.color, Detections.empty(), uv, ids)
     window = "skincal: click the origin module (q to cancel)"
-    try:
-        cv2.namedWindow(window, cv2.WINDOW_NORMAL)
-    except cv2.error as exc:
-        raise SkincalError(
-            "picking needs a display and opencv-python with GUI support; give "
-            "--origin-module ID instead (the ids are in the report's views)",
-            field="--pick-origin",
-        ) from exc
+    open_click_window(
+        window,
+        "picking needs a display and opencv-python with GUI support; give "
+        "--origin-module ID instead (the ids are in the report's views)",
+        field="--pick-origin",
+    )
     chosen: list[int] = []
 
     def on_mouse(event, x, y, flags, param):
