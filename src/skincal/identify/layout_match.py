@@ -79,18 +79,34 @@ def _angle_of(A: np.ndarray) -> float:
     return float(np.arctan2(A[1, 0], A[0, 0]))
 
 
-def _grow(seed, seed_variant, seed_id, modules, neighbours, sensors, centres, tree):
-    n = len(modules)
+@dataclass(frozen=True)
+class _Grounds:
+    """What every growth reads and none changes: the observed ``modules`` and their
+    ``neighbours`` (per module, the indices of the others within ``NEIGHBOUR_M``, nearest
+    first); the layout's ``sensors``, their ``centres`` (K, 2) GUI units and a KD-tree over
+    them."""
+
+    modules: list[ObservedModule]
+    neighbours: list[list[int]]
+    sensors: list
+    centres: np.ndarray
+    tree: object  # scipy.spatial.cKDTree of ``centres``
+
+
+def _grow(seed, seed_variant, seed_id, grounds: _Grounds):
+    n = len(grounds.modules)
     ids = np.full(n, -1)
     variant = np.zeros(n, int)
     residual = np.full(n, np.nan)
     ids[seed], variant[seed], residual[seed] = seed_id, seed_variant, 0.0
-    _extend(ids, variant, residual, [seed], modules, neighbours, sensors, centres, tree, SNAP_GUI)
+    _extend(ids, variant, residual, [seed], grounds, SNAP_GUI)
     return ids, variant, residual
 
 
-def _extend(ids, variant, residual, queue, modules, neighbours, sensors, centres, tree, snap):
+def _extend(ids, variant, residual, queue, grounds: _Grounds, snap):
     """Grow the naming in place from the modules in ``queue`` (breadth first)."""
+    modules, neighbours, sensors = grounds.modules, grounds.neighbours, grounds.sensors
+    centres, tree = grounds.centres, grounds.tree
     used = {int(m) for m in ids if m >= 0}
     queue = list(queue)
     while queue:
@@ -150,14 +166,13 @@ def match_layout(
     tree = cKDTree(centres)
     points = np.array([m.centre for m in modules])
     neighbours = _neighbours(points, NEIGHBOUR_M)
+    grounds = _Grounds(modules, neighbours, sensors, centres, tree)
     order = sorted(range(n), key=lambda i: (modules[i].ambiguous, -modules[i].score))
     results = {}
     for seed in order[:seeds]:
         for v in range(1 if not modules[seed].ambiguous else len(_frames(modules[seed]))):
             for k in range(len(sensors)):
-                ids, variant, residual = _grow(
-                    seed, v, k, modules, neighbours, sensors, centres, tree
-                )
+                ids, variant, residual = _grow(seed, v, k, grounds)
                 named = ids >= 0
                 named_ids = layout_ids[np.maximum(ids, 0)]
                 agree = contradicted = 0
@@ -181,7 +196,7 @@ def match_layout(
     named = list(np.flatnonzero(ids >= 0))
     spacing = layout_spacing(centres)
     wide = max(SNAP_GUI, WIDE_SNAP_SHARE * spacing)
-    _extend(ids, variant, residual, named, modules, neighbours, sensors, centres, tree, wide)
+    _extend(ids, variant, residual, named, grounds, wide)
     best_key = tuple(np.where(ids >= 0, layout_ids[np.maximum(ids, 0)], -1))
     # the runner-up: the best growth that names the modules differently
     runner_up = 0
