@@ -84,6 +84,17 @@ class ObservedModule:
         return any(other.score >= self.score - 0.5 for other in self.alternatives)
 
 
+@dataclass(frozen=True)
+class _FusedPads:
+    """The fused pads modules are looked for in: ``points`` (N, 3) metres, ``normals`` (N, 3)
+    unit, ``kind`` (N,) 'taxel' | 'thermal', and a KD-tree over ``points``."""
+
+    points: np.ndarray
+    normals: np.ndarray
+    kind: np.ndarray
+    tree: object  # scipy.spatial.cKDTree of ``points``
+
+
 def _tangent_basis(normal: np.ndarray) -> np.ndarray:
     """(3, 3) columns e1, e2, normal: a right-handed frame with z = ``normal``."""
     helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
@@ -141,11 +152,9 @@ def find_modules(
     everything = np.ones(len(points), bool)
     # first the well-seen modules, around their centre pads; then whatever is left, anchored
     # on any pad (a module whose centre pad was not seen, or cut by the view's edge)
+    pads = _FusedPads(points, normals, kind, tree)
     hypotheses = _hypotheses(
-        points,
-        normals,
-        kind,
-        tree,
+        pads,
         np.flatnonzero(kind == "taxel"),
         [geometry.centre_pad],
         everything,
@@ -156,14 +165,11 @@ def find_modules(
     symmetries = symmetric_rotations(geometry)
     claimed = np.zeros(len(points), bool)
     modules: list[ObservedModule] = []
-    _accept(hypotheses, claimed, modules, points, kind, template, kinds_thermal, symmetries)
+    _accept(hypotheses, claimed, modules, pads, template, kinds_thermal, symmetries)
     left = np.flatnonzero(~claimed & (kind == "taxel"))
     if len(left) >= MIN_TAXELS:
         hypotheses = _hypotheses(
-            points,
-            normals,
-            kind,
-            tree,
+            pads,
             left,
             list(np.flatnonzero(taxel_pads)),
             ~claimed,
@@ -171,15 +177,12 @@ def find_modules(
             kinds_thermal,
             MIN_TAXELS,
         )
-        _accept(hypotheses, claimed, modules, points, kind, template, kinds_thermal, symmetries)
+        _accept(hypotheses, claimed, modules, pads, template, kinds_thermal, symmetries)
     return modules
 
 
 def _hypotheses(
-    points,
-    normals,
-    kind,
-    tree,
+    pads: _FusedPads,
     candidates,
     anchor_pads,
     available,
@@ -189,6 +192,7 @@ def _hypotheses(
 ):
     """Best template placement (score, pad index, pad_of (12,)) around each candidate pad,
     taken as each of ``anchor_pads`` in turn, using only ``available`` pads."""
+    points, normals, kind, tree = pads.points, pads.normals, pads.kind, pads.tree
     taxel_pads = ~kinds_thermal
     pitch = np.sort(np.linalg.norm(template - template[taxel_pads][0], axis=1))[1]
     found = []
@@ -252,8 +256,9 @@ def _refined(score, match, predicted, local, local_kind, kinds_thermal, rounds: 
     return score, match
 
 
-def _accept(hypotheses, claimed, modules, points, kind, template, kinds_thermal, symmetries):
+def _accept(hypotheses, claimed, modules, pads: _FusedPads, template, kinds_thermal, symmetries):
     """Greedy, best first: a hypothesis becomes a module if its pads are still free."""
+    points, kind = pads.points, pads.kind
     taxel_pads = ~kinds_thermal
     for _, i, pad_of in hypotheses:
         if claimed[i]:
