@@ -37,8 +37,19 @@ def main() -> None:
     parser.add_argument(
         "--out", default=str(REPO / "benchmarks" / "results" / "geometry_looks.json")
     )
+    parser.add_argument(
+        "--oblique-figure",
+        metavar="PNG",
+        help="draw the first copper frame's pads, as the ellipses geometry looked for, and exit",
+    )
     args = parser.parse_args()
     pattern = pad_pattern_of(None)
+    if args.oblique_figure:
+        _, _, frame, seen, fx = held_out_frame(
+            "copper", SKIN_LOOKS.index("copper"), 0, args.seed_base
+        )
+        oblique_figure(frame, seen, fx, pattern, Path(args.oblique_figure))
+        return
     methods = {"geometry": pattern, "geometry, pads only": replace(pattern, module_pads=None)}
     rows = []
     for index, look in enumerate(SKIN_LOOKS):
@@ -75,6 +86,45 @@ def main() -> None:
     Path(args.out).write_text(
         json.dumps({"seed_base": args.seed_base, "rows": rows}, indent=1) + "\n"
     )
+
+
+def oblique_figure(frame, seen: dict, fx: float, pattern, out: Path) -> None:
+    """A crop of ``frame`` with each pad geometry found drawn as the ellipse it looked for
+    there (green; a circle of the typical size where the depth has a hole), the visible pads
+    it missed (red dots), enlarged 3 times."""
+    import cv2
+    from scipy.spatial import cKDTree
+
+    from skincal.detect.filters import depth_gate
+    from skincal.detect.foreshortening import ellipse_points, shape_at, shape_from_depth
+    from skincal.detect.pattern_detector import pattern_detections
+
+    found = pattern_detections(frame.color, frame.depth, fx, pattern).of_kind("taxel").uv
+    skin = depth_gate(frame.depth)
+    radius = fx * pattern.radius_m / np.where(skin, frame.depth, np.inf)
+    squash = shape_from_depth(frame.depth, fx, skin, float(np.median(radius[skin])))
+    truth = np.array([[p["u"], p["v"]] for p in seen["visible"]]).reshape(-1, 2)
+    missed = truth[cKDTree(found).query(truth)[0] > 3] if len(found) else truth
+    zoom = 3
+    image = cv2.resize(
+        frame.color[:, :, ::-1], None, fx=zoom, fy=zoom, interpolation=cv2.INTER_CUBIC
+    )
+    circle = np.stack(
+        [np.cos(np.linspace(0, 2 * np.pi, 40)), np.sin(np.linspace(0, 2 * np.pi, 40))], 1
+    )
+    typical = float(np.median(radius[skin]))
+    for uv, q in zip(found, shape_at(squash, found), strict=True):
+        r = radius[int(round(uv[1])), int(round(uv[0]))]
+        if not r:  # a hole in the depth (shiny pads): the identity there, the typical size
+            r = typical
+        outline = (uv + r * ellipse_points(q[None], circle)[0] + 0.5) * zoom
+        cv2.polylines(image, [outline.astype(np.int32)], True, (0, 220, 0), 1, cv2.LINE_AA)
+    for u, v in missed:
+        cv2.circle(image, (int((u + 0.5) * zoom), int((v + 0.5) * zoom)), 3, (0, 0, 255), -1)
+    top, left = (np.maximum(truth.min(axis=0)[::-1] - 20, 0) * zoom).astype(int)
+    bottom, right = ((truth.max(axis=0)[::-1] + 20) * zoom).astype(int)
+    cv2.imwrite(str(out), image[top:bottom, left:right])
+    print(f"{out}: {len(found)} pads found, {len(missed)} of {len(truth)} visible missed")
 
 
 if __name__ == "__main__":
