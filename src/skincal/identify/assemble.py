@@ -9,6 +9,8 @@ per-pad depth planes. Measured pads keep their measured position (``measured``).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from skincal.identify.identify import Identification
@@ -140,25 +142,35 @@ def _model_from_columns(
     )
 
 
+@dataclass(frozen=True)
+class MeasuredPads:
+    """The fused pads a model is assembled from, row for row: ``points_ref`` (N, 3) in the
+    reference frame, metres; ``n_views`` (N,) int views that measured each; ``std_m`` (N,)
+    the spread of those views' points, metres (NaN: one view)."""
+
+    points_ref: np.ndarray
+    n_views: np.ndarray
+    std_m: np.ndarray
+
+
 def calibrated_model(
     identification: Identification,
-    points_ref: np.ndarray,
+    pads: MeasuredPads,
     layout: SkinLayout,
     T_link_ref: np.ndarray,
     frame: str,
-    n_views: np.ndarray,
-    std_m: np.ndarray,
     fill: bool = True,
     surface_ref: np.ndarray | None = None,
 ) -> SkinModel:
     """Identified modules of ``identification`` in the link frame.
 
-    ``points_ref`` (N, 3) fused pads, metres; ``n_views`` (N,), ``std_m`` (N,) per fused pad;
-    ``fill`` places the pads of identified modules that were not measured: on the observed
-    depth ``surface_ref`` (P, 3) under the pad when there is some, else on the module's height
-    field, never more than ``MAX_FILL_HEIGHT_M`` off the module's plane."""
+    ``pads`` the fused pads the identification labelled; ``fill`` places the pads of
+    identified modules that were not measured: on the observed depth ``surface_ref`` (P, 3)
+    under the pad when there is some, else on the module's height field, never more than
+    ``MAX_FILL_HEIGHT_M`` off the module's plane."""
     from scipy.spatial import cKDTree
 
+    points_ref, n_views, std_m = pads.points_ref, pads.n_views, pads.std_m
     surface_tree = cKDTree(surface_ref) if surface_ref is not None and len(surface_ref) else None
     by_id = layout.by_id()
     R, t = T_link_ref[:3, :3], T_link_ref[:3, 3]

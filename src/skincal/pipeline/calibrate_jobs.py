@@ -170,7 +170,7 @@ def calibrate(capture: Capture, part: PartInputs, detector=None, progress=None) 
     raises a ``SkincalError`` naming what is missing when the capture or the anchor cannot
     give a result."""
     from skincal.detect.detector import TaxelDetector
-    from skincal.identify.assemble import calibrated_model
+    from skincal.identify.assemble import MeasuredPads, calibrated_model
 
     if not capture.frames:
         raise CaptureError("the capture has no frames", path=capture.source or None)
@@ -206,12 +206,10 @@ def calibrate(capture: Capture, part: PartInputs, detector=None, progress=None) 
     fused = views.fused
     model = calibrated_model(
         identification,
-        fused.points,
+        MeasuredPads(fused.points, fused.n_views, fused.std_m),
         part.layout,
         result.T_link_ref,
         part.link,
-        fused.n_views,
-        fused.std_m,
         part.fill,
         views.surface_ref,
     )
