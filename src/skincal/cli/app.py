@@ -787,7 +787,12 @@ def capture_command(
     max_frames: Optional[int] = typer.Option(None, "--max-frames"),
 ) -> None:
     """Record a capture folder from a RealSense camera or recording."""
-    from skincal.pipeline.capture_jobs import DepthFilters, capture_job
+    from skincal.pipeline.capture_jobs import (
+        DepthFilters,
+        LiveSettings,
+        RecordingSelection,
+        capture_job,
+    )
     from skincal.pipeline.synth_jobs import parse_resolution
 
     try:
@@ -797,15 +802,9 @@ def capture_command(
             out,
             realsense,
             bag,
-            serial,
-            parse_resolution(resolution),
-            shots,
-            interval,
-            not no_preview,
+            LiveSettings(serial, parse_resolution(resolution), shots, interval, not no_preview),
             chosen,
-            every,
-            sharpest,
-            max_frames,
+            RecordingSelection(every, sharpest, max_frames),
         )
     except SkincalError as exc:
         _fail(exc)
