@@ -3,23 +3,9 @@ import json
 import numpy as np
 import pytest
 
-from skincal.capture import CameraIntrinsics, Capture, Frame, read_capture, write_capture
+from shared_inputs import small_capture
+from skincal.capture import read_capture, write_capture
 from skincal.errors import CaptureError
-
-
-def small_capture(n=2):
-    rng = np.random.default_rng(0)
-    intrinsics = CameraIntrinsics.from_fov(64, 48, 69.0)
-    frames = [
-        Frame(
-            rng.integers(0, 255, (48, 64, 3), dtype=np.uint8),
-            rng.uniform(0.3, 0.5, (48, 64)).astype(np.float32),
-            f"{i:06d}",
-            np.eye(4),
-        )
-        for i in range(n)
-    ]
-    return Capture(intrinsics, frames)
 
 
 def test_round_trip(tmp_path):

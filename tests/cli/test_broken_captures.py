@@ -7,25 +7,15 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from skincal.capture import CameraIntrinsics, Capture, Frame, write_capture
+from shared_inputs import calibrate_demo_args, small_capture
+from skincal.capture import write_capture
 from skincal.cli.app import app
-from skincal.model.demo import demo_layout_path
 
 runner = CliRunner()
 
 
 def good_capture(folder, poses=True):
-    rng = np.random.default_rng(0)
-    frames = [
-        Frame(
-            rng.integers(0, 255, (48, 64, 3), dtype=np.uint8),
-            rng.uniform(0.3, 0.5, (48, 64)).astype(np.float32),
-            f"{i:06d}",
-            np.eye(4),
-        )
-        for i in range(2)
-    ]
-    write_capture(Capture(CameraIntrinsics.from_fov(64, 48, 69.0), frames), folder, poses)
+    write_capture(small_capture(2), folder, poses)
     return folder
 
 
@@ -141,19 +131,7 @@ def test_a_broken_capture_is_refused_and_nothing_is_written(tmp_path, case):
     )
     one_line_error(detected, name, what)
     calibrated = runner.invoke(
-        app,
-        [
-            "calibrate",
-            str(capture),
-            "--ini",
-            str(demo_layout_path()),
-            "--link",
-            "demo_link",
-            "--out",
-            str(tmp_path / "out" / "demo.txt"),
-            "--report",
-            str(tmp_path / "report"),
-        ],
+        app, calibrate_demo_args(capture, tmp_path / "out" / "demo.txt", tmp_path / "report")
     )
     one_line_error(calibrated, name, what)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["capture"]

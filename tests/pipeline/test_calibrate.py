@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from shared_inputs import lab_demo_capture
 from skincal.cli.app import app
 from skincal.model.demo import demo_layout_path
 from skincal.model.positions import read_positions
@@ -22,17 +23,20 @@ def run(*args):
     return runner.invoke(app, [str(a) for a in args], catch_exceptions=False)
 
 
+def calibrate(capture, ini, link, *args):
+    """``skincal calibrate CAPTURE --ini INI --link LINK ARGS...``."""
+    return run("calibrate", capture, "--ini", ini, "--link", link, *args)
+
+
 def calibrate_demo(capture, *args):
     """``skincal calibrate CAPTURE --ini <demo layout> --link demo_link ARGS...``."""
-    return run("calibrate", capture, "--ini", demo_layout_path(), "--link", "demo_link", *args)
+    return calibrate(capture, demo_layout_path(), "demo_link", *args)
 
 
 def calibrate_right_lower_leg(capture, icub_data, *args):
     """``skincal calibrate CAPTURE`` of the right lower leg with ``--prior urdf``, ARGS..."""
     ini = icub_data / "skinGui" / "right_leg_lower.ini"
-    return run(
-        "calibrate", capture, "--ini", ini, "--link", "r_lower_leg", "--prior", "urdf", *args
-    )
+    return calibrate(capture, ini, "r_lower_leg", "--prior", "urdf", *args)
 
 
 def compared_with_truth(result, capture, seen_only=True):
@@ -62,23 +66,13 @@ def errors_against_truth(positions, folder) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def demo_capture(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("demo") / "capture"
-    synth_capture(
-        folder, "demo", views=3, resolution=(848, 480), seed=21, style="lab", write_poses=True
-    )
-    return folder
+    return lab_demo_capture(tmp_path_factory.mktemp("demo") / "capture", seed=21)
 
 
 def test_demo_part_calibrated_with_known_poses_matches_the_truth(demo_capture, tmp_path):
     out = tmp_path / "demo.txt"
     report = tmp_path / "report"
-    result = calibrate_demo(
-        demo_capture,
-        "--out",
-        out,
-        "--report",
-        report,
-    )
+    result = calibrate_demo(demo_capture, "--out", out, "--report", report)
     assert result.exit_code == 0, result.output
     assert "known poses" in result.output
     positions = read_positions(out)
@@ -137,13 +131,7 @@ def test_without_poses_the_views_are_registered_from_the_images(demo_capture, tm
     export_model(
         model_from_module_frames(layout, demo_module_frames(layout), DEMO_FRAME), layout, prior
     )
-    result = calibrate_demo(
-        capture,
-        "--prior",
-        prior,
-        "--out",
-        out,
-    )
+    result = calibrate_demo(capture, "--prior", prior, "--out", out)
     assert result.exit_code == 0, result.output
     assert "anchor: prior" in result.output
     error = errors_against_truth(read_positions(out), capture)
@@ -181,51 +169,20 @@ def test_usual_mistakes_get_one_line_and_exit_2(demo_capture, icub_data, tmp_pat
     no_depth = tmp_path / "no_depth"
     shutil.copytree(demo_capture, no_depth)
     shutil.rmtree(no_depth / "depth")
-    result = run("calibrate", no_depth, "--ini", ini, "--link", "demo_link", "--out", out)
+    result = calibrate_demo(no_depth, "--out", out)
     assert result.exit_code == 2 and "depth" in result.output
     # a link the robot does not have
-    result = run(
-        "calibrate",
-        demo_capture,
-        "--ini",
-        ini,
-        "--link",
-        "r_lower_legg",
-        "--robot",
-        "iCubGazeboV2_7",
-        "--out",
-        out,
-    )
+    result = calibrate(demo_capture, ini, "r_lower_legg", "--robot", "iCubGazeboV2_7", "--out", out)
     assert result.exit_code == 2 and "--link" in result.output and "r_lower_leg" in result.output
     # the .ini of another part
-    result = run(
-        "calibrate",
-        demo_capture,
-        "--ini",
-        icub_data / "skinGui" / "torso.ini",
-        "--link",
-        "demo_link",
-        "--out",
-        out,
-    )
+    result = calibrate(demo_capture, icub_data / "skinGui" / "torso.ini", "demo_link", "--out", out)
     assert result.exit_code == 2 and "is it the .ini of this part" in result.output
     # not a .txt
-    result = run(
-        "calibrate", demo_capture, "--ini", ini, "--link", "demo_link", "--out", tmp_path / "x.csv"
-    )
+    result = calibrate_demo(demo_capture, "--out", tmp_path / "x.csv")
     assert result.exit_code == 2 and ".txt" in result.output
     # a prior in another link's frame
-    result = run(
-        "calibrate",
-        demo_capture,
-        "--ini",
-        ini,
-        "--link",
-        "demo_link",
-        "--prior",
-        icub_data / "positions" / "right_leg_lower.txt",
-        "--out",
-        out,
+    result = calibrate_demo(
+        demo_capture, "--prior", icub_data / "positions" / "right_leg_lower.txt", "--out", out
     )
     assert result.exit_code == 2 and "frame" in result.output
     assert not out.exists()
@@ -243,13 +200,7 @@ def test_markers_anchor_puts_the_skin_in_the_link_frame(tmp_path):
     truth = synth_capture(capture, "demo", views=3, seed=6, style="default", markers=4)
     assert len(truth["markers"]) >= 3 and (capture / "markers.csv").exists()
     out = tmp_path / "demo.txt"
-    result = calibrate_demo(
-        capture,
-        "--markers",
-        capture / "markers.csv",
-        "--out",
-        out,
-    )
+    result = calibrate_demo(capture, "--markers", capture / "markers.csv", "--out", out)
     assert result.exit_code == 0, result.output
     assert "anchor: markers" in result.output
     summary = compared_with_truth(out, capture)
@@ -281,13 +232,7 @@ def test_picked_origin_module_is_the_output_frame(demo_capture, tmp_path):
     capture = tmp_path / "capture"
     shutil.copytree(demo_capture, capture)
     (capture / "poses.json").unlink()
-    result = calibrate_demo(
-        capture,
-        "--origin-module",
-        4,
-        "--out",
-        out,
-    )
+    result = calibrate_demo(capture, "--origin-module", 4, "--out", out)
     assert result.exit_code == 0, result.output
     assert "picked origin (module 4)" in result.output and "not in the link's" in result.output
     positions = read_positions(out)
@@ -306,54 +251,26 @@ def test_picked_origin_module_is_the_output_frame(demo_capture, tmp_path):
     assert np.abs(pads[:, 2]).max() < 1.5e-3
     # and the shape matches the truth
     assert compared_with_truth(out, capture, seen_only=False)["shape"]["mean_mm"] < 0.6
-    missing = calibrate_demo(
-        capture,
-        "--origin-module",
-        99,
-        "--out",
-        out,
-    )
+    missing = calibrate_demo(capture, "--origin-module", 99, "--out", out)
     assert missing.exit_code == 2 and "module 99 was not identified" in missing.output
 
 
 def test_rerun_recording_of_a_calibration(demo_capture, tmp_path):
     pytest.importorskip("rerun")
     out, rrd = tmp_path / "demo.txt", tmp_path / "run.rrd"
-    result = calibrate_demo(
-        demo_capture,
-        "--out",
-        out,
-        "--rerun",
-        rrd,
-    )
+    result = calibrate_demo(demo_capture, "--out", out, "--rerun", rrd)
     assert result.exit_code == 0, result.output
     data = rrd.read_bytes()
     assert data[:4] == b"RRF2" and len(data) > 100_000  # images, depth, taxels
     assert b"link/taxels" in data and b"link/camera_0/color" in data
-    bad = calibrate_demo(
-        demo_capture,
-        "--out",
-        out,
-        "--rerun",
-        tmp_path / "run.txt",
-    )
+    bad = calibrate_demo(demo_capture, "--out", out, "--rerun", tmp_path / "run.txt")
     assert bad.exit_code == 2 and ".rrd" in bad.output
 
 
 def test_a_look_the_network_never_saw_calibrated_by_geometry(tmp_path):
     """Copper discs on green soldermask (the palm's look): the shipped network finds too few
     pads to calibrate; ``--method geometry`` calibrates it against the truth."""
-    capture = tmp_path / "copper"
-    synth_capture(
-        capture,
-        "demo",
-        views=3,
-        resolution=(848, 480),
-        seed=23,
-        style="lab",
-        write_poses=True,
-        skin_look="copper",
-    )
+    capture = lab_demo_capture(tmp_path / "copper", seed=23, skin_look="copper")
     network = calibrate_demo(capture, "--out", tmp_path / "network.txt")
     out = tmp_path / "geometry.txt"
     result = calibrate_demo(capture, "--method", "geometry", "--out", out)

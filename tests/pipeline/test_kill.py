@@ -11,29 +11,16 @@ from pathlib import Path
 
 from typer.testing import CliRunner
 
+from shared_inputs import calibrate_demo_args, lab_demo_capture
 from skincal.cli.app import app
 from skincal.fileio import recover
-from skincal.model.demo import demo_layout_path
-from skincal.pipeline.synth_jobs import synth_capture
 
 OUTPUTS = ("demo.txt", "demo.taxels.csv", "demo.views.json", "report/modules.csv")
 KILLS = 6
 
 
 def calibrate_args(capture: Path, out: Path) -> list[str]:
-    return [
-        "calibrate",
-        str(capture),
-        "--ini",
-        str(demo_layout_path()),
-        "--link",
-        "demo_link",
-        "--no-adapt",
-        "--out",
-        str(out / "demo.txt"),
-        "--report",
-        str(out / "report"),
-    ]
+    return calibrate_demo_args(capture, out / "demo.txt", out / "report", "--no-adapt")
 
 
 def outputs_of(folder: Path) -> dict[str, bytes]:
@@ -46,15 +33,7 @@ def test_calibrate_killed_at_random_leaves_old_or_new_outputs(tmp_path):
     references = {}
     for name, seed in (("old", 33), ("new", 34)):
         captures[name] = tmp_path / f"capture_{name}"
-        synth_capture(
-            captures[name],
-            "demo",
-            views=2,
-            resolution=(848, 480),
-            seed=seed,
-            style="lab",
-            write_poses=True,
-        )
+        lab_demo_capture(captures[name], seed, views=2)
         done = runner.invoke(app, calibrate_args(captures[name], tmp_path / f"ref_{name}"))
         assert done.exit_code == 0, done.output
         references[name] = outputs_of(tmp_path / f"ref_{name}")
