@@ -124,11 +124,22 @@ def _render_frames(scene, sheet, model, poses, intrinsics, look, rng, progress):
     return frames, truth_frames, views
 
 
+@dataclass(frozen=True)
+class _Mounting:
+    """A variant as ``apply_variant`` drew it for one capture: the ``variant`` asked for, the
+    ids of the modules it left ``dead`` (mounted, silent) and ``missing`` (taken off), sorted."""
+
+    variant: Variant
+    dead: list[int]
+    missing: list[int]
+
+
 def _truth(
-    part, model, sheet, scene, look, variant, dead, missing, truth_frames, settings: dict
+    part, model, sheet, scene, look, mounting: _Mounting, truth_frames, settings: dict
 ) -> dict:
     """The ``truth.json`` contract of a capture; ``settings``: its seed, style, skin_look and
     wide_look, in that order (the file's key order)."""
+    variant, dead, missing = mounting.variant, mounting.dead, mounting.missing
     taxels = ~model.thermal
     ids = model.taxel_ids[taxels]
     positions = sheet.truth_positions[taxels]
@@ -208,5 +219,6 @@ def render_capture(
         scene, sheet, model, poses, intrinsics, look, rng, progress
     )
     settings = {"seed": seed, "style": style, "skin_look": skin_look, "wide_look": wide_look}
-    truth = _truth(part, model, sheet, scene, look, variant, dead, missing, truth_frames, settings)
+    mounting = _Mounting(variant, dead, missing)
+    truth = _truth(part, model, sheet, scene, look, mounting, truth_frames, settings)
     return Capture(intrinsics, frames, f"twin:{part.name}"), truth, views
