@@ -70,11 +70,10 @@ def test_bad_weights_file(tmp_path):
 
 
 def test_training_learns_and_weights_round_trip(tmp_path):
-    from skincal.recipe.cutouts import synth_cutouts
+    from skincal.recipe.cutouts import CutoutScenes, synth_cutouts
 
-    synth_cutouts(
-        tmp_path / "cuts", ["demo"], scenes_per_part=3, views=1, resolution=(640, 480), seed=3
-    )
+    scenes = CutoutScenes(["demo"], scenes_per_part=3, views=1, resolution=(640, 480))
+    synth_cutouts(tmp_path / "cuts", scenes, seed=3)
     data = load_cutouts(tmp_path / "cuts")
     train_set, val_set = data.subset(data.split == "train"), data.subset(data.split == "val")
     result = train(train_set, val_set, TrainConfig(network="cnn2", epochs=4, optimizer="adam"))
@@ -89,10 +88,11 @@ def test_training_learns_and_weights_round_trip(tmp_path):
 @pytest.fixture(scope="module")
 def demo_cutouts(tmp_path_factory):
     """Twin cutouts of two demo scenes, rendered once for the training tests."""
-    from skincal.recipe.cutouts import synth_cutouts
+    from skincal.recipe.cutouts import CutoutScenes, synth_cutouts
 
     folder = tmp_path_factory.mktemp("demo") / "cuts"
-    synth_cutouts(folder, ["demo"], scenes_per_part=2, views=1, resolution=(640, 480), seed=3)
+    scenes = CutoutScenes(["demo"], scenes_per_part=2, views=1, resolution=(640, 480))
+    synth_cutouts(folder, scenes, seed=3)
     return folder
 
 

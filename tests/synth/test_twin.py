@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from skincal.errors import SkincalError
-from skincal.recipe.cutouts import synth_cutouts
+from skincal.recipe.cutouts import CutoutScenes, synth_cutouts
 from skincal.synth.parts import PARTS, load_part
 from skincal.synth.sensor import depth_rms_m, depth_sensor
 from skincal.synth.twin import Variant, parse_resolution, render_capture
@@ -176,9 +176,8 @@ def test_bad_arguments_give_clear_errors(icub_data, robot, tmp_path):
 
 
 def test_cutouts_have_scene_level_splits(tmp_path):
-    counts = synth_cutouts(
-        tmp_path / "cuts", ["demo"], scenes_per_part=3, views=1, resolution=(640, 480), seed=1
-    )
+    scenes = CutoutScenes(["demo"], scenes_per_part=3, views=1, resolution=(640, 480))
+    counts = synth_cutouts(tmp_path / "cuts", scenes, seed=1)
     import csv
 
     rows = list(csv.DictReader((tmp_path / "cuts" / "labels.csv").open()))
@@ -213,7 +212,7 @@ def test_thermal_cutouts_sit_on_thermal_pads_the_camera_sees(tmp_path, monkeypat
 
     monkeypatch.setattr(jobs, "render_capture", recording)
     # a leg: thermal pads on its far side project into the image behind the near skin
-    synth_cutouts(tmp_path / "cuts", ["right_leg_lower"], 1, 2, (848, 480), seed=4)
+    synth_cutouts(tmp_path / "cuts", CutoutScenes(["right_leg_lower"], 1, 2, (848, 480)), seed=4)
     rows = [
         r
         for r in csv.DictReader((tmp_path / "cuts" / "labels.csv").open())

@@ -504,18 +504,12 @@ def synth_cutouts_command(
 ) -> None:
     """Write a labelled cutout dataset with scene-level train/val splits."""
     from skincal.pipeline.synth_jobs import parse_resolution
-    from skincal.pipeline.train_jobs import synth_cutouts
+    from skincal.pipeline.train_jobs import CutoutScenes, synth_cutouts
 
     try:
-        counts = synth_cutouts(
-            out,
-            [p.strip() for p in parts.split(",") if p.strip()],
-            scenes,
-            views,
-            parse_resolution(resolution),
-            size,
-            seed,
-        )
+        named = [p.strip() for p in parts.split(",") if p.strip()]
+        rendered = CutoutScenes(named, scenes, views, parse_resolution(resolution))
+        counts = synth_cutouts(out, rendered, size, seed)
     except SkincalError as exc:
         _fail(exc)
     kinds = ", ".join(f"{k} {v}" for k, v in counts["kinds"].items())

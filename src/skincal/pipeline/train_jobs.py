@@ -2,10 +2,16 @@
 ``TrainConfig`` (the training loop's settings) is loaded only when asked, since it imports
 torch."""
 
-from skincal.recipe.cutouts import check_skin_looks, make_twin_cutouts, synth_cutouts
+from skincal.recipe.cutouts import (
+    CutoutScenes,
+    check_skin_looks,
+    make_twin_cutouts,
+    synth_cutouts,
+)
 from skincal.recipe.weights import Recipe, train_weights
 
 __all__ = [
+    "CutoutScenes",
     "Recipe",
     "check_skin_looks",
     "make_twin_cutouts",

@@ -7,6 +7,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -202,52 +203,64 @@ def _write_splits(
     return splits
 
 
+@dataclass(frozen=True)
+class CutoutScenes:
+    """The scenes a cutout dataset is cut from: ``scenes_per_part`` of each of ``parts``,
+    ``views`` views each at ``resolution`` (width, height) pixels, or at each of a list of them
+    in turn; the scenes take ``styles`` (default: every style) and ``skin_looks``
+    (``synth.skin_looks``; default the twin's own) in turn, each look drawn widely unless
+    ``wide_looks`` is false."""
+
+    parts: list[str]
+    scenes_per_part: int = 2
+    views: int = 2
+    resolution: tuple[int, int] | list[tuple[int, int]] = (848, 480)
+    styles: list[str] | None = None
+    skin_looks: list[str] | None = None
+    wide_looks: bool = True
+
+
 @into_staged_folder  # the whole dataset, or the old one left as it was
 def synth_cutouts(
     out: Path,
-    parts: list[str],
-    scenes_per_part: int = 2,
-    views: int = 2,
-    resolution: tuple[int, int] | list[tuple[int, int]] = (848, 480),
+    scenes: CutoutScenes,
     size: int = 16,
     seed: int = 0,
-    styles: list[str] | None = None,
     negatives_per_positive: float = 3.0,
     validation_fraction: float = 0.25,
     max_incidence_deg: float = 60.0,
-    skin_looks: list[str] | None = None,
-    wide_looks: bool = True,
 ) -> dict:
-    """Render scenes and cut labelled patches; ``labels.csv`` and ``splits.json`` name the
-    scene of every patch, and no scene is in both splits. Returns counts.
-
-    ``skin_looks``: the skin looks the scenes take in turn (``synth.skin_looks``; default the
-    twin's own), each drawn widely unless ``wide_looks`` is false."""
+    """Render ``scenes`` and cut labelled patches of ``size`` pixels; ``labels.csv`` and
+    ``splits.json`` name the scene of every patch, and no scene is in both splits. Returns
+    counts."""
     from skincal.model.urdf import RobotDescription
     from skincal.synth.styles import STYLES
 
+    parts, scenes_per_part, views = scenes.parts, scenes.scenes_per_part, scenes.views
+    resolution, styles = scenes.resolution, scenes.styles
+    skin_looks, wide_looks = scenes.skin_looks, scenes.wide_looks
     styles = styles or list(STYLES)
     rng = np.random.default_rng(seed)
     out = Path(out)
     (out / "images").mkdir()
     description = None
-    rows, scenes = [], []
+    rows, scene_ids = [], []
     for part_name in parts:
         if part_name != "demo" and description is None:
             description = RobotDescription.load()
         part = load_part(part_name, description)
         for k in range(scenes_per_part):
             scene_seed = int(rng.integers(1 << 31))
-            style = styles[(len(scenes)) % len(styles)]
-            skin_look = (skin_looks or ["twin"])[len(scenes) % len(skin_looks or ["twin"])]
+            style = styles[(len(scene_ids)) % len(styles)]
+            skin_look = (skin_looks or ["twin"])[len(scene_ids) % len(skin_looks or ["twin"])]
             scene_id = f"{part_name}-{k:03d}"
-            scenes.append(scene_id)
+            scene_ids.append(scene_id)
             variant = Variant(remount_mm=0.5, remount_deg=1.0, missing=int(rng.integers(0, 2)))
             sizes = resolution if isinstance(resolution, list) else [resolution]
             capture, truth, rendered = render_capture(
                 part,
                 views,
-                sizes[(len(scenes) - 1) % len(sizes)],
+                sizes[(len(scene_ids) - 1) % len(sizes)],
                 scene_seed,
                 style,
                 variant,
@@ -260,9 +273,9 @@ def synth_cutouts(
                     view, visible_thermal, rng, max_incidence_deg, negatives_per_positive
                 )
                 _write_patches(samples, frame.color, size, scene_id, index, rows, out)
-    splits = _write_splits(rows, scenes, validation_fraction, rng, out)
+    splits = _write_splits(rows, scene_ids, validation_fraction, rng, out)
     counts = {kind: sum(r["kind"] == kind for r in rows) for kind in CUTOUT_KINDS}
-    return {"patches": len(rows), "scenes": len(scenes), "kinds": counts, "splits": splits}
+    return {"patches": len(rows), "scenes": len(scene_ids), "kinds": counts, "splits": splits}
 
 
 def check_skin_looks(looks) -> None:
@@ -289,18 +302,16 @@ def make_twin_cutouts(
 ) -> dict:
     from skincal.synth.styles import TRAINING_STYLES
 
-    return synth_cutouts(
-        out,
+    rendered = CutoutScenes(
         list(parts),
         scenes,
         views,
         [(1280, 720), (848, 480)],
-        16,
-        seed,
         list(TRAINING_STYLES),
-        skin_looks=list(skin_looks),
-        wide_looks=wide_looks,
+        list(skin_looks),
+        wide_looks,
     )
+    return synth_cutouts(out, rendered, 16, seed)
 
 
 def training_frames(seed: int, scenes: int, parts=TRAINING_PARTS, skin_looks=TWIN_LOOK):
