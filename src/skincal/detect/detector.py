@@ -232,6 +232,22 @@ def among_taxels(
     return keep
 
 
+def _one_kind_per_pad(uv: np.ndarray, score: np.ndarray, kind: np.ndarray, radius: float):
+    """(N,) bool: where a taxel peak and a thermal peak of ``uv`` (N, 2) lie within half of
+    ``radius`` pixels, only the stronger (``score``) stays: a pad is one kind."""
+    keep = np.ones(len(uv), bool)
+    taxels = np.flatnonzero(kind == "taxel")
+    for i in np.flatnonzero(kind == "thermal"):
+        near = taxels[np.linalg.norm(uv[taxels] - uv[i], axis=1) < 0.5 * radius]
+        if len(near):
+            j = near[np.argmax(score[near])]
+            if score[i] > score[j]:
+                keep[j] = False
+            else:
+                keep[i] = False
+    return keep
+
+
 class TaxelDetector:
     """A trained network, densified, with its gates and peak settings; optionally a verifier
     (``detect.verify``) that rescores the dense pass's taxel candidates on their
@@ -501,6 +517,46 @@ class TaxelDetector:
         else:
             radius = self.nms_radius(depth, fx, mask)
         pitch = radius / NMS_PITCH_FRACTION
+        found = self._dense_peaks(scores, radius)
+        if found is None:
+            return Detections.empty()
+        uv, score, kind = found
+        if self.region_filter and depth is not None:
+            keep = dense_skin_regions(uv, kind, mask, depth, pitch)
+            uv, score, kind = uv[keep], score[keep], kind[keep]
+        keep = _one_kind_per_pad(uv, score, kind, radius)
+        uv, score, kind = uv[keep], score[keep], kind[keep]
+        uv, score, kind, moved = self._verified(color, uv, score, kind, pitch)
+        if moved:
+            # candidates moved onto the same pad: the stronger one stays
+            taxel = np.flatnonzero(kind == "taxel")
+            keep = np.ones(len(uv), bool)
+            keep[taxel] = suppress_close(uv[taxel], score[taxel], radius)
+            uv, score, kind = uv[keep], score[keep], kind[keep]
+        if self.neighbour_rule:
+            keep = among_taxels(uv, kind, pitch, "taxel")
+            uv, score, kind = uv[keep], score[keep], kind[keep]
+        if self.clipped_pads:
+            uv, score, kind = self._with_clipped_pads(color, uv, score, kind, pitch)
+        if self.lattice_rules:
+            uv, score, kind = self._lattice_step(color, scores[0], uv, score, kind, pitch)
+        if self.peak_centring and self.verifier is not None:
+            # without a verifier the detections are the dense pass's peaks already
+            taxel = kind == "taxel"
+            # the map's (x, y) is pixel (x - 0.5, y - 0.5), as in ``_lattice_step``
+            uv[taxel] = (
+                toward_nearest_peak(
+                    scores[0], uv[taxel] + 0.5, PEAK_PITCHES * pitch, PEAK_SHARE, PEAK_MIN_SCORE
+                )
+                - 0.5
+            )
+        keep = among_taxels(uv, kind, pitch, "thermal")
+        return Detections(uv[keep], score[keep], kind[keep])
+
+    def _dense_peaks(self, scores, radius: float):
+        """The dense pass's peaks in ``scores`` (2, H, W) (taxels, thermal pads): (uv (N, 2)
+        pixels, score (N,), kind (N,)); None where there are none. With a verifier, taxel
+        candidates are taken at the lower ``candidate_threshold``."""
         found = []
         for channel, kind in ((0, "taxel"), (1, "thermal")):
             candidates = kind == "taxel" and self.verifier is not None
@@ -515,23 +571,13 @@ class TaxelDetector:
             uv = subpixel(scores[channel], peaks) - 0.5
             found.append((uv, scores[channel][peaks[:, 1], peaks[:, 0]], np.full(len(uv), kind)))
         if not found:
-            return Detections.empty()
-        uv, score, kind = (np.concatenate(c) for c in zip(*found, strict=True))
-        if self.region_filter and depth is not None:
-            keep = dense_skin_regions(uv, kind, mask, depth, pitch)
-            uv, score, kind = uv[keep], score[keep], kind[keep]
-        # a pad is one kind: where a taxel and a thermal peak coincide, the stronger one wins
-        keep = np.ones(len(uv), bool)
-        taxels = np.flatnonzero(kind == "taxel")
-        for i in np.flatnonzero(kind == "thermal"):
-            near = taxels[np.linalg.norm(uv[taxels] - uv[i], axis=1) < 0.5 * radius]
-            if len(near):
-                j = near[np.argmax(score[near])]
-                if score[i] > score[j]:
-                    keep[j] = False
-                else:
-                    keep[i] = False
-        uv, score, kind = uv[keep], score[keep], kind[keep]
+            return None
+        return tuple(np.concatenate(c) for c in zip(*found, strict=True))
+
+    def _verified(self, color, uv, score, kind, pitch: float):
+        """The candidates rescored and centred by the verifier (where there is one), then
+        those above threshold: (uv, score, kind, whether any taxel moved). A candidate past
+        the verifier's reach has the dense pass's score alone."""
         moved = False
         unverified = np.zeros(len(uv), bool)
         if self.verifier is not None:
@@ -552,44 +598,24 @@ class TaxelDetector:
                 )
             score[taxel] = combined
             unverified[taxel] = np.isnan(second)
-        # a candidate past the verifier's reach has the dense pass's score alone
         keep = score > np.where(unverified, self.unverified_threshold, self.threshold)
-        uv, score, kind = uv[keep], score[keep], kind[keep]
-        if moved:
-            # candidates moved onto the same pad: the stronger one stays
-            taxel = np.flatnonzero(kind == "taxel")
-            keep = np.ones(len(uv), bool)
-            keep[taxel] = suppress_close(uv[taxel], score[taxel], radius)
-            uv, score, kind = uv[keep], score[keep], kind[keep]
-        if self.neighbour_rule:
-            keep = among_taxels(uv, kind, pitch, "taxel")
-            uv, score, kind = uv[keep], score[keep], kind[keep]
-        if self.clipped_pads:
-            # the network's detections on clipped pads are centred as step 8's own are
-            taxel = kind == "taxel"
-            uv[taxel] = glare.centre_on_clipped(color, uv[taxel], pitch)
-            found_uv, contrast = glare.clipped_pads(color, uv, uv[taxel], pitch)
-            uv = np.r_[uv, found_uv]
-            rising = 1.0 - glare.MIN_CONTRAST_DN / contrast
-            score = np.r_[score, self.threshold + (1.0 - self.threshold) * rising]
-            kind = np.r_[kind, np.full(len(found_uv), "taxel")]
-            # then the pads washed out past any disc, from the lattice of those found
-            taxel = kind == "taxel"
-            inferred = lattice.washed_out_taxels(color, uv[taxel], uv, pitch)
-            uv = np.r_[uv, inferred]
-            score = np.r_[score, np.full(len(inferred), self.threshold)]
-            kind = np.r_[kind, np.full(len(inferred), "taxel")]
-        if self.lattice_rules:
-            uv, score, kind = self._lattice_step(color, scores[0], uv, score, kind, pitch)
-        if self.peak_centring and self.verifier is not None:
-            # without a verifier the detections are the dense pass's peaks already
-            taxel = kind == "taxel"
-            # the map's (x, y) is pixel (x - 0.5, y - 0.5), as in ``_lattice_step``
-            uv[taxel] = (
-                toward_nearest_peak(
-                    scores[0], uv[taxel] + 0.5, PEAK_PITCHES * pitch, PEAK_SHARE, PEAK_MIN_SCORE
-                )
-                - 0.5
-            )
-        keep = among_taxels(uv, kind, pitch, "thermal")
-        return Detections(uv[keep], score[keep], kind[keep])
+        return uv[keep], score[keep], kind[keep], moved
+
+    def _with_clipped_pads(self, color, uv, score, kind, pitch: float):
+        """Step 6: the taxels on clipped pads centred as the discs found are, the pads
+        clipped to white found as bright discs among them, then those washed out past any
+        disc inferred from the lattice of those found."""
+        # the network's detections on clipped pads are centred as step 8's own are
+        taxel = kind == "taxel"
+        uv[taxel] = glare.centre_on_clipped(color, uv[taxel], pitch)
+        found_uv, contrast = glare.clipped_pads(color, uv, uv[taxel], pitch)
+        uv = np.r_[uv, found_uv]
+        rising = 1.0 - glare.MIN_CONTRAST_DN / contrast
+        score = np.r_[score, self.threshold + (1.0 - self.threshold) * rising]
+        kind = np.r_[kind, np.full(len(found_uv), "taxel")]
+        taxel = kind == "taxel"
+        inferred = lattice.washed_out_taxels(color, uv[taxel], uv, pitch)
+        uv = np.r_[uv, inferred]
+        score = np.r_[score, np.full(len(inferred), self.threshold)]
+        kind = np.r_[kind, np.full(len(inferred), "taxel")]
+        return uv, score, kind
