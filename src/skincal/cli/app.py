@@ -393,6 +393,42 @@ def _say(text: str) -> None:
     err_console.print(text, highlight=False, soft_wrap=True)
 
 
+# ``synth capture``'s longer options, declared here so that its signature reads as a list
+SynthStyleOpt = typer.Option(
+    "default", "--style", help="default, lab, clutter, glare, dim, gloss, mixed"
+)
+SynthSkinThicknessMmOpt = typer.Option(
+    0.6, "--skin-thickness-mm", help="the skin's height above the shell (0: painted on it)"
+)
+SynthMarkersOpt = typer.Option(
+    0, "--markers", help="ArUco markers on the link beside the skin (writes markers.csv)"
+)
+SynthSkinLookOpt = typer.Option(
+    "twin", "--skin-look", help="the skin's look: twin, plain, gold, copper, dark"
+)
+SynthWideLookOpt = typer.Option(
+    False, "--wide-look", help="draw the look widely (any hue, stains, camera quirks)"
+)
+SynthDepthScaleErrorOpt = typer.Option(
+    0.0, "--depth-scale-error", help="depth written (1 + E) times too long"
+)
+SynthDepthShiftOpt = typer.Option(
+    "0,0", "--depth-shift", help="DU,DV: depth misaligned against colour, pixels"
+)
+SynthFocalErrorOpt = typer.Option(
+    0.0, "--focal-error", help="intrinsic.json's focal lengths (1 + E) times the true ones"
+)
+SynthLensOpt = typer.Option(
+    None, "--lens", help="K1,K2,P1,P2,K3: frames through a distorting lens (brown_conrady)"
+)
+SynthUndeclaredLensOpt = typer.Option(
+    False, "--undeclared-lens", help="leave --lens's coefficients out of intrinsic.json"
+)
+SynthDepthWarpMmOpt = typer.Option(
+    0.0, "--depth-warp-mm", help="a smooth depth error field up to this many mm"
+)
+
+
 @synth_app.command("capture")
 def synth_capture_command(
     part: str = typer.Option("demo", "--part", help="named part, or a name for a custom one"),
@@ -405,45 +441,23 @@ def synth_capture_command(
     views: int = typer.Option(3, "--views", help="views on an arc around the part"),
     resolution: str = typer.Option("1280x720", "--resolution", help="1280x720, 848x480, 640x480"),
     seed: int = typer.Option(0, "--seed"),
-    style: str = typer.Option(
-        "default", "--style", help="default, lab, clutter, glare, dim, gloss, mixed"
-    ),
+    style: str = SynthStyleOpt,
     remount_mm: float = typer.Option(0.0, "--remount-mm", help="rms in-plane shift per module"),
     remount_deg: float = typer.Option(0.0, "--remount-deg", help="rms in-plane rotation"),
     missing: int = typer.Option(0, "--missing", help="modules taken off"),
     dead: int = typer.Option(0, "--dead", help="modules mounted but silent"),
-    skin_thickness_mm: float = typer.Option(
-        0.6, "--skin-thickness-mm", help="the skin's height above the shell (0: painted on it)"
-    ),
+    skin_thickness_mm: float = SynthSkinThicknessMmOpt,
     masks: bool = typer.Option(False, "--masks", help="write masks/NNNNNN_taxels.png (id + 1)"),
     poses: bool = typer.Option(False, "--poses", help="write poses.json (known camera poses)"),
-    markers: int = typer.Option(
-        0, "--markers", help="ArUco markers on the link beside the skin (writes markers.csv)"
-    ),
-    skin_look: str = typer.Option(
-        "twin", "--skin-look", help="the skin's look: twin, plain, gold, copper, dark"
-    ),
-    wide_look: bool = typer.Option(
-        False, "--wide-look", help="draw the look widely (any hue, stains, camera quirks)"
-    ),
-    depth_scale_error: float = typer.Option(
-        0.0, "--depth-scale-error", help="depth written (1 + E) times too long"
-    ),
-    depth_shift: str = typer.Option(
-        "0,0", "--depth-shift", help="DU,DV: depth misaligned against colour, pixels"
-    ),
-    focal_error: float = typer.Option(
-        0.0, "--focal-error", help="intrinsic.json's focal lengths (1 + E) times the true ones"
-    ),
-    lens: Optional[str] = typer.Option(
-        None, "--lens", help="K1,K2,P1,P2,K3: frames through a distorting lens (brown_conrady)"
-    ),
-    undeclared_lens: bool = typer.Option(
-        False, "--undeclared-lens", help="leave --lens's coefficients out of intrinsic.json"
-    ),
-    depth_warp_mm: float = typer.Option(
-        0.0, "--depth-warp-mm", help="a smooth depth error field up to this many mm"
-    ),
+    markers: int = SynthMarkersOpt,
+    skin_look: str = SynthSkinLookOpt,
+    wide_look: bool = SynthWideLookOpt,
+    depth_scale_error: float = SynthDepthScaleErrorOpt,
+    depth_shift: str = SynthDepthShiftOpt,
+    focal_error: float = SynthFocalErrorOpt,
+    lens: Optional[str] = SynthLensOpt,
+    undeclared_lens: bool = SynthUndeclaredLensOpt,
+    depth_warp_mm: float = SynthDepthWarpMmOpt,
     out: Path = typer.Option(..., "--out", help="capture folder to write"),
 ) -> None:
     """Render a twin capture (capture folder + truth.json)."""
@@ -561,27 +575,71 @@ def detect_command(
     )
 
 
+# ``train``'s longer options, declared here so that its signature reads as a list
+TrainCaptureArg = typer.Argument(
+    None, help="--from-calibration: the capture the calibration was made from"
+)
+TrainFromCalibrationOpt = typer.Option(
+    None,
+    "--from-calibration",
+    help="fine-tune on a finished calibration (RESULT.txt, its .views.json beside it) "
+    "projected into CAPTURE's frames",
+)
+TrainWeightsOpt = typer.Option(
+    None, "--weights", help="--from-calibration: weights to start from (default: shipped)"
+)
+TrainIniOpt = typer.Option(
+    None, "--ini", help="--from-calibration: the part's layout, for its pad pattern"
+)
+TrainCutoutsOpt = typer.Option(None, "--cutouts", help="cutout folder(s); repeat for more")
+TrainScheduleOpt = typer.Option(
+    "constant", "--schedule", help="learning rate: constant (thesis) or cosine to zero"
+)
+TrainGateOpt = typer.Option(
+    "thesis",
+    "--gate",
+    help="colour gate stored with the weights: thesis (RGB box), hsv, or any (depth only)",
+)
+TrainSkinLooksOpt = typer.Option(
+    "twin",
+    "--skin-looks",
+    help="--twin: skin looks the scenes take in turn, drawn widely (twin,plain,gold,...)",
+)
+TrainMiningGateOpt = typer.Option(
+    None, "--mining-gate", help="gate the hard negatives are mined in (default: --gate)"
+)
+TrainVerifierScenesOpt = typer.Option(
+    0,
+    "--verifier-scenes",
+    help="twin scenes whose candidates train the verifier (0: no verifier)",
+)
+TrainDenseSeedsOpt = typer.Option(
+    1,
+    "--dense-seeds",
+    help="train the dense pass with this many seeds; keep the one finding most taxels",
+)
+TrainMineWithoutDepthOpt = typer.Option(
+    False,
+    "--mine-without-depth",
+    help="mine hard negatives over the whole frame, not only inside the depth gate",
+)
+TrainColourMapsOpt = typer.Option(
+    0.0,
+    "--colour-maps",
+    help="share of training windows recoloured at random (hue, polarity, contrast), 0-1",
+    min=0.0,
+    max=1.0,
+)
+
+
 @app.command("train")
 def train_command(
-    capture: Optional[Path] = typer.Argument(
-        None, help="--from-calibration: the capture the calibration was made from"
-    ),
+    capture: Optional[Path] = TrainCaptureArg,
     out: Path = typer.Option(..., "--out", help="weights file to write (.pt)"),
-    from_calibration: Optional[Path] = typer.Option(
-        None,
-        "--from-calibration",
-        help="fine-tune on a finished calibration (RESULT.txt, its .views.json beside it) "
-        "projected into CAPTURE's frames",
-    ),
-    weights: Optional[Path] = typer.Option(
-        None, "--weights", help="--from-calibration: weights to start from (default: shipped)"
-    ),
-    ini: Optional[Path] = typer.Option(
-        None, "--ini", help="--from-calibration: the part's layout, for its pad pattern"
-    ),
-    cutouts: Optional[list[Path]] = typer.Option(
-        None, "--cutouts", help="cutout folder(s); repeat for more"
-    ),
+    from_calibration: Optional[Path] = TrainFromCalibrationOpt,
+    weights: Optional[Path] = TrainWeightsOpt,
+    ini: Optional[Path] = TrainIniOpt,
+    cutouts: Optional[list[Path]] = TrainCutoutsOpt,
     twin: bool = typer.Option(False, "--twin", help="render twin cutouts first (seeded)"),
     twin_scenes: int = typer.Option(6, "--twin-scenes", help="twin scenes per training part"),
     network: str = typer.Option("cnn4", "--network", help="mlp, cnn1 ... cnn5"),
@@ -589,49 +647,19 @@ def train_command(
     batch: int = typer.Option(32, "--batch"),
     lr: float = typer.Option(1e-3, "--lr"),
     optimizer: str = typer.Option("sgd", "--optimizer", help="sgd (thesis) or adam"),
-    schedule: str = typer.Option(
-        "constant", "--schedule", help="learning rate: constant (thesis) or cosine to zero"
-    ),
+    schedule: str = TrainScheduleOpt,
     bootstrap: int = typer.Option(1, "--bootstrap", help="hard-negative mining rounds"),
     bootstrap_scenes: int = typer.Option(8, "--bootstrap-scenes"),
     bootstrap_epochs: int = typer.Option(5, "--bootstrap-epochs"),
     learn_gate: bool = typer.Option(False, "--learn-gate", help="learn the colour gate"),
-    gate: str = typer.Option(
-        "thesis",
-        "--gate",
-        help="colour gate stored with the weights: thesis (RGB box), hsv, or any (depth only)",
-    ),
-    skin_looks: str = typer.Option(
-        "twin",
-        "--skin-looks",
-        help="--twin: skin looks the scenes take in turn, drawn widely (twin,plain,gold,...)",
-    ),
-    mining_gate: Optional[str] = typer.Option(
-        None, "--mining-gate", help="gate the hard negatives are mined in (default: --gate)"
-    ),
-    verifier_scenes: int = typer.Option(
-        0,
-        "--verifier-scenes",
-        help="twin scenes whose candidates train the verifier (0: no verifier)",
-    ),
+    gate: str = TrainGateOpt,
+    skin_looks: str = TrainSkinLooksOpt,
+    mining_gate: Optional[str] = TrainMiningGateOpt,
+    verifier_scenes: int = TrainVerifierScenesOpt,
     verifier_epochs: int = typer.Option(20, "--verifier-epochs"),
-    dense_seeds: int = typer.Option(
-        1,
-        "--dense-seeds",
-        help="train the dense pass with this many seeds; keep the one finding most taxels",
-    ),
-    mine_without_depth: bool = typer.Option(
-        False,
-        "--mine-without-depth",
-        help="mine hard negatives over the whole frame, not only inside the depth gate",
-    ),
-    colour_maps: float = typer.Option(
-        0.0,
-        "--colour-maps",
-        help="share of training windows recoloured at random (hue, polarity, contrast), 0-1",
-        min=0.0,
-        max=1.0,
-    ),
+    dense_seeds: int = TrainDenseSeedsOpt,
+    mine_without_depth: bool = TrainMineWithoutDepthOpt,
+    colour_maps: float = TrainColourMapsOpt,
     seed: int = typer.Option(0, "--seed"),
 ) -> None:
     """Train the taxel classifier from cutout folders (the twin's or labelled photos), or
@@ -806,64 +834,80 @@ def capture_command(
     console.print(f"wrote {out}: {len(capture.frames)} frame(s) {k.width}x{k.height}")
 
 
+# ``calibrate``'s longer options, declared here so that its signature reads as a list
+CalibrateCaptureArg = typer.Argument(
+    ..., help="capture folder (design.md) or RealSense recording (.bag, .db3)"
+)
+CalibratePriorOpt = typer.Option(
+    None, "--prior", help="'urdf' (URDF module frames) or a positions file"
+)
+CalibrateAnchorOpt = typer.Option(
+    "auto",
+    "--anchor",
+    help="auto, markers, prior, mesh, poses, origin "
+    "(auto: origin if picked > markers > prior > poses.json > mesh)",
+)
+CalibrateMarkersOpt = typer.Option(
+    None, "--markers", help="CSV marker_id,x,y,z (m, link frame) of ArUco markers on the link"
+)
+CalibratePickOriginOpt = typer.Option(
+    False, "--pick-origin", help="last resort: click the module whose frame is the origin"
+)
+CalibrateOriginModuleOpt = typer.Option(
+    None, "--origin-module", help="the origin module's id (--pick-origin without a window)"
+)
+CalibrateRerunOpt = typer.Option(
+    None, "--rerun", help="also log images, depth, detections and taxels to FILE.rrd"
+)
+CalibrateNoFillOpt = typer.Option(
+    False, "--no-fill", help="only measured taxels (no layout fill of unseen pads)"
+)
+CalibrateSkinThicknessMmOpt = typer.Option(
+    None, "--skin-thickness-mm", help="skin above the link's CAD surface (default 0.6)"
+)
+CalibrateWeightsOpt = typer.Option(
+    None, "--weights", help="detector weights file, or shipped: default, any-look"
+)
+CalibrateMethodOpt = typer.Option(
+    "network",
+    "--method",
+    help="detector: network (trained weights) or geometry (round pads on a lattice)",
+)
+CalibrateDetectionsOpt = typer.Option(
+    None,
+    "--detections",
+    help="your own 2D detections: DIR/NNNNNN.csv per frame (u,v[,score,kind])",
+)
+CalibrateAdaptOpt = typer.Option(
+    None,
+    "--adapt/--no-adapt",
+    help="fine-tune the network on the detector's pads, and again on the calibration's "
+    "own taxels, and calibrate again (default: the second pass when the first one "
+    "misses 5 % of the pads the views show)",
+)
+
+
 @app.command("calibrate")
 def calibrate_command(
-    capture: Path = typer.Argument(
-        ..., help="capture folder (design.md) or RealSense recording (.bag, .db3)"
-    ),
+    capture: Path = CalibrateCaptureArg,
     ini: Path = IniOpt,
     link: str = typer.Option(..., "--link", help="link whose frame the taxels are given in"),
     out: Path = typer.Option(..., "--out", help="positions file to write (.txt)"),
     robot: Optional[str] = RobotOpt,
     urdf: Optional[Path] = UrdfOpt,
-    prior: Optional[str] = typer.Option(
-        None, "--prior", help="'urdf' (URDF module frames) or a positions file"
-    ),
-    anchor: str = typer.Option(
-        "auto",
-        "--anchor",
-        help="auto, markers, prior, mesh, poses, origin "
-        "(auto: origin if picked > markers > prior > poses.json > mesh)",
-    ),
-    markers: Optional[Path] = typer.Option(
-        None, "--markers", help="CSV marker_id,x,y,z (m, link frame) of ArUco markers on the link"
-    ),
-    pick_origin: bool = typer.Option(
-        False, "--pick-origin", help="last resort: click the module whose frame is the origin"
-    ),
-    origin_module: Optional[int] = typer.Option(
-        None, "--origin-module", help="the origin module's id (--pick-origin without a window)"
-    ),
-    rerun: Optional[Path] = typer.Option(
-        None, "--rerun", help="also log images, depth, detections and taxels to FILE.rrd"
-    ),
+    prior: Optional[str] = CalibratePriorOpt,
+    anchor: str = CalibrateAnchorOpt,
+    markers: Optional[Path] = CalibrateMarkersOpt,
+    pick_origin: bool = CalibratePickOriginOpt,
+    origin_module: Optional[int] = CalibrateOriginModuleOpt,
+    rerun: Optional[Path] = CalibrateRerunOpt,
     report: Optional[Path] = typer.Option(None, "--report", help="folder for figures + numbers"),
-    no_fill: bool = typer.Option(
-        False, "--no-fill", help="only measured taxels (no layout fill of unseen pads)"
-    ),
-    skin_thickness_mm: Optional[float] = typer.Option(
-        None, "--skin-thickness-mm", help="skin above the link's CAD surface (default 0.6)"
-    ),
-    weights: Optional[Path] = typer.Option(
-        None, "--weights", help="detector weights file, or shipped: default, any-look"
-    ),
-    method: str = typer.Option(
-        "network",
-        "--method",
-        help="detector: network (trained weights) or geometry (round pads on a lattice)",
-    ),
-    detections: Optional[Path] = typer.Option(
-        None,
-        "--detections",
-        help="your own 2D detections: DIR/NNNNNN.csv per frame (u,v[,score,kind])",
-    ),
-    adapt: Optional[bool] = typer.Option(
-        None,
-        "--adapt/--no-adapt",
-        help="fine-tune the network on the detector's pads, and again on the calibration's "
-        "own taxels, and calibrate again (default: the second pass when the first one "
-        "misses 5 % of the pads the views show)",
-    ),
+    no_fill: bool = CalibrateNoFillOpt,
+    skin_thickness_mm: Optional[float] = CalibrateSkinThicknessMmOpt,
+    weights: Optional[Path] = CalibrateWeightsOpt,
+    method: str = CalibrateMethodOpt,
+    detections: Optional[Path] = CalibrateDetectionsOpt,
+    adapt: Optional[bool] = CalibrateAdaptOpt,
 ) -> None:
     """Calibrate a skin part: taxel positions, normals and ids in the link frame."""
     from skincal.pipeline.calibrate_jobs import CalibrateRequest, calibrate_job
