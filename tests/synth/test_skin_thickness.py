@@ -36,3 +36,25 @@ def test_a_thicker_skin_sits_that_much_further_out():
 def test_a_thickness_out_of_range_is_named():
     with pytest.raises(SkincalError, match="--skin-thickness-mm"):
         Variant(skin_thickness_mm=-1.0)
+
+
+def seen(thickness_mm: float):
+    _, truth, rendered = render_capture(
+        load_part("demo"),
+        1,
+        (320, 240),
+        seed=3,
+        style="lab",
+        variant=Variant(skin_thickness_mm=thickness_mm),
+    )
+    return truth["frames"][0]["visible"], rendered[0]
+
+
+def test_skin_painted_on_the_shell_is_seen_like_a_sheet_on_it():
+    # painted skin lies in the shell's facets: drawn as it lies, the shell would cover it
+    painted, view = seen(0.0)
+    thick, thick_view = seen(0.6)
+    assert len(painted) >= 0.95 * len(thick) > 50
+    assert view.skin_mask.sum() >= 0.9 * thick_view.skin_mask.sum()
+    own = [view.taxel_mask[round(t["v"]), round(t["u"])] == t["id"] for t in painted]
+    assert np.mean(own) >= 0.95

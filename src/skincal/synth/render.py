@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from skincal.capture.types import CameraIntrinsics
-from skincal.synth.scene import MARKER, SKIN, TwinScene
+from skincal.synth.scene import MARKER, SHELL, SKIN, TwinScene
 from skincal.synth.sensor import color_sensor, depth_sensor
 
 # pads as the camera sees them relative to the PCB around them (8-bit), then linearised:
@@ -26,6 +26,9 @@ TRACE_HALF_WIDTH_M = 0.15e-3
 # traces between pads (pad-offset frame), as on the module's top copper layer
 TRACE_PAIRS = ((0, 1), (2, 3), (4, 5), (7, 8), (9, 11), (3, 11), (6, 7), (10, 9))
 OCCLUSION_TOLERANCE_M = 1.5e-3
+# skin painted on the shell (thinner than this) lies in the shell's facets, and its draped
+# triangles dip under them by their sag: within this much along the ray the skin is seen
+SKIN_ON_SHELL_M = 0.3e-3
 
 
 @dataclass
@@ -49,6 +52,32 @@ def _cast(scene: TwinScene, origins: np.ndarray, directions: np.ndarray) -> dict
     rays = np.concatenate([origins, directions], axis=-1).astype(np.float32)
     answer = scene.raycaster.cast_rays(o3d.core.Tensor(rays))
     return {k: v.numpy() for k, v in answer.items()}
+
+
+def _cast_skin_first(scene: TwinScene, origins: np.ndarray, directions: np.ndarray) -> dict:
+    """``_cast``, but on skin painted on the shell (``sheet.thickness_m`` under
+    ``SKIN_ON_SHELL_M``) a ray that hits the shell less than ``SKIN_ON_SHELL_M`` in front of
+    the skin hits the skin: without it the painted skin shows the shell's colour in patches
+    (coplanar triangles, float32 ties). A thicker sheet is drawn as it lies."""
+    import open3d as o3d
+
+    hit = _cast(scene, origins, directions)
+    if scene.sheet.thickness_m >= SKIN_ON_SHELL_M or not len(scene.skin_geometry_ids):
+        return hit
+    shell_ids = [gid for gid, obj in enumerate(scene.objects) if obj.kind == SHELL]
+    on_shell = np.flatnonzero(np.isin(hit["geometry_ids"].astype(np.int64), shell_ids))
+    if not len(on_shell):
+        return hit
+    rays = np.concatenate([origins[on_shell], directions[on_shell]], axis=-1).astype(np.float32)
+    skin = {k: v.numpy() for k, v in scene.skin_raycaster.cast_rays(o3d.core.Tensor(rays)).items()}
+    under = np.isfinite(skin["t_hit"]) & (skin["t_hit"] - hit["t_hit"][on_shell] < SKIN_ON_SHELL_M)
+    rows = on_shell[under]
+    for key, values in skin.items():
+        if key == "geometry_ids":
+            hit[key][rows] = scene.skin_geometry_ids[values[under]].astype(hit[key].dtype)
+        else:
+            hit[key][rows] = values[under]
+    return hit
 
 
 def _segment_distance(q: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -260,7 +289,7 @@ def _cast_camera_rays(scene: TwinScene, T_link_cam: np.ndarray, intrinsics) -> _
     R, origin = T_link_cam[:3, :3], T_link_cam[:3, 3]
     directions = rays_cam @ R.T
     origins = np.broadcast_to(origin, directions.shape)
-    hit = _cast(scene, origins, directions)
+    hit = _cast_skin_first(scene, origins, directions)
     t = hit["t_hit"]
     found = np.isfinite(t)
     geometry = np.where(found, hit["geometry_ids"].astype(np.int64), -1)
@@ -408,7 +437,7 @@ def visible_taxels(scene, T_link_cam, intrinsics, positions, normals, ids) -> li
     if not len(candidates):
         return []
     directions = -to_camera[candidates] / distance[candidates, None]
-    hit = _cast(scene, np.broadcast_to(origin, directions.shape), directions)
+    hit = _cast_skin_first(scene, np.broadcast_to(origin, directions.shape), directions)
     skin_ids = [gid for gid, obj in enumerate(scene.objects) if obj.kind == SKIN]
     clear = (hit["t_hit"] >= distance[candidates] - OCCLUSION_TOLERANCE_M) & np.isin(
         hit["geometry_ids"].astype(np.int64), skin_ids

@@ -44,6 +44,10 @@ class TwinScene:
     long_axis: np.ndarray
     noise: SolidNoise
     raycaster: object = field(default=None, repr=False)
+    # the skin alone, and the full scene's geometry id of each of its objects: the skin is
+    # glued on the shell, so where both are hit at nearly one depth the skin is in front
+    skin_raycaster: object = field(default=None, repr=False)
+    skin_geometry_ids: np.ndarray = field(default=None, repr=False)
     pad_table: np.ndarray = field(default=None, repr=False)
     thermal_table: np.ndarray = field(default=None, repr=False)
     radius_table: np.ndarray = field(default=None, repr=False)
@@ -56,11 +60,16 @@ class TwinScene:
         import open3d as o3d
 
         self.raycaster = o3d.t.geometry.RaycastingScene()
-        for obj in self.objects:
-            self.raycaster.add_triangles(
-                o3d.core.Tensor(obj.vertices.astype(np.float32)),
-                o3d.core.Tensor(obj.faces.astype(np.uint32)),
-            )
+        self.skin_raycaster = o3d.t.geometry.RaycastingScene()
+        skin_ids = []
+        for gid, obj in enumerate(self.objects):
+            vertices = o3d.core.Tensor(obj.vertices.astype(np.float32))
+            faces = o3d.core.Tensor(obj.faces.astype(np.uint32))
+            self.raycaster.add_triangles(vertices, faces)
+            if obj.kind == SKIN:
+                self.skin_raycaster.add_triangles(vertices, faces)
+                skin_ids.append(gid)
+        self.skin_geometry_ids = np.array(skin_ids, dtype=np.int64)
         modules = list(self.sheet.pad_uv)
         size = max(modules) + 1
         self.pad_table = np.full((size, 12, 2), 1e3)

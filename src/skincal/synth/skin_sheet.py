@@ -26,7 +26,8 @@ class SkinSheet:
     """``vertices`` (V, 3) link frame; ``faces`` (F, 3); ``uv`` (V, 2) flat module coordinates
     (metres, pad-offset frame); ``face_module`` (F,) module id of each face; per module:
     ``pad_uv`` (12, 2), ``pad_kind``, ``pad_radius_m``. ``truth_positions`` (P, 3) and
-    ``truth_normals`` (P, 3) are the draped pad centres, rows matching ``model``."""
+    ``truth_normals`` (P, 3) are the draped pad centres, rows matching ``model``;
+    ``thickness_m`` the sheet's height above the shell (0: painted on its facets)."""
 
     vertices: np.ndarray
     faces: np.ndarray
@@ -38,6 +39,7 @@ class SkinSheet:
     truth_positions: np.ndarray
     truth_normals: np.ndarray
     rgb: dict
+    thickness_m: float = PCB_THICKNESS_M
 
 
 def _triangle_grid(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -204,4 +206,5 @@ def build_skin_sheet(
         truth_positions=positions,
         truth_normals=normals,
         rgb=rgb,
+        thickness_m=thickness_m,
     )
