@@ -25,7 +25,7 @@ import numpy as np
 from skincal.capture import read_capture, write_capture
 from skincal.pipeline.calibrate_jobs import CalibrateRequest, calibrate_job
 from skincal.pipeline.compare_jobs import compare_job
-from skincal.pipeline.synth_jobs import Variant, synth_capture
+from skincal.pipeline.synth_jobs import RenderSettings, SynthCaptureRequest, Variant, synth_capture
 from skincal.synth.camera_errors import CameraErrors, with_camera_errors
 
 PART, LINK = "right_leg_lower", "r_lower_leg"
@@ -81,15 +81,9 @@ def main() -> None:
         for k in range(args.seeds):
             seed = args.seed_base + k
             scene = Path(tmp) / f"scene_{seed}"
-            synth_capture(
-                scene,
-                PART,
-                views=3,
-                seed=seed,
-                style="lab",
-                write_poses=True,
-                variant=Variant(remount_mm=1.5, remount_deg=2.0),
-            )
+            variant = Variant(remount_mm=1.5, remount_deg=2.0)
+            render = RenderSettings(views=3, seed=seed, style="lab", variant=variant)
+            synth_capture(SynthCaptureRequest(scene, PART, render=render, write_poses=True))
             for name, errors in CONDITIONS.items():
                 work = Path(tmp) / f"{seed}_{len(rows[name])}_{abs(hash(name))}"
                 rows[name].append({"seed": seed, **run_condition(scene, errors, work, ini)})

@@ -8,7 +8,7 @@ import numpy as np
 
 from skincal.capture import CameraIntrinsics, Capture, Frame
 from skincal.model.demo import demo_layout_path
-from skincal.pipeline.synth_jobs import synth_capture
+from skincal.pipeline.synth_jobs import RenderSettings, SynthCaptureRequest, synth_capture
 
 
 def small_capture(n: int = 2) -> Capture:
@@ -27,19 +27,11 @@ def small_capture(n: int = 2) -> Capture:
     return Capture(intrinsics, frames)
 
 
-def lab_demo_capture(folder: Path, seed: int, views: int = 3, **options) -> Path:
+def lab_demo_capture(folder: Path, seed: int, views: int = 3, **render) -> Path:
     """The demo part rendered into ``folder``: ``views`` views of 848 x 480 in the lab style,
-    poses known; ``options``: more of ``synth_capture``'s."""
-    synth_capture(
-        folder,
-        "demo",
-        views=views,
-        resolution=(848, 480),
-        seed=seed,
-        style="lab",
-        write_poses=True,
-        **options,
-    )
+    poses known; ``render``: more of ``RenderSettings``' fields."""
+    settings = RenderSettings(views, (848, 480), seed, "lab", **render)
+    synth_capture(SynthCaptureRequest(folder, "demo", render=settings, write_poses=True))
     return folder
 
 

@@ -4,11 +4,12 @@ user error."""
 from typer.testing import CliRunner
 
 from skincal.cli.app import app
-from skincal.pipeline.synth_jobs import synth_capture
+from skincal.pipeline.synth_jobs import RenderSettings, SynthCaptureRequest, synth_capture
 
 
 def test_detect_command_writes_csv_and_overlays(tmp_path):
-    synth_capture(tmp_path / "cap", "demo", views=2, resolution=(1280, 720), seed=5)
+    render = RenderSettings(views=2, resolution=(1280, 720), seed=5)
+    synth_capture(SynthCaptureRequest(tmp_path / "cap", "demo", render=render))
     result = CliRunner().invoke(
         app, ["detect", str(tmp_path / "cap"), "--out", str(tmp_path / "det")]
     )

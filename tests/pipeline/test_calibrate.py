@@ -14,7 +14,12 @@ from shared_inputs import lab_demo_capture
 from skincal.cli.app import app
 from skincal.model.demo import demo_layout_path
 from skincal.model.positions import read_positions
-from skincal.pipeline.synth_jobs import Variant, synth_capture
+from skincal.pipeline.synth_jobs import (
+    RenderSettings,
+    SynthCaptureRequest,
+    Variant,
+    synth_capture,
+)
 
 runner = CliRunner()
 
@@ -144,14 +149,9 @@ def test_without_poses_the_views_are_registered_from_the_images(demo_capture, tm
 
 def test_right_lower_leg_with_the_urdf_prior_and_its_swapped_modules(icub_data, tmp_path):
     capture = tmp_path / "capture"
-    synth_capture(
-        capture,
-        "right_leg_lower",
-        views=2,
-        resolution=(848, 480),
-        seed=31,
-        variant=Variant(remount_mm=1.0, remount_deg=1.0),
-    )
+    variant = Variant(remount_mm=1.0, remount_deg=1.0)
+    render = RenderSettings(views=2, resolution=(848, 480), seed=31, variant=variant)
+    synth_capture(SynthCaptureRequest(capture, "right_leg_lower", render=render))
     out = tmp_path / "rll.txt"
     result = calibrate_right_lower_leg(capture, icub_data, "--out", out)
     assert result.exit_code == 0, result.output
@@ -197,7 +197,8 @@ def test_usual_mistakes_get_one_line_and_exit_2(demo_capture, icub_data, tmp_pat
 
 def test_markers_anchor_puts_the_skin_in_the_link_frame(tmp_path):
     capture = tmp_path / "capture"
-    truth = synth_capture(capture, "demo", views=3, seed=6, style="default", markers=4)
+    render = RenderSettings(views=3, seed=6, style="default", markers=4)
+    truth = synth_capture(SynthCaptureRequest(capture, "demo", render=render))
     assert len(truth["markers"]) >= 3 and (capture / "markers.csv").exists()
     out = tmp_path / "demo.txt"
     result = calibrate_demo(capture, "--markers", capture / "markers.csv", "--out", out)
@@ -341,15 +342,9 @@ def test_right_pads_of_a_remounted_part_make_no_phantom_modules(icub_data, tmp_p
     # the right lower leg remounted far from its URDF frames, its true pads given as the
     # user's detections: every module seen is one of the layout's, every id right
     capture = tmp_path / "capture"
-    synth_capture(
-        capture,
-        "right_leg_lower",
-        views=3,
-        resolution=(1280, 720),
-        seed=37,
-        style="mixed",
-        variant=Variant(remount_mm=1.6, remount_deg=2.0),
-    )
+    variant = Variant(remount_mm=1.6, remount_deg=2.0)
+    render = RenderSettings(3, (1280, 720), seed=37, style="mixed", variant=variant)
+    synth_capture(SynthCaptureRequest(capture, "right_leg_lower", render=render))
     detections = _truth_detections(capture, tmp_path / "truth_px", noise_px=0.4, seed=1)
     out = tmp_path / "rll.txt"
     result = calibrate_right_lower_leg(

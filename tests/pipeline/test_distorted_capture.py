@@ -11,7 +11,7 @@ from skincal.capture import Capture, Frame, read_capture, write_capture
 from skincal.capture.types import LensDistortion
 from skincal.cli.app import app
 from skincal.model.demo import demo_layout_path
-from skincal.pipeline.synth_jobs import synth_capture
+from skincal.pipeline.synth_jobs import RenderSettings, SynthCaptureRequest, synth_capture
 
 LENS = (-0.3, 0.1, 0.001, -0.001, 0.0)  # brown_conrady: 20 px at the corners of 848x480
 
@@ -54,9 +54,8 @@ def per_module_mean(results: list[dict]) -> list[float]:
 
 def test_a_distorted_capture_with_its_lens_calibrates_like_the_pinhole_one(tmp_path):
     pinhole = tmp_path / "pinhole"
-    synth_capture(
-        pinhole, "demo", views=2, resolution=(848, 480), seed=33, style="lab", write_poses=True
-    )
+    render = RenderSettings(views=2, resolution=(848, 480), seed=33, style="lab")
+    synth_capture(SynthCaptureRequest(pinhole, "demo", render=render, write_poses=True))
     truth = {"truth.json": (pinhole / "truth.json").read_bytes()}
     lens = tmp_path / "lens"
     write_capture(through_the_lens(read_capture(pinhole), LENS), lens, True, extra=truth)
@@ -80,9 +79,8 @@ def test_a_depth_two_percent_long_is_measured_from_the_poses_and_corrected(tmp_p
     from skincal.synth.camera_errors import CameraErrors, with_camera_errors
 
     exact = tmp_path / "exact"
-    synth_capture(
-        exact, "demo", views=2, resolution=(848, 480), seed=35, style="lab", write_poses=True
-    )
+    render = RenderSettings(views=2, resolution=(848, 480), seed=35, style="lab")
+    synth_capture(SynthCaptureRequest(exact, "demo", render=render, write_poses=True))
     truth = {"truth.json": (exact / "truth.json").read_bytes()}
     long = tmp_path / "long"
     erred = with_camera_errors(read_capture(exact), CameraErrors(depth_scale_error=0.02))

@@ -1,7 +1,7 @@
 """Progress: bars only for a person at a terminal; jobs report their stages."""
 
 from skincal.pipeline import progress as progress_module
-from skincal.pipeline.synth_jobs import synth_capture
+from skincal.pipeline.synth_jobs import RenderSettings, SynthCaptureRequest, synth_capture
 
 
 def test_quiet_in_ci_and_when_piped(monkeypatch):
@@ -13,8 +13,9 @@ def test_quiet_in_ci_and_when_piped(monkeypatch):
 
 def test_jobs_report_their_stages(tmp_path):
     seen = []
+    render = RenderSettings(views=2, resolution=(640, 480))
     synth_capture(
-        tmp_path / "c", "demo", views=2, resolution=(640, 480), progress=lambda *a: seen.append(a)
+        SynthCaptureRequest(tmp_path / "c", "demo", render=render), lambda *a: seen.append(a)
     )
     assert [a[0] for a in seen] == ["render views", "render views"]
     assert seen[-1][1:] == (1, 2)

@@ -14,7 +14,7 @@ from skincal.detect.detector import Detections, TaxelDetector
 from skincal.evaluate.detection import evaluate_frame
 from skincal.model.demo import demo_layout_path
 from skincal.pipeline.relabel import calibration_labels, missed_share, views_path
-from skincal.pipeline.synth_jobs import synth_capture
+from skincal.pipeline.synth_jobs import RenderSettings, SynthCaptureRequest, synth_capture
 
 runner = CliRunner()
 
@@ -33,9 +33,8 @@ def capture_and_result(tmp_path_factory):
     """A twin capture of the demo part and its calibration (known poses anchor)."""
     folder = tmp_path_factory.mktemp("relabel")
     capture = folder / "capture"
-    synth_capture(
-        capture, "demo", views=2, resolution=(848, 480), seed=33, style="lab", write_poses=True
-    )
+    render = RenderSettings(views=2, resolution=(848, 480), seed=33, style="lab")
+    synth_capture(SynthCaptureRequest(capture, "demo", render=render, write_poses=True))
     result = folder / "demo.txt"
     done = calibrate_demo(capture, "--out", result)
     assert done.exit_code == 0, done.output

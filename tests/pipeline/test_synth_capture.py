@@ -6,12 +6,13 @@ import cv2
 import numpy as np
 
 from skincal.capture.folder import read_capture
-from skincal.pipeline.synth_jobs import synth_capture
+from skincal.pipeline.synth_jobs import RenderSettings, SynthCaptureRequest, synth_capture
 
 
 def test_capture_folder_and_truth_json(tmp_path):
     out = tmp_path / "capture"
-    truth = synth_capture(out, "demo", views=2, resolution=(320, 240), seed=4, masks=True)
+    render = RenderSettings(views=2, resolution=(320, 240), seed=4)
+    truth = synth_capture(SynthCaptureRequest(out, "demo", render=render, masks=True))
     capture = read_capture(out)
     assert len(capture.frames) == 2 and capture.frames[0].color.shape == (240, 320, 3)
     on_disk = json.loads((out / "truth.json").read_text())

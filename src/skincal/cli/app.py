@@ -463,6 +463,8 @@ def synth_capture_command(
     """Render a twin capture (capture folder + truth.json)."""
     from skincal.pipeline.progress import bars
     from skincal.pipeline.synth_jobs import (
+        RenderSettings,
+        SynthCaptureRequest,
         Variant,
         camera_errors_of,
         parse_resolution,
@@ -474,28 +476,20 @@ def synth_capture_command(
             depth_scale_error, depth_shift, focal_error, lens, undeclared_lens, depth_warp_mm, seed
         )
         with bars() as progress:
-            truth = synth_capture(
-                out,
-                part,
-                ini,
-                positions,
-                model,
-                robot,
-                urdf,
-                link,
+            render = RenderSettings(
                 views,
                 parse_resolution(resolution),
                 seed,
                 style,
                 Variant(remount_mm, remount_deg, missing, dead, skin_thickness_mm),
-                masks,
-                poses,
                 markers,
-                progress,
                 skin_look,
                 wide_look,
-                errors,
             )
+            request = SynthCaptureRequest(
+                out, part, ini, positions, link, model, render, masks, poses, errors, robot, urdf
+            )
+            truth = synth_capture(request, progress)
     except SkincalError as exc:
         _fail(exc)
     seen = [len(f["visible"]) for f in truth["frames"]]

@@ -41,7 +41,7 @@ def run_demo(out: str | Path, seed: int = DEMO_SEED) -> list[str]:
     """Run the demo into ``out``; returns the summary lines."""
     from skincal.pipeline.calibrate_jobs import CalibrateRequest, calibrate_job
     from skincal.pipeline.compare_jobs import compare_job
-    from skincal.pipeline.synth_jobs import synth_capture
+    from skincal.pipeline.synth_jobs import RenderSettings, SynthCaptureRequest, synth_capture
 
     out = Path(out)
     layout = demo_layout()
@@ -55,9 +55,8 @@ def run_demo(out: str | Path, seed: int = DEMO_SEED) -> list[str]:
 
     capture = out / "capture"
     # this robot's skin is not quite where CAD says: every module remounted a little
-    truth = synth_capture(
-        capture, "demo", views=3, seed=seed, style="default", variant=DEMO_REMOUNT, markers=4
-    )
+    render = RenderSettings(views=3, seed=seed, style="default", variant=DEMO_REMOUNT, markers=4)
+    truth = synth_capture(SynthCaptureRequest(capture, "demo", render=render))
     result_path = out / "calibration" / "demo_part.txt"
     calibration = calibrate_job(
         CalibrateRequest(

@@ -64,11 +64,10 @@ def robot_demo_parts(names: list[str] | None = None) -> tuple[DemoPart, ...]:
 
 def render_part(name: str, capture: Path, views: int, seed: int) -> str:
     """Render one demo part's capture (a worker's job); returns its name."""
-    from skincal.pipeline.synth_jobs import synth_capture
+    from skincal.pipeline.synth_jobs import RenderSettings, SynthCaptureRequest, synth_capture
 
-    synth_capture(
-        capture, name, views=views, seed=seed, style="default", variant=ROBOT_DEMO_REMOUNT
-    )
+    render = RenderSettings(views=views, seed=seed, style="default", variant=ROBOT_DEMO_REMOUNT)
+    synth_capture(SynthCaptureRequest(capture, name, render=render))
     return name
 
 

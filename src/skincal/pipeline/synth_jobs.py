@@ -4,16 +4,21 @@ training recipe's, ``skincal.recipe.cutouts``)."""
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from skincal.capture.folder import write_capture
 from skincal.errors import SkincalError
 from skincal.synth.parts import load_part
-from skincal.synth.twin import Variant, parse_resolution, render_capture
+from skincal.synth.twin import RenderSettings, Variant, parse_resolution, render_capture
 
-__all__ = ["Variant", "parse_resolution", "synth_capture"]
+if TYPE_CHECKING:
+    from skincal.synth.camera_errors import CameraErrors
+
+__all__ = ["RenderSettings", "SynthCaptureRequest", "Variant", "parse_resolution", "synth_capture"]
 
 
 def _mask_png(mask: np.ndarray) -> bytes:
@@ -47,53 +52,69 @@ def camera_errors_of(
     )
 
 
-def synth_capture(
-    out: Path,
-    part: str = "demo",
-    ini: Path | None = None,
-    positions: Path | None = None,
-    model_source: str | None = None,
-    robot: str | None = None,
-    urdf: Path | None = None,
-    link: str | None = None,
-    views: int = 3,
-    resolution: tuple[int, int] = (1280, 720),
-    seed: int = 0,
-    style: str = "default",
-    variant: Variant = Variant(),
-    masks: bool = False,
-    write_poses: bool = False,
-    markers: int = 0,
-    progress=None,
-    skin_look: str = "twin",
-    wide_look: bool = False,
-    camera_errors=None,
-) -> dict:
-    """Render a capture folder (design.md) plus ``truth.json`` into ``out``; returns truth.
-    ``skin_look``: the skin's own look (``synth.skin_looks``), drawn widely with
-    ``wide_look``. ``camera_errors``: a ``synth.camera_errors.CameraErrors`` the folder is
-    written with (the truth stays the scene's)."""
+@dataclass(frozen=True)
+class SynthCaptureRequest:
+    """What ``skincal synth capture`` was asked for: the capture folder ``out`` (design.md)
+    with ``truth.json``, of the named ``part`` or of a custom one (its layout ``ini`` and the
+    taxels of ``link``: from ``positions``, or from the module frames of the robot's URDF with
+    ``model_source="urdf"``), rendered as ``render`` says. ``masks``:
+    ``masks/NNNNNN_taxels.png`` per frame too (taxel id + 1, 0: no taxel); ``write_poses``:
+    ``poses.json`` too (the known camera poses); ``camera_errors``: a
+    ``synth.camera_errors.CameraErrors``, what a real camera gets wrong, applied to the folder
+    written (the truth stays the scene's). ``robot`` or ``urdf``: the robot's description
+    (default the iCub's), not read for the named demo part."""
+
+    out: Path
+    part: str = "demo"
+    ini: Path | None = None
+    positions: Path | None = None
+    link: str | None = None
+    model_source: str | None = None
+    render: RenderSettings = RenderSettings()
+    masks: bool = False
+    write_poses: bool = False
+    camera_errors: CameraErrors | None = None
+    robot: str | None = None
+    urdf: Path | None = None
+
+    @property
+    def needs_robot(self) -> bool:
+        return self.part != "demo" or self.ini is not None
+
+
+def synth_capture(request: SynthCaptureRequest, progress=None) -> dict:
+    """Render ``request``'s capture folder plus ``truth.json``; returns the truth.
+    ``progress(description, done, total)`` is told of each view rendered."""
     from skincal.model.urdf import RobotDescription
 
+    model_source = request.model_source
     if model_source not in (None, "urdf"):
         raise SkincalError(f"unknown model source '{model_source}' (use urdf)", field="--model")
-    needs_robot = part != "demo" or ini is not None
-    description = RobotDescription.load(robot=robot, urdf=urdf) if needs_robot else None
+    description = None
+    if request.needs_robot:
+        description = RobotDescription.load(robot=request.robot, urdf=request.urdf)
     twin_part = load_part(
-        part, description, ini=ini, positions=positions, link=link, model_source=model_source
+        request.part,
+        description,
+        ini=request.ini,
+        positions=request.positions,
+        link=request.link,
+        model_source=model_source,
     )
+    render = request.render
     capture, truth, rendered = render_capture(
         twin_part,
-        views,
-        resolution,
-        seed,
-        style,
-        variant,
-        markers=markers,
+        render.views,
+        render.resolution,
+        render.seed,
+        render.style,
+        render.variant,
+        markers=render.markers,
         progress=progress,
-        skin_look=skin_look,
-        wide_look=wide_look,
+        skin_look=render.skin_look,
+        wide_look=render.wide_look,
     )
+    camera_errors = request.camera_errors
     if camera_errors is not None:
         from skincal.synth.camera_errors import with_camera_errors
 
@@ -108,8 +129,10 @@ def synth_capture(
             for m in truth["markers"]
         ]
         extra["markers.csv"] = ("\n".join(rows) + "\n").encode()
-    if masks:
+    if request.masks:
         for index, view in enumerate(rendered):
             extra[f"masks/{index:06d}_taxels.png"] = _mask_png(view.taxel_mask)
-    write_capture(capture, out, write_poses=write_poses, jpeg_quality=jpeg, extra=extra)
+    write_capture(
+        capture, request.out, write_poses=request.write_poses, jpeg_quality=jpeg, extra=extra
+    )
     return truth

@@ -39,6 +39,26 @@ class Variant:
             )
 
 
+@dataclass(frozen=True)
+class RenderSettings:
+    """How a twin capture is rendered: ``views`` views on an arc around the part, each
+    ``resolution`` (width, height) pixels through the D435's colour camera (``HFOV_DEG``); the
+    part mounted as ``variant`` says, the scene in ``style`` (``synth.styles``) with ``markers``
+    ArUco markers on the shell beside the skin; the skin's own look ``skin_look``
+    (``synth.skin_looks``: the twin's, or one of real skin's that the detector never trained
+    on), drawn far more widely with ``wide_look`` (for training). ``seed`` draws the part, the
+    scene and the views (one generator, in that order) and the skin's look."""
+
+    views: int = 3
+    resolution: tuple[int, int] = (1280, 720)
+    seed: int = 0
+    style: str = "default"
+    variant: Variant = Variant()
+    markers: int = 0
+    skin_look: str = "twin"
+    wide_look: bool = False
+
+
 def parse_resolution(text: str) -> tuple[int, int]:
     try:
         w, h = (int(v) for v in text.lower().split("x"))
