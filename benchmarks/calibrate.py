@@ -40,7 +40,7 @@ from skincal.model.builders import model_from_urdf
 from skincal.model.urdf import RobotDescription, find_icub_data
 from skincal.pipeline.calibrate_jobs import PartInputs, calibrate
 from skincal.synth.parts import PARTS, load_part
-from skincal.synth.twin import Variant, render_capture
+from skincal.synth.twin import RenderSettings, Variant, render_capture
 
 REMOUNT = Variant(remount_mm=1.6, remount_deg=2.0)
 CASES = (
@@ -92,11 +92,13 @@ def rendered_scene(part, variant, seed: int, style: str, widened: bool):
     from skincal.synth.camera_errors import with_camera_errors
 
     if not widened:
-        capture, truth, _ = render_capture(part, 3, (1280, 720), seed, style, variant)
+        capture, truth, _ = render_capture(
+            part, RenderSettings(3, (1280, 720), seed, style, variant)
+        )
         return capture, truth, None, None
     thickness_mm, errors = widened_draw(np.random.default_rng([seed, 24]))
     variant = replace(variant, skin_thickness_mm=thickness_mm)
-    capture, truth, _ = render_capture(part, 3, (1280, 720), seed, style, variant)
+    capture, truth, _ = render_capture(part, RenderSettings(3, (1280, 720), seed, style, variant))
     # as a capture folder is read: the declared lens undone onto the pinhole camera
     capture = undistorted(with_camera_errors(capture, errors))
     drawn = {"skin_thickness_mm": thickness_mm, **errors.to_json()}

@@ -28,7 +28,7 @@ from skincal.detect.detector import TaxelDetector
 from skincal.evaluate.detection import evaluate_frame, match
 from skincal.recipe.cutouts import HELD_OUT_PARTS
 from skincal.synth.parts import load_part
-from skincal.synth.twin import Variant, render_capture
+from skincal.synth.twin import RenderSettings, Variant, render_capture
 
 TEST_STYLES = ("mixed", "glare")
 ONE_BY_ONE_SAMPLE = 3000  # windows timed one at a time; the full count is extrapolated
@@ -106,11 +106,13 @@ def frames(per_part: int, seed_base: int = SEED_BASE):
             style = TEST_STYLES[j % len(TEST_STYLES)]
             capture, truth, views = render_capture(
                 part,
-                1,
-                (1280, 720),
-                seed_base + 97 * k + j,
-                style,
-                Variant(remount_mm=0.5, remount_deg=1.0),
+                RenderSettings(
+                    1,
+                    (1280, 720),
+                    seed_base + 97 * k + j,
+                    style,
+                    Variant(remount_mm=0.5, remount_deg=1.0),
+                ),
             )
             thermal = truth["frames"][0]["visible_thermal"]
             yield (

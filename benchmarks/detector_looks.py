@@ -33,7 +33,7 @@ from skincal.pipeline.detect_jobs import pad_pattern_of
 from skincal.recipe.cutouts import HELD_OUT_PARTS
 from skincal.synth.parts import load_part
 from skincal.synth.skin_looks import SKIN_LOOKS
-from skincal.synth.twin import Variant, render_capture
+from skincal.synth.twin import RenderSettings, Variant, render_capture
 
 RESULTS = Path(__file__).parent / "results"
 
@@ -44,7 +44,8 @@ def held_out_frame(look: str, look_index: int, j: int, seed_base: int):
     name = HELD_OUT_PARTS[j % len(HELD_OUT_PARTS)]
     seed = seed_base + 101 * look_index + j
     capture, truth, _ = render_capture(
-        load_part(name), 1, (1280, 720), seed, "mixed", Variant(0.5, 1.0), skin_look=look
+        load_part(name),
+        RenderSettings(1, (1280, 720), seed, "mixed", Variant(0.5, 1.0), skin_look=look),
     )
     return name, seed, capture.frames[0], truth["frames"][0], capture.intrinsics.fx
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from skincal.synth.parts import load_part
-from skincal.synth.twin import render_capture
+from skincal.synth.twin import RenderSettings, render_capture
 
 PARTS = ("demo", "right_leg_lower", "left_leg_upper", "torso")
 
@@ -29,12 +29,12 @@ def main() -> None:
     rows = []
     for name in PARTS:
         part = load_part(name)
-        render_capture(part, 1, (320, 240), seed=0)  # warm up imports and caches
+        render_capture(part, RenderSettings(1, (320, 240), seed=0))  # warm up imports and caches
         start = time.perf_counter()
-        _, truth, _ = render_capture(part, 1, (1280, 720), seed=1)
+        _, truth, _ = render_capture(part, RenderSettings(1, (1280, 720), seed=1))
         one = time.perf_counter() - start
         start = time.perf_counter()
-        _, truth, _ = render_capture(part, args.views, (1280, 720), seed=1)
+        _, truth, _ = render_capture(part, RenderSettings(args.views, (1280, 720), seed=1))
         many = time.perf_counter() - start
         per_view = (many - one) / (args.views - 1)
         rows.append(

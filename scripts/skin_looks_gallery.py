@@ -13,7 +13,7 @@ import numpy as np
 
 from skincal.synth.parts import load_part
 from skincal.synth.skin_looks import SKIN_LOOKS
-from skincal.synth.twin import Variant, render_capture
+from skincal.synth.twin import RenderSettings, Variant, render_capture
 
 
 def main(out: Path) -> None:
@@ -21,7 +21,7 @@ def main(out: Path) -> None:
     tiles = []
     for look in SKIN_LOOKS:
         capture, _, views = render_capture(
-            part, 1, (1280, 720), 800_001, "lab", Variant(), skin_look=look
+            part, RenderSettings(1, (1280, 720), 800_001, "lab", Variant(), skin_look=look)
         )
         ys, xs = np.nonzero(views[0].skin_mask)
         cy, cx = int(np.median(ys)), int(np.median(xs))

@@ -13,7 +13,7 @@ import numpy as np
 
 from skincal.model.urdf import RobotDescription
 from skincal.synth.parts import load_part
-from skincal.synth.twin import Variant, render_capture
+from skincal.synth.twin import RenderSettings, Variant, render_capture
 
 GALLERY = [
     ("right_leg_lower", "default", 1),
@@ -48,7 +48,8 @@ def main(out: Path) -> None:
     for name, style, seed in GALLERY:
         part = load_part(name, robot)
         capture, truth, views = render_capture(
-            part, 1, (1280, 720), seed, style, Variant(remount_mm=0.5, remount_deg=1.0)
+            part,
+            RenderSettings(1, (1280, 720), seed, style, Variant(remount_mm=0.5, remount_deg=1.0)),
         )
         frame = capture.frames[0]
         tiles.append(

@@ -32,9 +32,11 @@ def prepare(command: str, work: Path) -> None:
     if "work/recording.db3" in command and not (work / "recording.db3").exists():
         from skincal.capture.realsense import write_recording
         from skincal.synth.parts import load_part
-        from skincal.synth.twin import render_capture
+        from skincal.synth.twin import RenderSettings, render_capture
 
-        capture, _, _ = render_capture(load_part("demo"), 2, (640, 480), seed=4, style="lab")
+        capture, _, _ = render_capture(
+            load_part("demo"), RenderSettings(2, (640, 480), seed=4, style="lab")
+        )
         write_recording(capture, work / "recording.db3")
     if "work/photos/" in command and not (work / "photos").exists():
         (work / "photos").mkdir()

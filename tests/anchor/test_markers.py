@@ -4,11 +4,13 @@ import numpy as np
 
 from skincal.anchor.markers import detect_markers
 from skincal.synth.parts import load_part
-from skincal.synth.twin import render_capture
+from skincal.synth.twin import RenderSettings, render_capture
 
 
 def test_detected_marker_centres_are_the_projected_truth():
-    capture, truth, _ = render_capture(load_part("demo"), 3, (1280, 720), seed=6, markers=4)
+    capture, truth, _ = render_capture(
+        load_part("demo"), RenderSettings(3, (1280, 720), seed=6, markers=4)
+    )
     centres = {m["id"]: np.array(m["p_link"]) for m in truth["markers"]}
     found = 0
     for frame in capture.frames:

@@ -10,7 +10,7 @@ from skincal.capture.realsense import DepthFilters, read_recording, write_record
 from skincal.cli.app import app
 from skincal.errors import CaptureError
 from skincal.synth.parts import load_part
-from skincal.synth.twin import render_capture
+from skincal.synth.twin import RenderSettings, render_capture
 
 pytest.importorskip("pyrealsense2")
 runner = CliRunner()
@@ -18,7 +18,9 @@ runner = CliRunner()
 
 @pytest.fixture(scope="module")
 def twin():
-    capture, _, _ = render_capture(load_part("demo"), 3, (640, 480), seed=3, style="lab")
+    capture, _, _ = render_capture(
+        load_part("demo"), RenderSettings(3, (640, 480), seed=3, style="lab")
+    )
     return capture
 
 

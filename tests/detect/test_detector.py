@@ -39,9 +39,11 @@ def test_shipped_weights_load_from_the_package(detector):
 
 def test_detector_finds_twin_taxels(detector):
     from skincal.synth.parts import load_part
-    from skincal.synth.twin import render_capture
+    from skincal.synth.twin import RenderSettings, render_capture
 
-    capture, truth, _ = render_capture(load_part("demo"), 2, (1280, 720), seed=9001, style="mixed")
+    capture, truth, _ = render_capture(
+        load_part("demo"), RenderSettings(2, (1280, 720), seed=9001, style="mixed")
+    )
     recalls, precisions, errors = [], [], []
     for frame, seen in zip(capture.frames, truth["frames"], strict=True):
         found = detector.detect(frame.color, frame.depth, capture.intrinsics.fx).of_kind("taxel")

@@ -125,10 +125,12 @@ def test_roundness_of_a_disc_an_ellipse_and_a_ridge():
 def test_detector_adds_true_taxels_on_a_twin_glare_frame():
     from skincal.detect.detector import TaxelDetector
     from skincal.synth.parts import load_part
-    from skincal.synth.twin import Variant, render_capture
+    from skincal.synth.twin import RenderSettings, Variant, render_capture
 
     # a torso frame in the held-out `glare` look, where the network misses some clipped pads
-    capture, truth, _ = render_capture(load_part("torso"), 1, (1280, 720), 11, "glare", Variant())
+    capture, truth, _ = render_capture(
+        load_part("torso"), RenderSettings(1, (1280, 720), 11, "glare", Variant())
+    )
     frame, seen = capture.frames[0], truth["frames"][0]
     fx = capture.intrinsics.fx
     with_pads = TaxelDetector.load().detect(frame.color, frame.depth, fx).of_kind("taxel")

@@ -54,9 +54,11 @@ def test_the_shipped_network_finds_the_twins_pads_in_a_close_up():
     from skincal.detect.detector import TaxelDetector
     from skincal.evaluate.detection import evaluate_frame
     from skincal.synth.parts import load_part
-    from skincal.synth.twin import render_capture
+    from skincal.synth.twin import RenderSettings, render_capture
 
-    capture, truth, _ = render_capture(load_part("demo"), 1, (1280, 720), seed=9001, style="mixed")
+    capture, truth, _ = render_capture(
+        load_part("demo"), RenderSettings(1, (1280, 720), seed=9001, style="mixed")
+    )
     frame, seen = capture.frames[0], truth["frames"][0]
     # at the twin's own scale nothing is resampled, with a colour gate or without one (an
     # adapted network's), where a grey wall 2.5 m behind the part, most of the frame, must

@@ -7,12 +7,14 @@ from skincal.detect.detector import TaxelDetector
 from skincal.recon.lift import lift_detections
 from skincal.recon.register import register_views, view_clouds
 from skincal.synth.parts import load_part
-from skincal.synth.twin import render_capture
+from skincal.synth.twin import RenderSettings, render_capture
 
 
 @pytest.fixture(scope="module")
 def demo_views():
-    capture, truth, _ = render_capture(load_part("demo"), 3, (848, 480), seed=5, style="lab")
+    capture, truth, _ = render_capture(
+        load_part("demo"), RenderSettings(3, (848, 480), seed=5, style="lab")
+    )
     detector = TaxelDetector.load()
     lifted = []
     for index, frame in enumerate(capture.frames):

@@ -11,14 +11,16 @@ from skincal.evaluate.detection import evaluate_frame
 from skincal.model.module_geometry import TRIANGLE_10PAD
 from skincal.synth.parts import load_part
 from skincal.synth.skin_looks import SKIN_LOOKS, draw_skin_look, look_rng
-from skincal.synth.twin import Variant, render_capture
+from skincal.synth.twin import RenderSettings, Variant, render_capture
 
 
 @pytest.fixture(scope="module")
 def renders():
     part = load_part("demo")
     return {
-        look: render_capture(part, 1, (640, 480), 5, "lab", Variant(), skin_look=look)
+        look: render_capture(
+            part, RenderSettings(1, (640, 480), 5, "lab", Variant(), skin_look=look)
+        )
         for look in SKIN_LOOKS
     }
 
@@ -79,9 +81,11 @@ def test_wide_draws_keep_the_kind_of_pad_and_vary_the_rest():
 
 def test_a_wide_look_changes_the_image_not_the_truth():
     part = load_part("demo")
-    narrow = render_capture(part, 1, (640, 480), 5, "lab", Variant(), skin_look="dark")
+    narrow = render_capture(
+        part, RenderSettings(1, (640, 480), 5, "lab", Variant(), skin_look="dark")
+    )
     wide = render_capture(
-        part, 1, (640, 480), 5, "lab", Variant(), skin_look="dark", wide_look=True
+        part, RenderSettings(1, (640, 480), 5, "lab", Variant(), skin_look="dark", wide_look=True)
     )
     assert wide[1]["taxels"] == narrow[1]["taxels"] and wide[1]["wide_look"]
     assert wide[1]["frames"][0]["visible"] == narrow[1]["frames"][0]["visible"]

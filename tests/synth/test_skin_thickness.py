@@ -5,17 +5,15 @@ import pytest
 
 from skincal.errors import SkincalError
 from skincal.synth.parts import load_part
-from skincal.synth.twin import Variant, render_capture
+from skincal.synth.twin import RenderSettings, Variant, render_capture
 
 
 def truth_of(thickness_mm: float):
     _, truth, _ = render_capture(
         load_part("demo"),
-        1,
-        (320, 240),
-        seed=3,
-        style="lab",
-        variant=Variant(skin_thickness_mm=thickness_mm),
+        RenderSettings(
+            1, (320, 240), seed=3, style="lab", variant=Variant(skin_thickness_mm=thickness_mm)
+        ),
     )
     ids = np.array([t["id"] for t in truth["taxels"]])
     points = np.array([t["p_link"] for t in truth["taxels"]])
@@ -41,11 +39,9 @@ def test_a_thickness_out_of_range_is_named():
 def seen(thickness_mm: float):
     _, truth, rendered = render_capture(
         load_part("demo"),
-        1,
-        (320, 240),
-        seed=3,
-        style="lab",
-        variant=Variant(skin_thickness_mm=thickness_mm),
+        RenderSettings(
+            1, (320, 240), seed=3, style="lab", variant=Variant(skin_thickness_mm=thickness_mm)
+        ),
     )
     return truth["frames"][0]["visible"], rendered[0]
 

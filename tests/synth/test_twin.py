@@ -9,13 +9,13 @@ from skincal.errors import SkincalError
 from skincal.recipe.cutouts import CutoutScenes, synth_cutouts
 from skincal.synth.parts import PARTS, load_part
 from skincal.synth.sensor import depth_rms_m, depth_sensor
-from skincal.synth.twin import Variant, parse_resolution, render_capture
+from skincal.synth.twin import RenderSettings, Variant, parse_resolution, render_capture
 
 
 @pytest.fixture(scope="module")
 def demo_render():
     part = load_part("demo")
-    return part, render_capture(part, n_views=2, resolution=(640, 480), seed=3)
+    return part, render_capture(part, RenderSettings(views=2, resolution=(640, 480), seed=3))
 
 
 def _assert_seen_pixels_project(capture, truth, seen_key: str, points_key: str) -> None:
@@ -79,7 +79,8 @@ def test_every_visible_taxel_shows_its_pad(icub_data, robot, name, seed):
     # in these scenes a module's edge dips under the shell: the shell hides pads there
     part = load_part(name, robot, icub_data)
     _, truth, views = render_capture(
-        part, 1, (1280, 720), seed, "mixed", Variant(remount_mm=0.5, remount_deg=1.0)
+        part,
+        RenderSettings(1, (1280, 720), seed, "mixed", Variant(remount_mm=0.5, remount_deg=1.0)),
     )
     hidden = []
     for seen in truth["frames"][0]["visible"]:
@@ -92,9 +93,9 @@ def test_every_visible_taxel_shows_its_pad(icub_data, robot, name, seed):
 
 def test_same_seed_same_capture_other_seed_other_capture():
     part = load_part("demo")
-    a = render_capture(part, 1, (320, 240), seed=7)[0].frames[0]
-    b = render_capture(part, 1, (320, 240), seed=7)[0].frames[0]
-    c = render_capture(part, 1, (320, 240), seed=8)[0].frames[0]
+    a = render_capture(part, RenderSettings(1, (320, 240), seed=7))[0].frames[0]
+    b = render_capture(part, RenderSettings(1, (320, 240), seed=7))[0].frames[0]
+    c = render_capture(part, RenderSettings(1, (320, 240), seed=8))[0].frames[0]
     assert np.array_equal(a.color, b.color) and np.array_equal(a.depth, b.depth)
     assert not np.array_equal(a.color, c.color)
 
@@ -102,7 +103,7 @@ def test_same_seed_same_capture_other_seed_other_capture():
 @pytest.mark.parametrize("name", sorted(set(PARTS) - {"demo"}))
 def test_every_named_part_renders(icub_data, robot, name):
     part = load_part(name, robot, icub_data)
-    capture, truth, _ = render_capture(part, 1, (320, 240), seed=1)
+    capture, truth, _ = render_capture(part, RenderSettings(1, (320, 240), seed=1))
     assert truth["link"] == PARTS[name].link
     assert len(truth["taxels"]) >= 100
     assert len(truth["frames"][0]["visible"]) >= 30
@@ -113,16 +114,18 @@ def test_variants_remount_missing_dead():
     part = load_part("demo")
     _, truth, _ = render_capture(
         part,
-        1,
-        (320, 240),
-        seed=2,
-        variant=Variant(remount_mm=1.0, remount_deg=2.0, missing=2, dead=1),
+        RenderSettings(
+            1,
+            (320, 240),
+            seed=2,
+            variant=Variant(remount_mm=1.0, remount_deg=2.0, missing=2, dead=1),
+        ),
     )
     assert len(truth["missing_modules"]) == 2 and len(truth["dead_modules"]) == 1
     modules = {t["module"] for t in truth["taxels"]}
     assert not modules & set(truth["missing_modules"])
     assert {t["module"] for t in truth["taxels"] if t["dead"]} == set(truth["dead_modules"])
-    _, plain, _ = render_capture(part, 1, (320, 240), seed=2)
+    _, plain, _ = render_capture(part, RenderSettings(1, (320, 240), seed=2))
     before = {t["id"]: np.array(t["p_link"]) for t in plain["taxels"]}
     moved = [np.linalg.norm(np.array(t["p_link"]) - before[t["id"]]) for t in truth["taxels"]]
     assert 0.5e-3 < np.median(moved) < 3e-3
@@ -172,7 +175,7 @@ def test_bad_arguments_give_clear_errors(icub_data, robot, tmp_path):
     with pytest.raises(SkincalError, match="WIDTHxHEIGHT"):
         parse_resolution("big")
     with pytest.raises(SkincalError, match="unknown style"):
-        render_capture(load_part("demo"), 1, (320, 240), style="noir")
+        render_capture(load_part("demo"), RenderSettings(1, (320, 240), style="noir"))
 
 
 def test_cutouts_have_scene_level_splits(tmp_path):
@@ -270,7 +273,9 @@ def _clipped_share(style: str, seeds=range(4)) -> float:
     part = load_part("demo")
     clipped, seen = 0, 0
     for seed in seeds:
-        _, truth, views = render_capture(part, 1, (640, 480), seed=seed, style=style)
+        _, truth, views = render_capture(
+            part, RenderSettings(1, (640, 480), seed=seed, style=style)
+        )
         saturated = views[0].saturated
         for taxel in truth["frames"][0]["visible"]:
             if taxel["incidence_deg"] > 60:

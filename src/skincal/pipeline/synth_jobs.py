@@ -101,19 +101,7 @@ def synth_capture(request: SynthCaptureRequest, progress=None) -> dict:
         link=request.link,
         model_source=model_source,
     )
-    render = request.render
-    capture, truth, rendered = render_capture(
-        twin_part,
-        render.views,
-        render.resolution,
-        render.seed,
-        render.style,
-        render.variant,
-        markers=render.markers,
-        progress=progress,
-        skin_look=render.skin_look,
-        wide_look=render.wide_look,
-    )
+    capture, truth, rendered = render_capture(twin_part, request.render, progress=progress)
     camera_errors = request.camera_errors
     if camera_errors is not None:
         from skincal.synth.camera_errors import with_camera_errors

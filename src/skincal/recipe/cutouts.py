@@ -16,7 +16,7 @@ import numpy as np
 from skincal.errors import SkincalError
 from skincal.fileio import into_staged_folder
 from skincal.synth.parts import load_part
-from skincal.synth.twin import Variant, render_capture
+from skincal.synth.twin import RenderSettings, Variant, render_capture
 
 if TYPE_CHECKING:
     from skincal.detect.dataset import Cutouts
@@ -259,13 +259,15 @@ def synth_cutouts(
             sizes = resolution if isinstance(resolution, list) else [resolution]
             capture, truth, rendered = render_capture(
                 part,
-                views,
-                sizes[(len(scene_ids) - 1) % len(sizes)],
-                scene_seed,
-                style,
-                variant,
-                skin_look=skin_look,
-                wide_look=wide_looks,
+                RenderSettings(
+                    views,
+                    sizes[(len(scene_ids) - 1) % len(sizes)],
+                    scene_seed,
+                    style,
+                    variant,
+                    skin_look=skin_look,
+                    wide_look=wide_looks,
+                ),
             )
             for index, (frame, view) in enumerate(zip(capture.frames, rendered, strict=True)):
                 visible_thermal = truth["frames"][index]["visible_thermal"]
@@ -319,7 +321,7 @@ def training_frames(seed: int, scenes: int, parts=TRAINING_PARTS, skin_looks=TWI
     taking ``skin_looks`` in turn (drawn widely)."""
     from skincal.synth.parts import load_part
     from skincal.synth.styles import TRAINING_STYLES
-    from skincal.synth.twin import Variant, render_capture
+    from skincal.synth.twin import RenderSettings, Variant, render_capture
 
     rng = np.random.default_rng(seed)
     for k in range(scenes):
@@ -328,13 +330,15 @@ def training_frames(seed: int, scenes: int, parts=TRAINING_PARTS, skin_looks=TWI
         resolution = (1280, 720) if k % 3 else (848, 480)  # mostly the resolution used
         capture, truth, _ = render_capture(
             part,
-            2,
-            resolution,
-            int(rng.integers(1 << 31)),
-            style,
-            Variant(remount_mm=0.5, remount_deg=1.0),
-            skin_look=skin_looks[k % len(skin_looks)],
-            wide_look=True,
+            RenderSettings(
+                2,
+                resolution,
+                int(rng.integers(1 << 31)),
+                style,
+                Variant(remount_mm=0.5, remount_deg=1.0),
+                skin_look=skin_looks[k % len(skin_looks)],
+                wide_look=True,
+            ),
         )
         for frame, truth_frame in zip(capture.frames, truth["frames"], strict=True):
             yield frame, truth_frame, capture.intrinsics.fx
@@ -345,7 +349,7 @@ def threshold_frames(seed: int, scenes: int = 4, skin_looks=TWIN_LOOK) -> list:
     choosing score thresholds; the scenes take ``skin_looks`` in turn (drawn widely)."""
     from skincal.synth.parts import load_part
     from skincal.synth.styles import TRAINING_STYLES
-    from skincal.synth.twin import Variant, render_capture
+    from skincal.synth.twin import RenderSettings, Variant, render_capture
 
     rng = np.random.default_rng(seed)
     frames = []
@@ -353,13 +357,15 @@ def threshold_frames(seed: int, scenes: int = 4, skin_looks=TWIN_LOOK) -> list:
         part = load_part(TRAINING_PARTS[1 + k % (len(TRAINING_PARTS) - 1)])
         capture, truth, _ = render_capture(
             part,
-            1,
-            (1280, 720),
-            int(rng.integers(1 << 31)),
-            TRAINING_STYLES[k % len(TRAINING_STYLES)],
-            Variant(remount_mm=0.5, remount_deg=1.0),
-            skin_look=skin_looks[k % len(skin_looks)],
-            wide_look=True,
+            RenderSettings(
+                1,
+                (1280, 720),
+                int(rng.integers(1 << 31)),
+                TRAINING_STYLES[k % len(TRAINING_STYLES)],
+                Variant(remount_mm=0.5, remount_deg=1.0),
+                skin_look=skin_looks[k % len(skin_looks)],
+                wide_look=True,
+            ),
         )
         frames.append((capture.frames[0], truth["frames"][0], capture.intrinsics.fx))
     return frames

@@ -44,10 +44,10 @@ class RenderSettings:
     """How a twin capture is rendered: ``views`` views on an arc around the part, each
     ``resolution`` (width, height) pixels through the D435's colour camera (``HFOV_DEG``); the
     part mounted as ``variant`` says, the scene in ``style`` (``synth.styles``) with ``markers``
-    ArUco markers on the shell beside the skin; the skin's own look ``skin_look``
-    (``synth.skin_looks``: the twin's, or one of real skin's that the detector never trained
-    on), drawn far more widely with ``wide_look`` (for training). ``seed`` draws the part, the
-    scene and the views (one generator, in that order) and the skin's look."""
+    ArUco markers on the shell beside the skin (truth ``markers``); the skin's own look
+    ``skin_look`` (``synth.skin_looks``: the twin's, or one of real skin's that the detector
+    never trained on), drawn far more widely with ``wide_look`` (for training). ``seed`` draws
+    the part, the scene and the views (one generator, in that order) and the skin's look."""
 
     views: int = 3
     resolution: tuple[int, int] = (1280, 720)
@@ -194,43 +194,30 @@ def _truth(
     }
 
 
-def render_capture(
-    part,
-    n_views: int = 3,
-    resolution=(1280, 720),
-    seed: int = 0,
-    style: str = "default",
-    variant: Variant = Variant(),
-    poses=None,
-    markers: int = 0,
-    progress=None,
-    skin_look: str = "twin",
-    wide_look: bool = False,
-):
-    """Render ``part``; returns (Capture with T_link_cam per frame, truth dict, views).
+def render_capture(part, settings: RenderSettings = RenderSettings(), poses=None, progress=None):
+    """Render ``part`` as ``settings`` say; returns (Capture with T_link_cam per frame, truth
+    dict, views).
 
-    ``skin_look``: the skin's own look (``synth.skin_looks``): the twin's, or one of real
-    skin's that the detector never trained on. ``wide_look``: that look drawn far more widely
-    (``synth.skin_looks``, for training).
-
-    ``markers``: fiducial markers fixed on the shell beside the skin (truth ``markers``);
-    ``progress(description, done, total)`` is told of each view rendered.
+    ``poses``: the views' T_link_cam (4 x 4, link frame from camera frame), in place of
+    ``settings.views`` on an arc; ``progress(description, done, total)`` is told of each view
+    rendered.
 
     ``truth`` follows the contract of ``truth.json``; ``views`` keep each frame's masks.
     """
+    n_views, seed, style, variant = settings.views, settings.seed, settings.style, settings.variant
     _check_render_arguments(n_views, style)
     # one generator for the part, scene and views, drawn from in this order
     rng = np.random.default_rng(seed)
     model, dead, missing = apply_variant(part.model, part.layout, variant, rng)
     look = draw_look(style, rng)
-    skin = draw_skin_look(skin_look, look_rng(seed), wide_look)
+    skin = draw_skin_look(settings.skin_look, look_rng(seed), settings.wide_look)
     boards = _board_albedos(skin, seed, model)
     sheet = build_skin_sheet(
         model, part.layout, part.shell, rng, boards, variant.skin_thickness_mm * 1e-3
     )
-    scene = build_scene(part, sheet, look, rng, markers)
+    scene = build_scene(part, sheet, look, rng, settings.markers)
     scene.skin_look = skin
-    intrinsics = CameraIntrinsics.from_fov(resolution[0], resolution[1], HFOV_DEG)
+    intrinsics = CameraIntrinsics.from_fov(settings.resolution[0], settings.resolution[1], HFOV_DEG)
     if poses is None:
         poses = arc_views(
             scene.centre, scene.outward, scene.long_axis, n_views, rng, STYLES[style].distance_m
@@ -238,7 +225,12 @@ def render_capture(
     frames, truth_frames, views = _render_frames(
         scene, sheet, model, poses, intrinsics, look, rng, progress
     )
-    settings = {"seed": seed, "style": style, "skin_look": skin_look, "wide_look": wide_look}
+    chosen = {
+        "seed": seed,
+        "style": style,
+        "skin_look": settings.skin_look,
+        "wide_look": settings.wide_look,
+    }
     mounting = _Mounting(variant, dead, missing)
-    truth = _truth(part, model, sheet, scene, look, mounting, truth_frames, settings)
+    truth = _truth(part, model, sheet, scene, look, mounting, truth_frames, chosen)
     return Capture(intrinsics, frames, f"twin:{part.name}"), truth, views
