@@ -2,9 +2,11 @@
 
 Every module's outline (shrunk to leave the gap between modules) is subdivided and its vertices
 are moved to the closest point of the shell plus the PCB thickness along the shell's normal, so
-the flexible PCB follows the shell. Each vertex keeps its flat pad-offset coordinates, which the
-renderer interpolates to draw pads and traces. The ground truth of a pad is the point of the
-rendered sheet at the pad centre's coordinates, with that triangle's normal.
+the flexible PCB follows the shell; the draped grid is then relaxed on the shell until its
+edges are as long as on the flat PCB, as a bent PCB does not stretch. Each
+vertex keeps its flat pad-offset coordinates, which the renderer interpolates to draw pads and
+traces. The ground truth of a pad is the point of the rendered sheet at the pad centre's
+coordinates, with that triangle's normal.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from skincal.model.skin_model import SkinModel
 PCB_THICKNESS_M = 0.6e-3
 GAP_M = 0.5e-3  # each outline shrinks by this, so modules show the shell between them
 SUBDIVISIONS = 10
+UNSTRETCH_ROUNDS = 60  # relaxation rounds (pads 6.5 mm apart then read 0.02-0.05 % short)
 
 
 @dataclass
@@ -114,6 +117,32 @@ def _drape_module(uv: np.ndarray, T: np.ndarray, scene, thickness_m: float) -> n
     return closest + sign * normals * thickness_m
 
 
+def _drape_unstretched(uv, faces, T, scene, thickness_m: float) -> np.ndarray:
+    """``_drape_module``, then relaxed on the shell until every grid edge is as long as on
+    the flat PCB: a closest-point drape, and the offset out by the thickness on a convex shell,
+    stretch or shrink the sheet (0.3-0.8 % on the legs), where a real flexible PCB bends
+    without stretching. Each round moves every vertex by the mean of its edges' length errors
+    (Jacobi, each edge's whole error at both ends: twice as fast as halves, still stable) and
+    puts it back on the shell, ``thickness_m`` out."""
+    edges = np.unique(
+        np.sort(np.vstack([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1), axis=0
+    )
+    rest = np.linalg.norm(uv[edges[:, 1]] - uv[edges[:, 0]], axis=1)
+    degree = np.bincount(edges.ravel(), minlength=len(uv)).astype(float)[:, None]
+    points = _drape_module(uv, T, scene, thickness_m)
+    for _ in range(UNSTRETCH_ROUNDS):
+        d = points[edges[:, 1]] - points[edges[:, 0]]
+        length = np.linalg.norm(d, axis=1)
+        pull = ((length - rest) / np.maximum(length, 1e-12))[:, None] * d
+        move = np.zeros_like(points)
+        np.add.at(move, edges[:, 0], pull)
+        np.add.at(move, edges[:, 1], -pull)
+        closest, normals = _drape(points + move / degree, scene)
+        sign = np.where(np.einsum("ij,j->i", normals, T[:3, 2]) < 0, -1.0, 1.0)[:, None]
+        points = closest + sign * normals * thickness_m
+    return points
+
+
 def _pads_on_sheet(
     q: np.ndarray, module_faces: np.ndarray, uv_all: np.ndarray, vertices_all: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -178,7 +207,7 @@ def build_skin_sheet(
         geometry = by_id[module].geometry
         T = model.placements[module].T_frame_module
         uv = _module_grid_uv(geometry, weights)
-        draped = _drape_module(uv, T, scene, thickness_m)
+        draped = _drape_unstretched(uv, grid_faces, T, scene, thickness_m)
         faces.append(grid_faces + sum(len(v) for v in vertices))
         vertices.append(draped)
         uvs.append(uv)
