@@ -105,8 +105,8 @@ def test_json_values_that_are_not_finite_numbers(value):
 
 
 def test_ranges():
-    with pytest.raises(SkincalError, match="must be > 0"):
-        check_number(0.0, path=None, field="fx", positive=True)
+    with pytest.raises(SkincalError, match="must be >= 1"):
+        check_number(0.5, path=None, field="fx", minimum=1)
     with pytest.raises(SkincalError, match="must be <= 10"):
         check_number(11, path=None, field="n", maximum=10)
 

@@ -140,7 +140,7 @@ def parse_number(
     **checks,
 ) -> float | int:
     """A number from its text, checked by ``check_number`` (``checks``: its ``integer``,
-    ``minimum``, ``maximum``, ``positive``)."""
+    ``minimum``, ``maximum``)."""
     try:
         value = int(text) if checks.get("integer") else float(text)
     except ValueError:
@@ -163,11 +163,9 @@ def check_number(
     integer: bool = False,
     minimum: float | None = None,
     maximum: float | None = None,
-    positive: bool = False,
 ) -> float | int:
     """``value`` as a finite float (or an int with ``integer``: whole and within 32 bits),
-    within ``[minimum, maximum]`` and above 0 with ``positive``; ``bool`` and text are not
-    numbers."""
+    within ``[minimum, maximum]``; ``bool`` and text are not numbers."""
     if isinstance(value, bool) or not isinstance(value, Real):
         shown = json.dumps(value)[:40] if isinstance(value, str | list | dict) else repr(value)
         raise error(f"expected a number, got {shown}", path=path, line=line, field=field)
@@ -186,8 +184,6 @@ def check_number(
                 field=field,
             )
         number = int(value)
-    if positive and number <= 0:
-        raise error(f"must be > 0, got {value}", path=path, line=line, field=field)
     if minimum is not None and number < minimum:
         raise error(f"must be >= {minimum:g}, got {value}", path=path, line=line, field=field)
     if maximum is not None and number > maximum:
