@@ -35,11 +35,11 @@ class ModelRequest:
     ini: Path
     robot: str | None = None
     urdf: Path | None = None
+    frame_pattern: str = DEFAULT_FRAME_PATTERN  # the names of the URDF's module frames
     link: str | None = None
     positions: Path | None = None
     mirror_from: str | None = None
     mirror_ini: Path | None = None
-    frame_pattern: str = DEFAULT_FRAME_PATTERN
     use_mesh: bool = True
     repair: bool = False  # URDF frames swapped against the layout: exchanged, else refused
 
