@@ -51,3 +51,41 @@ def test_too_few_measured_modules_tell_nothing():
     layout, model = measured_demo_model(1.0, noise_m=0.0)
     model.sources[model.module_ids > np.unique(model.module_ids)[3]] = "layout-fill"
     assert estimate_metric_scale(model, layout) is None
+
+
+def wrapped_on_cylinder(layout, radius_m: float, scale: float, noise_m: float, seed: int = 0):
+    """Every module of the demo layout as a flexible PCB wrapped round a cylinder of
+    ``radius_m`` (lengths along the surface kept: the pattern's x becomes an arc), its axis
+    at a random angle in the module's plane, then the whole ``scale`` times larger."""
+    from skincal.model.module_geometry import placed_offsets
+
+    rng = np.random.default_rng(seed)
+    rows = {"module": [], "pad": [], "p": []}
+    for k, sensor in enumerate(layout.modules):
+        flat = placed_offsets(sensor.geometry.offsets_m, 0.0, sensor.mirror)
+        angle = rng.uniform(0, np.pi)
+        c, s = np.cos(angle), np.sin(angle)
+        x, y = ((flat - flat.mean(axis=0)) @ np.array([[c, -s], [s, c]])).T
+        bent = np.c_[radius_m * np.sin(x / radius_m), y, radius_m * (1 - np.cos(x / radius_m))]
+        q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        q *= np.sign(np.linalg.det(q))
+        placed = scale * bent @ q.T + rng.normal(0, 0.1, 3)
+        rows["module"] += [sensor.module_id] * len(flat)
+        rows["pad"] += list(range(len(flat)))
+        rows["p"].append(placed + rng.normal(0, noise_m, placed.shape))
+    return np.array(rows["module"]), np.array(rows["pad"]), np.vstack(rows["p"])
+
+
+def test_modules_bent_on_a_shell_read_their_true_scale():
+    layout, model = measured_demo_model(1.0, noise_m=0.0)
+    by_pad = {(m, p): i for i, (m, p) in enumerate(zip(model.module_ids, model.pads))}
+    for radius_m in (0.03, 0.06):
+        for scale in (0.99, 1.01):
+            modules, pads, points = wrapped_on_cylinder(layout, radius_m, scale, 0.05e-3)
+            positions = model.positions.copy()
+            for m, p, point in zip(modules, pads, points):
+                positions[by_pad[(m, p)]] = point
+            bent = type(model)(**{**model.__dict__, "positions": positions})
+            estimate = estimate_metric_scale(bent, layout)
+            # a flat pattern would read these up to about 1 % small
+            assert abs(estimate.scale - scale) < 0.001, (radius_m, scale, estimate.scale)

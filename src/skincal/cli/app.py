@@ -879,6 +879,12 @@ CalibrateAdaptOpt = typer.Option(
     "own taxels, and calibrate again (default: the second pass when the first one "
     "misses 5 % of the pads the views show)",
 )
+CalibrateDepthScaleOpt = typer.Option(
+    "auto",
+    "--depth-scale",
+    help="correct the depth scale by the pads' pitch: auto (when clearly off), pitch "
+    "(always), given (never)",
+)
 
 
 @app.command("calibrate")
@@ -902,6 +908,7 @@ def calibrate_command(
     method: str = CalibrateMethodOpt,
     detections: Optional[Path] = CalibrateDetectionsOpt,
     adapt: Optional[bool] = CalibrateAdaptOpt,
+    depth_scale: str = CalibrateDepthScaleOpt,
 ) -> None:
     """Calibrate a skin part: taxel positions, normals and ids in the link frame."""
     from skincal.pipeline.calibrate_jobs import CalibrateRequest, calibrate_job
@@ -927,6 +934,7 @@ def calibrate_command(
         method=method,
         adapt=adapt,
         detections=detections,
+        depth_scale=depth_scale,
     )
     try:
         with bars() as progress:

@@ -31,6 +31,7 @@ class FramedRecord:
     POINTS: ClassVar[tuple[str, ...]] = ("points",)
     DIRECTIONS: ClassVar[tuple[str, ...]] = ("normals",)
     NOT_ROWS: ClassVar[tuple[str, ...]] = ()  # array fields that are not one row per pad
+    LENGTHS: ClassVar[tuple[str, ...]] = ()  # columns of distances, metres (``scaled``)
 
     @classmethod
     def _columns(cls) -> list[str]:
@@ -55,6 +56,13 @@ class FramedRecord:
         moved = {c: getattr(self, c) @ R_ts.T + t_ts for c in self.POINTS}
         moved.update({c: getattr(self, c) @ R_ts.T for c in self.DIRECTIONS})
         return replace(self, frame=target, **moved)
+
+    def scaled(self: R, factor: float) -> R:
+        """The same rows ``factor`` times further from the frame's origin (a similarity
+        about it: the correction of a depth scale error in a camera's frame); directions
+        unchanged. ``LENGTHS`` columns (distances, metres) scale with them."""
+        moved = {c: getattr(self, c) * factor for c in (*self.POINTS, *self.LENGTHS)}
+        return replace(self, **moved)
 
     @classmethod
     def concatenate(cls: type[R], parts: list[R], frame: str) -> R:

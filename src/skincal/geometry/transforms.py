@@ -20,6 +20,15 @@ def invert_transform(T_a_b: np.ndarray) -> np.ndarray:
     return make_transform(R.T, -R.T @ t)
 
 
+def scaled_frame(T_a_b: np.ndarray, factor: float) -> np.ndarray:
+    """``T_a_b`` (4, 4) with frame ``a`` ``factor`` times larger about its origin (the
+    translation scaled, the rotation kept): how a rigid pose reads after a similarity
+    correction of frame ``a``."""
+    T = np.array(T_a_b, dtype=float)
+    T[:3, 3] *= factor
+    return T
+
+
 def apply_transform(T_a_b: np.ndarray, points_b: np.ndarray) -> np.ndarray:
     """Map ``points_b`` (N, 3) into frame ``a``; returns (N, 3) float64."""
     points_b = np.asarray(points_b, dtype=float).reshape(-1, 3)

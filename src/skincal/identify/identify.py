@@ -60,6 +60,12 @@ class Identification:
         """Identified modules whose own pads agree with the layout's turn."""
         return sum(i.module_id >= 0 and not i.overruled for i in self.identities)
 
+    def scaled(self, factor: float) -> Identification:
+        """The modules' frames in the fused frame made ``factor`` times larger about its
+        origin (the fused pads ``scaled`` with them); ids and labellings stay. The prior's
+        registration, found before, is left as it was found."""
+        return replace(self, modules=[m.scaled(factor) for m in self.modules])
+
     def T_ref_module(self, index: int) -> np.ndarray:
         identity = self.identities[index]
         return self.modules[index].labellings[identity.labelling].T_ref_module

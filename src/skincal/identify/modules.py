@@ -17,12 +17,13 @@ triangle pointing up and pointing down, and five can fit it shifted by a pitch.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import NamedTuple
 
 import numpy as np
 
 from skincal.geometry.fit import fit_rigid, fit_rigid_2d
+from skincal.geometry.transforms import scaled_frame
 from skincal.model.module_geometry import TRIANGLE_10PAD, ModuleGeometry, PadKind
 
 MATCH_M = 1.6e-3  # a template pad is explained by a detection this close (pitch 6.5 mm)
@@ -67,6 +68,19 @@ class ObservedModule:
     @property
     def centre(self) -> np.ndarray:
         return self.T_ref_module[:3, 3]
+
+    def scaled(self, factor: float) -> ObservedModule:
+        """This module in its frame made ``factor`` times larger about the origin: the
+        frames' origins and the residual scale, the pad labels stay."""
+        return replace(
+            self,
+            T_ref_module=scaled_frame(self.T_ref_module, factor),
+            rms_m=self.rms_m * factor,
+            alternatives=tuple(
+                a._replace(T_ref_module=scaled_frame(a.T_ref_module, factor))
+                for a in self.alternatives
+            ),
+        )
 
     @property
     def normal(self) -> np.ndarray:

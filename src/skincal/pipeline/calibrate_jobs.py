@@ -16,9 +16,15 @@ import numpy as np
 from skincal.anchor.plan import AnchorEvidence, AnchorInputs, plan_anchor, run_anchor
 from skincal.capture.types import Capture, Frame
 from skincal.errors import CaptureError, RegistrationError, SkincalError
+from skincal.geometry.transforms import scaled_frame
 from skincal.identify.identify import Identification, layout_geometry
 from skincal.model.layout import SkinLayout
-from skincal.model.metric_scale import estimate_metric_scale
+from skincal.model.metric_scale import (
+    DEPTH_SCALE_CHOICES,
+    PITCH_ACCURACY,
+    depth_correction,
+    estimate_metric_scale,
+)
 from skincal.model.skin_model import SkinModel
 from skincal.pipeline.progress import report
 from skincal.recon.fuse import FusedTaxels
@@ -131,7 +137,9 @@ class PartInputs:
     (``anchor.plan.ANCHOR_CHOICES``); ``fill`` the unseen pads from the layout;
     ``skin_thickness_m`` above the mesh (None: the anchor's default); ``markers`` marker id ->
     (3,) centre in the link frame; ``choose_origin(capture, reference, registrations,
-    identification) -> module id`` for the origin anchor."""
+    identification) -> module id`` for the origin anchor; ``depth_scale`` when to correct the
+    fused skin by the depth scale its pads' pitch measures (``model.metric_scale``:
+    ``DEPTH_SCALE_CHOICES``; views placed by their known poses are corrected by the poses)."""
 
     layout: SkinLayout
     link: str
@@ -142,6 +150,7 @@ class PartInputs:
     skin_thickness_m: float | None = None
     markers: dict | None = None
     choose_origin: Callable | None = None
+    depth_scale: str = "auto"
 
     def anchor_inputs(self, capture: Capture) -> AnchorInputs:
         return AnchorInputs(
@@ -156,13 +165,27 @@ class PartInputs:
 class FusedViews:
     """The views registered and fused: ``fused`` pads and ``surface_ref``,
     ``surface_normals_ref`` (M, 3) the observed skin in the fused frame; ``registrations``
-    per view; ``findings`` (views left out)."""
+    per view; ``findings`` (views left out); ``depth_factor`` how many times the fused frame
+    was scaled about its origin after fusion (``scaled``: a depth scale corrected)."""
 
     fused: FusedTaxels
     registrations: list[ViewRegistration]
     surface_ref: np.ndarray
     surface_normals_ref: np.ndarray
     findings: list[str]
+    depth_factor: float = 1.0
+
+    def scaled(self, factor: float) -> FusedViews:
+        """Everything in the fused frame ``factor`` times further from its origin, the
+        reference camera: what a depth ``1 / factor`` times too long made too large."""
+        return FusedViews(
+            self.fused.scaled(factor),
+            [r.scaled(factor) for r in self.registrations],
+            self.surface_ref * factor,
+            self.surface_normals_ref,
+            self.findings,
+            self.depth_factor * factor,
+        )
 
 
 def calibrate(capture: Capture, part: PartInputs, detector=None, progress=None) -> Calibration:
@@ -190,6 +213,13 @@ def calibrate(capture: Capture, part: PartInputs, detector=None, progress=None) 
     timings["register+fuse"] = time.perf_counter() - start
     start = time.perf_counter()
     identification = _identified(views.fused, part, capture)
+    metric_scale = None
+    if not plan.places_views_by_poses:
+        metric_scale = _pitch_scale(views.fused, identification, part.layout)
+        factor = depth_correction(metric_scale, part.depth_scale)
+        if factor != 1.0:
+            views = views.scaled(factor)
+            identification = identification.scaled(factor)
     timings["identify"] = time.perf_counter() - start
     report(progress, "identify and anchor", 1, 2)
     start = time.perf_counter()
@@ -224,7 +254,19 @@ def calibrate(capture: Capture, part: PartInputs, detector=None, progress=None) 
         part.link,
         timings,
         findings,
+        metric_scale,
+        views.depth_factor,
     )
+
+
+def _pitch_scale(fused: FusedTaxels, identification, layout: SkinLayout):
+    """The depth scale the identified modules' pads measure (``model.metric_scale``), in the
+    fused frame; None with too few modules measured."""
+    from skincal.identify.assemble import MeasuredPads, calibrated_model
+
+    pads = MeasuredPads(fused.points, fused.n_views, fused.std_m)
+    in_ref = calibrated_model(identification, pads, layout, np.eye(4), "ref", fill=False)
+    return estimate_metric_scale(in_ref, layout)
 
 
 def _reference_view(capture: Capture, lifted) -> int:
@@ -308,7 +350,11 @@ def _anchored(plan, part, capture, views: FusedViews, identification, reference)
         reference=reference,
     )
     if plan.method == "markers":
-        seen = markers_seen(capture.frames, T_ref_cams, capture.intrinsics)
+        # the markers are lifted on the frames' own depth: scaled as the fused pads were
+        factor = views.depth_factor
+        unscaled = [None if T is None else scaled_frame(T, 1.0 / factor) for T in T_ref_cams]
+        seen = markers_seen(capture.frames, unscaled, capture.intrinsics)
+        seen = {marker: [factor * p for p in points] for marker, points in seen.items()}
         evidence = replace(evidence, markers_seen_ref=seen)
     elif plan.method == "origin":
         module = part.choose_origin(capture, reference, views.registrations, identification)
@@ -332,29 +378,32 @@ def load_prior(prior: str, layout: SkinLayout, robot, link: str) -> SkinModel:
     return model_from_positions(positions, layout, mesh)
 
 
-# the pads' pitch tells the scale to +-0.5-1 % on curved or noisy skin (a module bent on a
-# shell is shorter chord-wise than its pattern): reported, and warned about beyond this
+# a depth this far off is corrected all the same, and the user warned: a camera so far off
+# needs its own calibration (or intrinsic.json's depth_scale is wrong)
 SCALE_WARN = 0.02
 
 
 def _depth_scale_reported(calibration, layout) -> None:
-    """The capture's depth scale as the pads' pitch measures it (``model.metric_scale``) into
-    the calibration and its findings, with a warning when it is far from 1."""
-    estimate = estimate_metric_scale(calibration.model, layout)
-    calibration.metric_scale = estimate
+    """The capture's depth scale as the pads' pitch measured it (``model.metric_scale``) into
+    the findings, with what was done about it and a warning when it is far from 1. Measured on
+    the calibrated model here when the calibration did not (views placed by known poses)."""
+    estimate = calibration.metric_scale
+    if estimate is None:
+        estimate = estimate_metric_scale(calibration.model, layout)
+        calibration.metric_scale = estimate
     if estimate is None:
         calibration.findings.append("depth scale: too few modules measured to check it")
         return
     off = abs(estimate.scale - 1.0)
-    warn = off > SCALE_WARN + 3.0 * estimate.std_error
-    calibration.findings.append(
-        estimate.describe()
-        + (
-            f": {100 * off:.1f} % off; check depth_scale in intrinsic.json"
-            if warn
-            else " (curved modules read up to about 1 % small)"
-        )
+    line = estimate.describe() + (
+        f": corrected (the skin scaled by {calibration.depth_factor:.4f})"
+        if calibration.depth_factor != 1.0
+        else f": not corrected (--depth-scale given, or within the pitch's own error, "
+        f"{100 * PITCH_ACCURACY:g} %, of 1: --depth-scale pitch corrects all the same)"
     )
+    if off > SCALE_WARN + 3.0 * estimate.std_error:
+        line += f"; {100 * off:.1f} % off: check depth_scale in intrinsic.json"
+    calibration.findings.append(line)
 
 
 def _relabelled(calibration, capture, pattern, weights, forced, calibrate_with) -> Calibration:
@@ -412,7 +461,8 @@ class CalibrateRequest:
     second pass only when the first one needs it (``relabel.relabel_reason``); False: never.
     ``detections``: a folder of the user's own detections (``NNNNNN.csv`` per frame,
     ``detect.detections_file``) in place of a detector; with them there is no second pass
-    unless ``adapt`` is True."""
+    unless ``adapt`` is True. ``depth_scale``: when to correct the capture's depth scale by the
+    pads' pitch (``model.metric_scale.DEPTH_SCALE_CHOICES``: when clearly off, always, never)."""
 
     capture: Path
     ini: Path
@@ -433,12 +483,18 @@ class CalibrateRequest:
     method: str = "network"
     adapt: bool | None = None
     detections: Path | None = None
+    depth_scale: str = "auto"
 
     def check(self) -> None:
         """The options checked before any work: a failed one must leave nothing behind."""
         from skincal.pipeline.detect_jobs import check_method
 
         check_method(self.method)
+        if self.depth_scale not in DEPTH_SCALE_CHOICES:
+            raise SkincalError(
+                f"unknown depth scale '{self.depth_scale}' (use {', '.join(DEPTH_SCALE_CHOICES)})",
+                field="--depth-scale",
+            )
         if self.detections is not None and self.method != "network":
             raise SkincalError(
                 "give --detections or --method geometry, not both", field="--detections"
@@ -548,6 +604,7 @@ def _loaded_part(request: CalibrateRequest, layout: SkinLayout, plan) -> PartInp
         request.skin_thickness_m,
         markers,
         choose_origin,
+        request.depth_scale,
     )
 
 

@@ -33,7 +33,7 @@ from skincal.pipeline.model_jobs import export_model
 from skincal.report.model_plot import plot_model
 from skincal.synth.twin import Variant
 
-DEMO_SEED = 6  # a scene whose views see three of the four markers
+DEMO_SEED = 7  # a scene whose views see three of the four markers (6 did before 020fa30)
 DEMO_REMOUNT = Variant(remount_mm=1.5, remount_deg=2.0)
 
 

@@ -38,6 +38,7 @@ class FusedTaxels(FramedRecord):
     observation_index: np.ndarray
 
     NOT_ROWS = ("observation_index",)  # one entry per input observation
+    LENGTHS = ("std_m", "sigma_m")
 
     def of_kind(self, kind: str) -> np.ndarray:
         """Indices (K,) int of the fused pads of ``kind``."""

@@ -10,13 +10,14 @@ thermal pads tell the right pose from a turned one that pairs the taxel lattice 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from skincal.capture.types import CameraIntrinsics
 from skincal.geometry.fit import fit_rigid
 from skincal.geometry.pairs import SameKindIndex
+from skincal.geometry.transforms import scaled_frame
 from skincal.recon.lift import LiftedTaxels, depth_points
 
 GLOBAL_VOXEL_M = 5e-3
@@ -34,6 +35,11 @@ MAX_TAXEL_RMS_M = 0.5 * TAXEL_PAIR_M
 # it: a pair this far apart counts e^-0.5 as much as a coincident one (``_pairing_score``)
 PAIR_SIGMA_M = 1.0e-3
 GOOD_PAIRED_SHARE = 0.6  # this many paired: accept without trying more proposals
+# global matches tried in all while no pose pairs the views tightly: on a near-cylinder the
+# depth's global match can land on the right pose once in ten seeds (the demo part, twin seed
+# 5: nine poses 88-90 mm off, pairing 23-52 pads at 1.1-1.8 mm, then the right one, 91 pads
+# at 0.85 mm with 10 thermal pads)
+MAX_TRIES = 12
 
 
 @dataclass(frozen=True)
@@ -59,6 +65,16 @@ class ViewRegistration:
 
     def __bool__(self) -> bool:
         return self.converged
+
+    def scaled(self, factor: float) -> ViewRegistration:
+        """This registration with the reference frame ``factor`` times larger about its
+        origin (``FramedRecord.scaled``): the translation and the lengths scale."""
+        return replace(
+            self,
+            T_ref_cam=scaled_frame(self.T_ref_cam, factor),
+            rms_m=self.rms_m * factor,
+            taxel_rms_m=self.taxel_rms_m * factor,
+        )
 
 
 def _cloud(points: np.ndarray, voxel: float, normal_radius: float, colors=None):
@@ -232,10 +248,11 @@ def register_pair(
 
     Proposals: ``proposals`` given by the caller (e.g. from modules matched between the views),
     the identity (views taken close together) and ``tries`` global matches with different
-    seeds, each refined. A limb is nearly a cylinder and a layout nearly periodic,
-    so a wrong proposal can still pair many taxels, but loosely: the proposals are ranked by
-    ``_pairing_score``. The best must pair a share ``MIN_PAIRED_SHARE`` of the taxels within
-    ``MAX_TAXEL_RMS_M``; ``reason`` says why not."""
+    seeds (up to ``MAX_TRIES`` while none pairs the views tightly), each refined. A limb is
+    nearly a cylinder and a layout nearly periodic, so a wrong proposal can still pair many
+    taxels, but loosely: the proposals are ranked by ``_pairing_score``. The best must pair a
+    share ``MIN_PAIRED_SHARE`` of the taxels within ``MAX_TAXEL_RMS_M``; ``reason`` says why
+    not."""
     for name, clouds in (("source", source), ("target", target)):
         if len(clouds.scene.points) < 100 or len(clouds.skin.points) < 100:
             return np.eye(4), 0.0, np.inf, 0, np.inf, f"too little depth near the {name}'s skin"
@@ -243,7 +260,7 @@ def register_pair(
     needed = max(MIN_TAXEL_PAIRS, int(MIN_PAIRED_SHARE * smaller))
     given = list(proposals or []) + [np.eye(4)]
     best = None
-    for attempt in range(len(given) + tries):
+    for attempt in range(len(given) + max(tries, MAX_TRIES)):
         if attempt < len(given):
             proposal = given[attempt]
         else:
@@ -264,6 +281,9 @@ def register_pair(
             break  # tight, and the thermal pads agree: a turned or shifted pose would not
         if attempt == len(given) - 1 and best is not None and best[4] >= needed:
             break  # the given proposals found it: the global match is the fallback
+        tight = best is not None and best[4] >= needed and best[5] <= 0.75 * MAX_TAXEL_RMS_M
+        if attempt >= len(given) + tries - 1 and tight:
+            break  # ``tries`` global matches found a tight pose; else up to MAX_TRIES
     if best is None:
         return np.eye(4), 0.0, np.inf, 0, np.inf, "no proposal paired the two views' taxels"
     _, T, fitness, rms, pairs, taxel_rms = best

@@ -313,6 +313,7 @@ def calibration_summary(calibration: Calibration, distance: np.ndarray | None = 
             "measured": scale.scale,
             "std_error": scale.std_error,
             "modules": scale.n_modules,
+            "corrected_by": calibration.depth_factor,
         }
     if distance is not None and np.isfinite(distance[taxels]).any():
         d = distance[taxels][np.isfinite(distance[taxels])] * 1e3

@@ -32,6 +32,7 @@ class Calibration:
     timings: dict[str, float] = field(default_factory=dict)
     findings: list[str] = field(default_factory=list)
     metric_scale: MetricScale | None = None  # the capture's depth scale, from the pads' pitch
+    depth_factor: float = 1.0  # the fused skin was scaled by this to correct it (1: as given)
 
     @property
     def n_taxels(self) -> int:

@@ -1,0 +1,62 @@
+"""A capture whose depth is clearly too long, with no known poses: the pads' pitch measures the
+error and the calibration corrects it (``model.metric_scale``), checked against the truth."""
+
+import json
+
+import numpy as np
+
+from skincal.capture import read_capture, write_capture
+from skincal.model.builders import model_from_module_frames
+from skincal.model.demo import DEMO_FRAME, demo_layout, demo_layout_path, demo_module_frames
+from skincal.pipeline.calibrate_jobs import CalibrateRequest, calibrate_job
+from skincal.pipeline.compare_jobs import compare_job
+from skincal.pipeline.model_jobs import export_model
+from skincal.pipeline.synth_jobs import RenderSettings, SynthCaptureRequest, synth_capture
+from skincal.synth.camera_errors import CameraErrors, with_camera_errors
+
+ERROR = 0.05  # a depth unit 5 % off: far beyond the pitch's own error (PITCH_ACCURACY)
+
+
+def calibrated(capture, prior, out, depth_scale="auto"):
+    request = CalibrateRequest(
+        capture,
+        demo_layout_path(),
+        "demo_link",
+        out,
+        prior=str(prior),
+        adapt=False,
+        report=out.with_suffix(""),
+        depth_scale=depth_scale,
+    )
+    calibration = calibrate_job(request)
+    summary = json.loads((out.with_suffix("") / "summary.json").read_text())
+    _, compared = compare_job(out, capture / "truth.json")
+    return calibration, summary, compared
+
+
+def test_a_depth_three_percent_long_is_measured_from_the_pitch_and_corrected(tmp_path):
+    exact = tmp_path / "exact"
+    render = RenderSettings(views=3, resolution=(848, 480), seed=36, style="lab")
+    synth_capture(SynthCaptureRequest(exact, "demo", render=render))
+    long = tmp_path / "long"
+    erred = with_camera_errors(read_capture(exact), CameraErrors(depth_scale_error=ERROR))
+    write_capture(erred, long, False, extra={"truth.json": (exact / "truth.json").read_bytes()})
+    layout = demo_layout()
+    prior = tmp_path / "prior.txt"
+    export_model(
+        model_from_module_frames(layout, demo_module_frames(layout), DEMO_FRAME), layout, prior
+    )
+    _, exact_summary, plain = calibrated(exact, prior, tmp_path / "exact.txt")
+    calibration, summary, corrected = calibrated(long, prior, tmp_path / "long.txt")
+    _, _, uncorrected = calibrated(long, prior, tmp_path / "given.txt", depth_scale="given")
+
+    measured = summary["depth_scale"]["measured"]
+    # read to the pitch's own accuracy (1 %), the exact capture's reading too
+    assert abs(measured - (1 + ERROR)) < 0.01
+    assert abs(exact_summary["depth_scale"]["measured"] - 1.0) < 0.01
+    assert np.isclose(summary["depth_scale"]["corrected_by"], 1 / measured)
+    assert any("corrected (the skin scaled by" in f for f in calibration.findings)
+    # corrected, the skin has the exact capture's shape; left as given, it is 5 % too large
+    assert corrected["wrong_ids"] == 0
+    assert corrected["shape"]["mean_mm"] <= plain["shape"]["mean_mm"] + 0.05
+    assert uncorrected["shape"]["mean_mm"] > corrected["shape"]["mean_mm"] + 0.1
