@@ -200,10 +200,10 @@ def calibrate(capture: Capture, part: PartInputs, detector=None, progress=None) 
     plan = plan_anchor(part.anchor, part.anchor_inputs(capture))
     timings: dict[str, float] = {}
     start = time.perf_counter()
+    capture, depth_offset, findings = _depth_realigned(capture)
     detections, lifted = _detect_and_lift(capture, detector or TaxelDetector.load(), progress)
     timings["detect+lift"] = time.perf_counter() - start
     reference = _reference_view(capture, lifted)
-    findings = []
     if plan.places_views_by_poses:
         capture, lifted, findings = _depth_agreeing_with_poses(
             capture, detections, lifted, layout_geometry(part.layout).pitch_m
@@ -256,7 +256,23 @@ def calibrate(capture: Capture, part: PartInputs, detector=None, progress=None) 
         findings,
         metric_scale,
         views.depth_factor,
+        depth_offset,
     )
+
+
+def _depth_realigned(capture: Capture):
+    """(capture, its ``recon.alignment.DepthOffset`` or None, findings): the depth moved back
+    onto the colour when the silhouettes put it a pixel or more beside it."""
+    from skincal.recon.alignment import depth_offset, realigned_depth
+
+    offset = depth_offset(capture.frames)
+    if offset is None:
+        return capture, None, []
+    if round(offset.du) == 0 and round(offset.dv) == 0:
+        return capture, offset, []
+    frames = [replace(f, depth=realigned_depth(f.depth, offset)) for f in capture.frames]
+    moved = replace(capture, frames=frames)
+    return moved, offset, [f"{offset.describe()}: the depth moved onto the colour"]
 
 
 def _pitch_scale(fused: FusedTaxels, identification, layout: SkinLayout):

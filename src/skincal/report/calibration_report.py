@@ -315,6 +315,14 @@ def calibration_summary(calibration: Calibration, distance: np.ndarray | None = 
             "modules": scale.n_modules,
             "corrected_by": calibration.depth_factor,
         }
+    offset = calibration.depth_offset
+    if offset is not None:
+        summary["depth_offset_px"] = {
+            "du": offset.du,
+            "dv": offset.dv,
+            "frames": offset.frames,
+            "realigned": bool(round(offset.du) or round(offset.dv)),
+        }
     if distance is not None and np.isfinite(distance[taxels]).any():
         d = distance[taxels][np.isfinite(distance[taxels])] * 1e3
         summary["to_prior_mm"] = {

@@ -11,6 +11,7 @@ from skincal.anchor.result import AnchorResult
 from skincal.identify.identify import Identification
 from skincal.model.metric_scale import MetricScale
 from skincal.model.skin_model import SkinModel
+from skincal.recon.alignment import DepthOffset
 from skincal.recon.fuse import FusedTaxels
 from skincal.recon.register import ViewRegistration
 
@@ -33,6 +34,7 @@ class Calibration:
     findings: list[str] = field(default_factory=list)
     metric_scale: MetricScale | None = None  # the capture's depth scale, from the pads' pitch
     depth_factor: float = 1.0  # the fused skin was scaled by this to correct it (1: as given)
+    depth_offset: DepthOffset | None = None  # the depth's offset from the colour, pixels
 
     @property
     def n_taxels(self) -> int:

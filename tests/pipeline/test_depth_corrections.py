@@ -1,5 +1,6 @@
-"""A capture whose depth is clearly too long, with no known poses: the pads' pitch measures the
-error and the calibration corrects it (``model.metric_scale``), checked against the truth."""
+"""A capture whose depth is clearly too long, or beside the colour, with no known poses: the
+pads' pitch measures the scale (``model.metric_scale``), the silhouettes the offset
+(``recon.alignment``), and the calibration corrects both; checked against the truth."""
 
 import json
 
@@ -34,18 +35,44 @@ def calibrated(capture, prior, out, depth_scale="auto"):
     return calibration, summary, compared
 
 
-def test_a_depth_three_percent_long_is_measured_from_the_pitch_and_corrected(tmp_path):
-    exact = tmp_path / "exact"
-    render = RenderSettings(views=3, resolution=(848, 480), seed=36, style="lab")
-    synth_capture(SynthCaptureRequest(exact, "demo", render=render))
-    long = tmp_path / "long"
-    erred = with_camera_errors(read_capture(exact), CameraErrors(depth_scale_error=ERROR))
-    write_capture(erred, long, False, extra={"truth.json": (exact / "truth.json").read_bytes()})
+def erred_capture(tmp_path, exact, name, errors):
+    out = tmp_path / name
+    erred = with_camera_errors(read_capture(exact), errors)
+    write_capture(erred, out, False, extra={"truth.json": (exact / "truth.json").read_bytes()})
+    return out
+
+
+def demo_prior(tmp_path):
     layout = demo_layout()
     prior = tmp_path / "prior.txt"
     export_model(
         model_from_module_frames(layout, demo_module_frames(layout), DEMO_FRAME), layout, prior
     )
+    return prior
+
+
+def test_depth_two_pixels_beside_the_colour_is_moved_back(tmp_path):
+    exact = tmp_path / "exact"
+    render = RenderSettings(views=3, resolution=(848, 480), seed=36, style="lab")
+    synth_capture(SynthCaptureRequest(exact, "demo", render=render))
+    beside = erred_capture(tmp_path, exact, "beside", CameraErrors(depth_shift_px=(2.0, -1.0)))
+    prior = demo_prior(tmp_path)
+    _, exact_summary, plain = calibrated(exact, prior, tmp_path / "exact.txt")
+    _, summary, moved = calibrated(beside, prior, tmp_path / "beside.txt")
+    offset = summary["depth_offset_px"]
+    assert offset["realigned"] and round(offset["du"]) == 2 and round(offset["dv"]) == -1
+    assert not exact_summary["depth_offset_px"]["realigned"]
+    assert moved["wrong_ids"] == 0
+    assert moved["absolute"]["mean_mm"] <= plain["absolute"]["mean_mm"] + 0.02
+    assert moved["shape"]["mean_mm"] <= plain["shape"]["mean_mm"] + 0.02
+
+
+def test_a_depth_five_percent_long_is_measured_from_the_pitch_and_corrected(tmp_path):
+    exact = tmp_path / "exact"
+    render = RenderSettings(views=3, resolution=(848, 480), seed=36, style="lab")
+    synth_capture(SynthCaptureRequest(exact, "demo", render=render))
+    long = erred_capture(tmp_path, exact, "long", CameraErrors(depth_scale_error=ERROR))
+    prior = demo_prior(tmp_path)
     _, exact_summary, plain = calibrated(exact, prior, tmp_path / "exact.txt")
     calibration, summary, corrected = calibrated(long, prior, tmp_path / "long.txt")
     _, _, uncorrected = calibrated(long, prior, tmp_path / "given.txt", depth_scale="given")
