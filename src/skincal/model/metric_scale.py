@@ -41,6 +41,9 @@ class MetricScale:
     n_modules: int
     per_module: dict[int, float]
 
+    def to_json(self) -> dict:
+        return {"measured": self.scale, "std_error": self.std_error, "modules": self.n_modules}
+
     def describe(self) -> str:
         return (
             f"depth scale from the pads' pitch: {self.scale:.4f} +- {self.std_error:.4f} "

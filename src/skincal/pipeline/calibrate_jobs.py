@@ -268,7 +268,7 @@ def _depth_realigned(capture: Capture):
     offset = depth_offset(capture.frames)
     if offset is None:
         return capture, None, []
-    if round(offset.du) == 0 and round(offset.dv) == 0:
+    if not offset.realigns:
         return capture, offset, []
     frames = [replace(f, depth=realigned_depth(f.depth, offset)) for f in capture.frames]
     moved = replace(capture, frames=frames)

@@ -30,6 +30,14 @@ class DepthOffset:
     frames: int
     spread_px: float
 
+    @property
+    def realigns(self) -> bool:
+        """Whether the depth is moved: by the offset rounded to whole pixels, when not 0."""
+        return bool(round(self.du) or round(self.dv))
+
+    def to_json(self) -> dict:
+        return {"du": self.du, "dv": self.dv, "frames": self.frames, "realigned": self.realigns}
+
     def describe(self) -> str:
         return (
             f"depth {self.du:+.1f}, {self.dv:+.1f} px off the colour "

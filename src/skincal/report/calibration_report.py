@@ -307,22 +307,11 @@ def calibration_summary(calibration: Calibration, distance: np.ndarray | None = 
         "timings_s": calibration.timings,
         "findings": calibration.findings,
     }
-    scale = calibration.metric_scale
-    if scale is not None:
-        summary["depth_scale"] = {
-            "measured": scale.scale,
-            "std_error": scale.std_error,
-            "modules": scale.n_modules,
-            "corrected_by": calibration.depth_factor,
-        }
-    offset = calibration.depth_offset
-    if offset is not None:
-        summary["depth_offset_px"] = {
-            "du": offset.du,
-            "dv": offset.dv,
-            "frames": offset.frames,
-            "realigned": bool(round(offset.du) or round(offset.dv)),
-        }
+    if calibration.metric_scale is not None:
+        summary["depth_scale"] = calibration.metric_scale.to_json()
+        summary["depth_scale"]["corrected_by"] = calibration.depth_factor
+    if calibration.depth_offset is not None:
+        summary["depth_offset_px"] = calibration.depth_offset.to_json()
     if distance is not None and np.isfinite(distance[taxels]).any():
         d = distance[taxels][np.isfinite(distance[taxels])] * 1e3
         summary["to_prior_mm"] = {
