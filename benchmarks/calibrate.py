@@ -219,6 +219,12 @@ def main() -> None:
         help="only these parts, comma-separated (e.g. the layout-only ones)",
     )
     parser.add_argument(
+        "--depth-scale",
+        default="auto",
+        choices=("auto", "pitch", "given"),
+        help="calibrate --depth-scale: correct by the pads' pitch when clearly off, always, never",
+    )
+    parser.add_argument(
         "--only-skincal",
         action="store_true",
         help="the 3-view calibration only: no single view, oracle or prior baselines",
@@ -245,7 +251,14 @@ def main() -> None:
             capture, truth, thickness_m, drawn = rendered_scene(
                 part, variant, seed, style, args.widened
             )
-            inputs = PartInputs(part.layout, part.link, prior, mesh, skin_thickness_m=thickness_m)
+            inputs = PartInputs(
+                part.layout,
+                part.link,
+                prior,
+                mesh,
+                skin_thickness_m=thickness_m,
+                depth_scale=args.depth_scale,
+            )
             for frame in capture.frames:
                 frame.T_link_cam = None  # unknown camera poses: the views are registered
             seen_ids, seen_points, all_ids, all_points = truth_arrays(truth)
@@ -280,6 +293,9 @@ def main() -> None:
             )
             row["findings"] = calibration.findings
             row["stage_seconds"] = calibration.timings
+            if calibration.metric_scale is not None:
+                row["depth_scale_read"] = calibration.metric_scale.scale
+                row["depth_scale_corrected_by"] = calibration.depth_factor
             rows.append(row)
             if args.only_skincal:
                 print(f"{label} seed {seed} ({style}): done", flush=True)

@@ -113,9 +113,9 @@ def bent_pattern_scale(pattern: np.ndarray, measured: np.ndarray) -> float:
 # how a calibration treats the capture's depth scale: corrected by the pads' pitch when it is
 # clearly off ("auto"), always ("pitch"), or never ("given": as intrinsic.json says)
 DEPTH_SCALE_CHOICES = ("auto", "pitch", "given")
-# the pitch's own accuracy: the reading follows a depth error to within 0.05 % (twin, left
-# upper leg from its layout, seeds 740000-740002: depth +-1 % read +0.99 / -0.99 % from the
-# exact captures' reading), but the exact captures themselves read 1.0012-1.0036 (errors in
+# the pitch's own accuracy: the reading follows a depth error (twin, left upper leg from its
+# layout, seeds 740000-740002: depth +-1 % read +1.00 / -0.99 % from the exact captures'
+# reading on average), but the exact captures themselves read 1.0012-1.0036 (errors in
 # 2D centring and registration shared by every module of a view); a reading within this of
 # 1 is not evidence enough to rescale the skin
 PITCH_ACCURACY = 0.004
