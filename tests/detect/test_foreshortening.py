@@ -3,8 +3,8 @@ and pads found as those ellipses."""
 
 import numpy as np
 import pytest
-from drawn_pads import PATTERN, drawn_skin, matched
 
+from drawn_pads import PATTERN, drawn_skin, matched
 from skincal.detect.foreshortening import (
     centre_offsets,
     ellipse_points,

@@ -112,7 +112,6 @@ def test_a_real_photo_shrunk_to_small_pads_keeps_its_pads():
 
 def test_a_lattice_shaken_is_less_regular():
     from drawn_pads import hex_lattice
-
     from skincal.detect.pattern import lattice_irregularity
 
     lattice = hex_lattice(20.0, np.array([50.0, 50.0]), 6, 6, 10.0)

@@ -61,7 +61,7 @@ def wrapped_on_cylinder(layout, radius_m: float, scale: float, noise_m: float, s
 
     rng = np.random.default_rng(seed)
     rows = {"module": [], "pad": [], "p": []}
-    for k, sensor in enumerate(layout.modules):
+    for sensor in layout.modules:
         flat = placed_offsets(sensor.geometry.offsets_m, 0.0, sensor.mirror)
         angle = rng.uniform(0, np.pi)
         c, s = np.cos(angle), np.sin(angle)
@@ -78,12 +78,12 @@ def wrapped_on_cylinder(layout, radius_m: float, scale: float, noise_m: float, s
 
 def test_modules_bent_on_a_shell_read_their_true_scale():
     layout, model = measured_demo_model(1.0, noise_m=0.0)
-    by_pad = {(m, p): i for i, (m, p) in enumerate(zip(model.module_ids, model.pads))}
+    by_pad = {(m, p): i for i, (m, p) in enumerate(zip(model.module_ids, model.pads, strict=True))}
     for radius_m in (0.03, 0.06):
         for scale in (0.99, 1.01):
             modules, pads, points = wrapped_on_cylinder(layout, radius_m, scale, 0.05e-3)
             positions = model.positions.copy()
-            for m, p, point in zip(modules, pads, points):
+            for m, p, point in zip(modules, pads, points, strict=True):
                 positions[by_pad[(m, p)]] = point
             bent = type(model)(**{**model.__dict__, "positions": positions})
             estimate = estimate_metric_scale(bent, layout)
