@@ -36,86 +36,50 @@ def _fc(sizes: list[int]) -> list[nn.Module]:
     return layers
 
 
+# in ``_network``'s convolutions: a 2 x 2 max-pool
+POOL = "pool"
+
+
+def _network(convolutions: tuple, sizes: list[int], outputs: int) -> nn.Sequential:
+    """``Normalise``, then ``convolutions`` in order (``(in channels, out channels, kernel)``:
+    an unpadded convolution and a ReLU; ``POOL``: a 2 x 2 max-pool), flattened, then fully
+    connected layers of ``sizes`` (the first: the flattened features) and ``outputs``."""
+    layers: list[nn.Module] = [Normalise()]
+    for layer in convolutions:
+        layers += [nn.MaxPool2d(2)] if layer == POOL else [nn.Conv2d(*layer), nn.ReLU()]
+    return nn.Sequential(*layers, nn.Flatten(), *_fc([*sizes, outputs]))
+
+
 def mlp(outputs: int = len(CLASSES)) -> nn.Sequential:
     """3 fully connected layers."""
-    return nn.Sequential(Normalise(), nn.Flatten(), *_fc([3 * WINDOW * WINDOW, 128, 64, outputs]))
+    return _network((), [3 * WINDOW * WINDOW, 128, 64], outputs)
 
 
 def cnn1(outputs: int = len(CLASSES)) -> nn.Sequential:
     """1 convolution + 3 fully connected layers."""
-    return nn.Sequential(
-        Normalise(),
-        nn.Conv2d(3, 8, 5),
-        nn.ReLU(),
-        nn.MaxPool2d(2),
-        nn.Flatten(),
-        *_fc([8 * 6 * 6, 64, 32, outputs]),
-    )
+    return _network(((3, 8, 5), POOL), [8 * 6 * 6, 64, 32], outputs)
 
 
 def cnn2(outputs: int = len(CLASSES)) -> nn.Sequential:
     """LeNet-like: 2 convolutions with pooling, then fully connected layers."""
-    return nn.Sequential(
-        Normalise(),
-        nn.Conv2d(3, 6, 5),
-        nn.ReLU(),
-        nn.MaxPool2d(2),
-        nn.Conv2d(6, 16, 5),
-        nn.ReLU(),
-        nn.MaxPool2d(2),
-        nn.Flatten(),
-        *_fc([16 * 1 * 1, 32, 16, outputs]),
-    )
+    return _network(((3, 6, 5), POOL, (6, 16, 5), POOL), [16 * 1 * 1, 32, 16], outputs)
 
 
 def cnn3(outputs: int = len(CLASSES)) -> nn.Sequential:
     """2 convolutions, other kernels and channels than CNN2."""
-    return nn.Sequential(
-        Normalise(),
-        nn.Conv2d(3, 16, 3),
-        nn.ReLU(),
-        nn.MaxPool2d(2),
-        nn.Conv2d(16, 32, 3),
-        nn.ReLU(),
-        nn.MaxPool2d(2),
-        nn.Flatten(),
-        *_fc([32 * 2 * 2, 64, 32, outputs]),
-    )
+    return _network(((3, 16, 3), POOL, (16, 32, 3), POOL), [32 * 2 * 2, 64, 32], outputs)
 
 
 def cnn4(outputs: int = len(CLASSES)) -> nn.Sequential:
     """3 convolutions + 3 fully connected layers."""
-    return nn.Sequential(
-        Normalise(),
-        nn.Conv2d(3, 16, 3),
-        nn.ReLU(),
-        nn.Conv2d(16, 32, 3),
-        nn.ReLU(),
-        nn.MaxPool2d(2),
-        nn.Conv2d(32, 32, 3),
-        nn.ReLU(),
-        nn.MaxPool2d(2),
-        nn.Flatten(),
-        *_fc([32 * 2 * 2, 64, 32, outputs]),
-    )
+    convolutions = ((3, 16, 3), (16, 32, 3), POOL, (32, 32, 3), POOL)
+    return _network(convolutions, [32 * 2 * 2, 64, 32], outputs)
 
 
 def cnn5(outputs: int = len(CLASSES)) -> nn.Sequential:
     """4 convolutions + 3 fully connected layers."""
-    return nn.Sequential(
-        Normalise(),
-        nn.Conv2d(3, 16, 3),
-        nn.ReLU(),
-        nn.Conv2d(16, 16, 3),
-        nn.ReLU(),
-        nn.MaxPool2d(2),
-        nn.Conv2d(16, 32, 3),
-        nn.ReLU(),
-        nn.Conv2d(32, 32, 3),
-        nn.ReLU(),
-        nn.Flatten(),
-        *_fc([32 * 2 * 2, 64, 32, outputs]),
-    )
+    convolutions = ((3, 16, 3), (16, 16, 3), POOL, (16, 32, 3), (32, 32, 3))
+    return _network(convolutions, [32 * 2 * 2, 64, 32], outputs)
 
 
 NETWORKS = {"mlp": mlp, "cnn1": cnn1, "cnn2": cnn2, "cnn3": cnn3, "cnn4": cnn4, "cnn5": cnn5}
