@@ -1,6 +1,7 @@
 """The shipped detector on twin renders, the training tools, labelling and the command."""
 
 import csv
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -10,6 +11,7 @@ from skincal.detect.dataset import load_cutouts
 from skincal.detect.detector import (
     SURE_DENSE_SCORE,
     Detections,
+    DetectorSettings,
     TaxelDetector,
     default_weights_path,
 )
@@ -108,8 +110,9 @@ def test_mining_sees_the_dense_pass_as_the_shipped_weights_were_made(
     real_hard_examples = jobs.hard_examples
 
     def hard_examples(detector, *args, **kwargs):
-        mined.append((detector.clipped_pads, detector.lattice_rules, detector.peak_centring))
-        depth_gated.append(detector.use_depth_gate)
+        settings = detector.settings
+        mined.append((settings.clipped_pads, settings.lattice_rules, settings.peak_centring))
+        depth_gated.append(settings.use_depth_gate)
         return real_hard_examples(detector, *args, **kwargs)
 
     monkeypatch.setattr(jobs, "hard_examples", hard_examples)
@@ -313,7 +316,7 @@ def test_detect_drops_thermal_peaks_away_from_taxels(monkeypatch):
 
     # score maps drawn by hand: four taxel peaks around a thermal peak, and a thermal peak
     # alone; without depth the pitch is the default (DEFAULT_NMS_PX / NMS_PITCH_FRACTION)
-    detector = TaxelDetector(build_network("cnn2"), threshold=0.5, gate=None)
+    detector = TaxelDetector(build_network("cnn2"), settings=DetectorSettings(gate=None))
     pitch = detector.pitch_px(None, None, np.ones((1, 1), bool))
     scores = np.zeros((2, 200, 300), np.float32)
     for a in (0, 1.5, 3, 4.5):
@@ -332,7 +335,7 @@ def test_detect_drops_taxels_with_few_taxels_around(monkeypatch):
     from skincal.detect.networks import build_network
 
     # a patch of skin (a 3 x 3 lattice at one pitch) and, far away, two lone taxel peaks
-    detector = TaxelDetector(build_network("cnn2"), threshold=0.5, gate=None)
+    detector = TaxelDetector(build_network("cnn2"), settings=DetectorSettings(gate=None))
     pitch = detector.pitch_px(None, None, np.ones((1, 1), bool))
     scores = np.zeros((2, 200, 300), np.float32)
     sheet = [(60 + i * pitch, 60 + j * pitch) for i in range(3) for j in range(3)]
@@ -342,7 +345,7 @@ def test_detect_drops_taxels_with_few_taxels_around(monkeypatch):
     monkeypatch.setattr(detector, "score_maps", lambda color, depth=None: (scores, None))
     found = detector.detect(np.zeros((200, 300, 3), np.uint8))
     assert len(found) == 9 and (found.uv[:, 0] < 200).all()
-    detector.neighbour_rule = False
+    detector.settings = replace(detector.settings, neighbour_rule=False)
     assert len(detector.detect(np.zeros((200, 300, 3), np.uint8))) == 11
 
 
@@ -363,8 +366,9 @@ def detect_on_scores(monkeypatch, scores, **settings):
     hand-drawn ``scores`` (2, H, W), on a black image."""
     from skincal.detect.networks import build_network
 
-    settings = {"gate": None, "neighbour_rule": False, **settings}
-    detector = TaxelDetector(build_network("cnn2"), **settings)
+    verifier = settings.pop("verifier", None)
+    settings = DetectorSettings(**{"gate": None, "neighbour_rule": False, **settings})
+    detector = TaxelDetector(build_network("cnn2"), verifier=verifier, settings=settings)
     monkeypatch.setattr(detector, "score_maps", lambda color, depth=None: (scores, None))
     return detector.detect(np.zeros((*scores.shape[1:], 3), np.uint8))
 

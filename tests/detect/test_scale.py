@@ -146,7 +146,7 @@ def test_the_pitch_in_pixels_is_the_skins_own_pitch_seen_at_its_depth():
     """The depth gives the pitch in pixels from the skin's pad pitch, which the caller (the
     part's pattern) or the weights file (the skin the networks learnt) gives; with neither,
     the pitch is unknown and nothing is resampled."""
-    from skincal.detect.detector import TaxelDetector
+    from skincal.detect.detector import DetectorSettings, TaxelDetector
     from skincal.detect.networks import build_network
     from skincal.model.module_geometry import TRIANGLE_10PAD
 
@@ -161,5 +161,5 @@ def test_the_pitch_in_pixels_is_the_skins_own_pitch_seen_at_its_depth():
     assert wider.skin_pitch_px(depth, 900.0, mask) == pytest.approx(
         2 * shipped.skin_pitch_px(depth, 900.0, mask)
     )
-    unknown = TaxelDetector(build_network("cnn2"), gate=None)
+    unknown = TaxelDetector(build_network("cnn2"), settings=DetectorSettings(gate=None))
     assert unknown.skin_pitch_px(depth, 900.0, mask) is None

@@ -198,18 +198,12 @@ def adapted_detector(network, threshold: float = 0.5, pad_pitch_m: float | None 
     capture's own), none of the twin-tuned steps (verifier, glare, lattice rules).
     ``pad_pitch_m``: the skin's pad pitch, for the pitch in pixels from depth (the adaptation
     itself gives every frame's pitch in pixels)."""
-    from skincal.detect.detector import TaxelDetector
+    from skincal.detect.detector import DetectorSettings, TaxelDetector
 
-    return TaxelDetector(
-        network,
-        gate=None,
-        threshold=threshold,
-        pad_pitch_m=pad_pitch_m,
-        region_filter=False,
-        clipped_pads=False,
-        lattice_rules=False,
-        peak_centring=False,
-    )
+    settings = DetectorSettings(gate=None, threshold=threshold, pad_pitch_m=pad_pitch_m)
+    # the neighbour rule stays (skin of any look is a sheet of pads)
+    settings = settings.scores_alone(region_filter=False, neighbour_rule=True)
+    return TaxelDetector(network, settings=settings)
 
 
 def near_seeds(uv: np.ndarray, seed_uv: np.ndarray, pitch_px: float) -> np.ndarray:

@@ -7,7 +7,7 @@ empty (0, 2) array, not None.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 
@@ -66,6 +66,9 @@ OFF_LATTICE_SCORE = 0.75
 PEAK_SHARE = 0.3
 PEAK_MIN_SCORE = 0.5
 PEAK_PITCHES = 0.4
+# the steps after the networks' scores, each a ``DetectorSettings`` flag: the neighbour rule,
+# the clipped pads, the lattice rules (step 9) and the centring on peaks (step 10)
+LATER_RULES = ("neighbour_rule", "clipped_pads", "lattice_rules", "peak_centring")
 
 
 @dataclass(frozen=True)
@@ -248,10 +251,54 @@ def _one_kind_per_pad(uv: np.ndarray, score: np.ndarray, kind: np.ndarray, radiu
     return keep
 
 
+@dataclass(frozen=True)
+class DetectorSettings:
+    """A ``TaxelDetector``'s thresholds, gates and steps (how they work together: the
+    ``TaxelDetector``'s docstring). Scores are probabilities in [0, 1]; a threshold left None
+    falls back on ``threshold``."""
+
+    # the least score of a detection (with a verifier: of the mean of the two networks')
+    threshold: float = 0.5
+    # the colour gate the dense pass is limited to (grown); None: the whole frame
+    gate: ColorGate | None = RGB_THESIS
+    # with depth, the depth gate too (``filters.depth_gate``: the nearest strong surface)
+    use_depth_gate: bool = True
+    # with depth, only detections in gated regions as dense in taxels as skin
+    # (``dense_skin_regions``)
+    region_filter: bool = True
+    # with a verifier, the dense pass's least score for a taxel candidate (None: ``threshold``)
+    candidate_threshold: float | None = None
+    # how many times a verifier that learnt offsets moves a candidate onto its pad's centre
+    refine_steps: int = 2
+    # a taxel needs other taxel detections around it (``NEIGHBOUR_RULES["taxel"]``)
+    neighbour_rule: bool = True
+    # pads clipped to white found as bright discs, then washed-out ones from the lattice
+    # (``detect.glare``, ``detect.lattice``)
+    clipped_pads: bool = True
+    # step 9: lattice points taken, weak taxels off the lattice dropped (``_lattice_step``)
+    lattice_rules: bool = True
+    # step 10, with a verifier: taxels moved ``PEAK_SHARE`` of the way to the dense peak
+    peak_centring: bool = True
+    # the least score of a taxel candidate past the verifier's reach, which has the dense
+    # pass's score alone (None: ``threshold``)
+    unverified_threshold: float | None = None
+    # a candidate the dense pass scores at least this high is a taxel whatever the verifier
+    # says (None: the verifier always has its say)
+    sure_threshold: float | None = SURE_DENSE_SCORE
+    # the skin's pad pitch in metres, for the pitch in pixels from depth and ``fx`` (None:
+    # unknown, ``DEFAULT_NMS_PX``)
+    pad_pitch_m: float | None = None
+
+    def scores_alone(self, **changes) -> DetectorSettings:
+        """These settings with the rules after the networks' scores off (``LATER_RULES``),
+        then ``changes`` (fields of these settings)."""
+        return replace(self, **{**dict.fromkeys(LATER_RULES, False), **changes})
+
+
 class TaxelDetector:
-    """A trained network, densified, with its gates and peak settings; optionally a verifier
-    (``detect.verify``) that rescores the dense pass's taxel candidates on their
-    neighbourhood.
+    """A trained network, densified, with its gates and peak settings (``settings``,
+    ``DetectorSettings``); optionally a verifier (``detect.verify``) that rescores the dense
+    pass's taxel candidates on their neighbourhood.
 
     Without a verifier a taxel is a peak scoring above ``threshold``. With one, peaks above
     ``candidate_threshold`` (every 3 x 3 maximum, ``CANDIDATE_LOCAL_PX``) are candidates,
@@ -281,64 +328,55 @@ class TaxelDetector:
         self,
         network,
         name: str = "",
-        threshold: float = 0.5,
-        gate: ColorGate | None = RGB_THESIS,
-        use_depth_gate: bool = True,
-        region_filter: bool = True,
         verifier=None,
-        candidate_threshold: float | None = None,
-        refine_steps: int = 2,
-        neighbour_rule: bool = True,
-        clipped_pads: bool = True,
-        lattice_rules: bool = True,
-        peak_centring: bool = True,
-        unverified_threshold: float | None = None,
-        sure_threshold: float | None = SURE_DENSE_SCORE,
-        pad_pitch_m: float | None = None,
+        settings: DetectorSettings = DetectorSettings(),
     ):
-
         from skincal.detect.dense import densify
 
         self.network = network.eval()
         self.dense = densify(self.network)
         self.name = name
-        self.threshold = threshold
-        self.gate = gate
-        self.use_depth_gate = use_depth_gate
-        self.region_filter = region_filter
         self.verifier = None if verifier is None else verifier.eval()
-        self._candidate_threshold = candidate_threshold
-        self.refine_steps = refine_steps
-        self.neighbour_rule = neighbour_rule
-        self.clipped_pads = clipped_pads
-        self.lattice_rules = lattice_rules
-        self.peak_centring = peak_centring
-        self._unverified_threshold = unverified_threshold
-        self.sure_threshold = sure_threshold
-        self.pad_pitch_m = pad_pitch_m
+        self.settings = settings
+
+    @property
+    def threshold(self) -> float:
+        """``settings.threshold``: the least score of a detection."""
+        return self.settings.threshold
+
+    @property
+    def gate(self) -> ColorGate | None:
+        """``settings.gate``: the colour gate (None: the whole frame)."""
+        return self.settings.gate
+
+    @property
+    def pad_pitch_m(self) -> float | None:
+        """``settings.pad_pitch_m``: the skin's pad pitch in metres (None: unknown)."""
+        return self.settings.pad_pitch_m
 
     @property
     def candidate_threshold(self) -> float:
         """The dense pass's peak threshold: ``threshold`` itself when there is no verifier."""
-        if self.verifier is None or self._candidate_threshold is None:
+        if self.verifier is None or self.settings.candidate_threshold is None:
             return self.threshold
-        return self._candidate_threshold
+        return self.settings.candidate_threshold
 
     @property
     def unverified_threshold(self) -> float:
         """The threshold for a taxel candidate too near the border for the verifier's window:
         it has the dense pass's score alone, so it is judged as the dense pass alone is
         (``threshold`` where no other is given)."""
-        if self._unverified_threshold is None:
+        if self.settings.unverified_threshold is None:
             return self.threshold
-        return self._unverified_threshold
+        return self.settings.unverified_threshold
 
     @classmethod
     def load(cls, path: str | Path | None = None, **kwargs) -> TaxelDetector:
         """Weights from ``path`` (default: the ones shipped in the package; a shipped name,
         ``SHIPPED_WEIGHTS``, for the others); local files only.
         ``use_verifier=False`` leaves the verifier out (the dense pass alone, at its own
-        threshold); other keywords override the file's settings."""
+        threshold); ``verifier`` stands for the file's; other keywords
+        (``DetectorSettings``' fields) override the file's settings."""
         from skincal.detect.networks import build_network
         from skincal.detect.weights_file import read_weights
 
@@ -347,15 +385,16 @@ class TaxelDetector:
         network = build_network(data["network"])
         network.load_state_dict(data["state_dict"])
         meta = data.get("meta", {})
+        verifier_given = "verifier" in kwargs
+        verifier = kwargs.pop("verifier", None)
         if kwargs.pop("use_verifier", True) is False:
             alone = meta.get("threshold_without_verifier", meta.get("threshold", 0.5))
             kwargs.setdefault("threshold", float(alone))
-        elif "verifier" in data and "verifier" not in kwargs:
+        elif "verifier" in data and not verifier_given:
             verifier = build_network(
                 data["verifier"]["network"], data["verifier"].get("outputs", 2)
             )
             verifier.load_state_dict(data["verifier"]["state_dict"])
-            kwargs["verifier"] = verifier
             kwargs.setdefault("candidate_threshold", float(meta["candidate_threshold"]))
             if "threshold_without_verifier" in meta:
                 kwargs.setdefault("unverified_threshold", float(meta["threshold_without_verifier"]))
@@ -366,13 +405,13 @@ class TaxelDetector:
             kwargs["threshold"] = float(meta["threshold"])
         if "pad_pitch_m" in meta:
             kwargs.setdefault("pad_pitch_m", float(meta["pad_pitch_m"]))
-        return cls(network, data["network"], **kwargs)
+        return cls(network, data["network"], verifier, DetectorSettings(**kwargs))
 
     def gate_mask(self, color: np.ndarray, depth: np.ndarray | None = None) -> np.ndarray:
         """(H, W) bool: the pixels the dense pass covers (the gates, grown)."""
         if self.gate is None:
             return np.ones(color.shape[:2], bool)
-        return candidate_mask(color, depth if self.use_depth_gate else None, self.gate)
+        return candidate_mask(color, depth if self.settings.use_depth_gate else None, self.gate)
 
     def score_maps(
         self, color: np.ndarray, depth: np.ndarray | None = None, mask: np.ndarray | None = None
@@ -521,7 +560,7 @@ class TaxelDetector:
         if found is None:
             return Detections.empty()
         uv, score, kind = found
-        if self.region_filter and depth is not None:
+        if self.settings.region_filter and depth is not None:
             keep = dense_skin_regions(uv, kind, mask, depth, pitch)
             uv, score, kind = uv[keep], score[keep], kind[keep]
         keep = _one_kind_per_pad(uv, score, kind, radius)
@@ -533,14 +572,14 @@ class TaxelDetector:
             keep = np.ones(len(uv), bool)
             keep[taxel] = suppress_close(uv[taxel], score[taxel], radius)
             uv, score, kind = uv[keep], score[keep], kind[keep]
-        if self.neighbour_rule:
+        if self.settings.neighbour_rule:
             keep = among_taxels(uv, kind, pitch, "taxel")
             uv, score, kind = uv[keep], score[keep], kind[keep]
-        if self.clipped_pads:
+        if self.settings.clipped_pads:
             uv, score, kind = self._with_clipped_pads(color, uv, score, kind, pitch)
-        if self.lattice_rules:
+        if self.settings.lattice_rules:
             uv, score, kind = self._lattice_step(color, scores[0], uv, score, kind, pitch)
-        if self.peak_centring and self.verifier is not None:
+        if self.settings.peak_centring and self.verifier is not None:
             # without a verifier the detections are the dense pass's peaks already
             taxel = kind == "taxel"
             # the map's (x, y) is pixel (x - 0.5, y - 0.5), as in ``_lattice_step``
@@ -585,16 +624,16 @@ class TaxelDetector:
 
             taxel = kind == "taxel"
             refined, second = refine_candidates(
-                self.verifier, color, uv[taxel], pitch, steps=self.refine_steps
+                self.verifier, color, uv[taxel], pitch, steps=self.settings.refine_steps
             )
             moved = bool(np.any(refined != uv[taxel]))
             uv, score = uv.copy(), score.copy()
             uv[taxel] = refined
             first = score[taxel]
             combined = np.where(np.isnan(second), first, (first + second) / 2)
-            if self.sure_threshold is not None:
+            if self.settings.sure_threshold is not None:
                 combined = np.where(
-                    first >= self.sure_threshold, np.maximum(combined, first), combined
+                    first >= self.settings.sure_threshold, np.maximum(combined, first), combined
                 )
             score[taxel] = combined
             unverified[taxel] = np.isnan(second)

@@ -314,7 +314,7 @@ def fine_tuned_verifier(capture, labels, network, weights=None, epochs: int = 4)
     from scipy.spatial import cKDTree
 
     from skincal.detect.dataset import Cutouts
-    from skincal.detect.detector import TaxelDetector
+    from skincal.detect.detector import DetectorSettings, TaxelDetector
     from skincal.detect.filters import ANY_COLOUR
     from skincal.detect.networks import VERIFIER_OUTPUTS, WINDOW
     from skincal.detect.training import TrainConfig, train
@@ -324,16 +324,10 @@ def fine_tuned_verifier(capture, labels, network, weights=None, epochs: int = 4)
     base = TaxelDetector.load(weights)
     if base.verifier is None:
         return None, 0
-    candidates = TaxelDetector(
-        network,
-        pad_pitch_m=base.pad_pitch_m,
-        gate=ANY_COLOUR,
-        threshold=CANDIDATE_THRESHOLD,
-        neighbour_rule=False,
-        clipped_pads=False,
-        lattice_rules=False,
-        peak_centring=False,
-    )
+    settings = DetectorSettings(
+        pad_pitch_m=base.pad_pitch_m, gate=ANY_COLOUR, threshold=CANDIDATE_THRESHOLD
+    ).scores_alone()
+    candidates = TaxelDetector(network, settings=settings)
     rng = np.random.default_rng(0)
     images, targets, offsets = [], [], []
     for frame, uv in zip(capture.frames, labels, strict=True):

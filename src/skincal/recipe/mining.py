@@ -155,12 +155,9 @@ def choose_threshold(detector, frames) -> float:
     (``SURE_DENSE_SCORE``). (With the neighbour rule on, F1 on these frames was flat from 0.45
     to 0.6 for the weights before the `gloss` ones, and 0.45 turned a module in the
     calibration benchmark; docs/detector.md.)"""
-    detector.neighbour_rule = False
-    detector.clipped_pads = False
-    detector.lattice_rules = False
-    detector.peak_centring = False
-    detector.sure_threshold = None
-    detector.threshold = min(THRESHOLDS)
+    detector.settings = detector.settings.scores_alone(
+        sure_threshold=None, threshold=min(THRESHOLDS)
+    )
     totals = frame_scores(detector, frames)
     recall = totals[:, 0] / np.maximum(totals[:, 1], 1)
     precision = totals[:, 2] / np.maximum(totals[:, 3], 1)

@@ -62,7 +62,6 @@ def train_weights(
     ``config`` (``detect.training.TrainConfig``), saved to ``out`` with their colour gate,
     thresholds and the twin's pad pitch. Returns a summary (numbers for the note and docs)."""
     from skincal.detect.dataset import Cutouts, load_cutouts
-    from skincal.detect.detector import TaxelDetector
     from skincal.detect.training import evaluate, save_weights
 
     _gates(recipe, None)  # a wrong gate's name stops before the cutouts are read
@@ -70,7 +69,7 @@ def train_weights(
     train_set = data.subset(data.split != "val")
     val_set = data.subset(data.split == "val")
     gate, mining_gate = _gates(recipe, train_set)
-    twin_detector = partial(TaxelDetector, name=config.network, pad_pitch_m=TWIN_PAD_PITCH_M)
+    twin_detector = partial(_twin_detector, name=config.network)
     summary = {
         "cutouts": len(data),
         "train": len(train_set),
@@ -139,24 +138,25 @@ def _gates(recipe: Recipe, train_set):
     return gate, gate if recipe.mining_gate_name is None else GATES[recipe.mining_gate_name]
 
 
+def _twin_detector(network, name: str, verifier=None, **settings):
+    """A ``TaxelDetector`` of the recipe's ``network`` (called ``name``) and ``verifier`` on the
+    twin's skin (``TWIN_PAD_PITCH_M``); ``settings``: the other ``DetectorSettings``."""
+    from skincal.detect.detector import DetectorSettings, TaxelDetector
+
+    settings = DetectorSettings(pad_pitch_m=TWIN_PAD_PITCH_M, **settings)
+    return TaxelDetector(network, name, verifier, settings)
+
+
 def _candidates(network, config, gate, threshold: float = CANDIDATE_THRESHOLD, **settings):
     """The dense pass alone (``TaxelDetector``) as the recipe sees it: the stages that came
     after the shipped weights (steps 8 to 10: clipped pads, lattice rules, peak centring) and
     the neighbour rule off, so that the recipe still makes those weights."""
-    from skincal.detect.detector import TaxelDetector
+    from skincal.detect.detector import DetectorSettings, TaxelDetector
 
-    return TaxelDetector(
-        network,
-        config.network,
-        threshold=threshold,
-        gate=gate,
-        neighbour_rule=False,
-        clipped_pads=False,
-        lattice_rules=False,
-        peak_centring=False,
-        pad_pitch_m=TWIN_PAD_PITCH_M,
-        **settings,
-    )
+    settings = DetectorSettings(
+        threshold=threshold, gate=gate, pad_pitch_m=TWIN_PAD_PITCH_M, **settings
+    ).scores_alone()
+    return TaxelDetector(network, config.network, settings=settings)
 
 
 def _dense_network(train_set, val_set, config, recipe, gate, frames, summary, progress):
