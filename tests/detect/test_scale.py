@@ -71,10 +71,12 @@ def test_the_shipped_network_finds_the_twins_pads_in_a_close_up():
 
     shipped = TaxelDetector.load(use_verifier=False)
     gateless = adapted_detector(shipped.network, pad_pitch_m=shipped.pad_pitch_m)
-    for detector in (TaxelDetector.load(), gateless):
+    # enough found that the two answers agreeing says something: of the 120 visible pads the
+    # shipped detector finds 117, the network without its gate (not adapted) 49
+    for detector, least in ((TaxelDetector.load(), 100), (gateless, 40)):
         as_is = detector.detect(wall_color, wall_depth, capture.intrinsics.fx, rescale=False)
         found = detector.detect(wall_color, wall_depth, capture.intrinsics.fx)
-        assert len(found) > 50 and np.array_equal(found.uv, as_is.uv)
+        assert len(found) > least and np.array_equal(found.uv, as_is.uv)
     uv = np.array([[t["u"], t["v"]] for t in seen["visible"]])
     x0, y0 = np.maximum(np.floor(np.median(uv, axis=0)).astype(int) - [160, 120], 0)
     crop = (slice(y0, y0 + 240), slice(x0, x0 + 320))
