@@ -205,9 +205,10 @@ def calibrate(capture: Capture, part: PartInputs, detector=None, progress=None) 
     timings["detect+lift"] = time.perf_counter() - start
     reference = _reference_view(capture, lifted)
     if plan.places_views_by_poses:
-        capture, lifted, findings = _depth_agreeing_with_poses(
+        capture, lifted, pose_findings = _depth_agreeing_with_poses(
             capture, detections, lifted, layout_geometry(part.layout).pitch_m
         )
+        findings += pose_findings
     start = time.perf_counter()
     views = _fused_views(capture, lifted, reference, plan, layout_geometry(part.layout), progress)
     timings["register+fuse"] = time.perf_counter() - start

@@ -17,6 +17,10 @@ import numpy as np
 MAX_OFFSET_PX = 4  # shifts searched each way
 DEPTH_JUMP = 0.02  # neighbours this share of their depth apart: an edge in the depth
 MIN_EDGE_PIXELS = 500  # fewer depth edges than this in a frame: no estimate from it
+# an axis is moved (by its offset rounded) only past this: aligned captures have read up to
+# 0.57 px (the demo part under the lab style's lights, 848x480), and moving such a depth by a
+# pixel put a module of it under wrong ids
+REALIGN_PX = 0.75
 
 
 @dataclass(frozen=True)
@@ -32,8 +36,14 @@ class DepthOffset:
 
     @property
     def realigns(self) -> bool:
-        """Whether the depth is moved: by the offset rounded to whole pixels, when not 0."""
-        return bool(round(self.du) or round(self.dv))
+        """Whether the depth is moved (``shift_px`` not (0, 0))."""
+        return self.shift_px != (0, 0)
+
+    @property
+    def shift_px(self) -> tuple[int, int]:
+        """The whole pixels the depth is moved back by: each axis's offset rounded, where it
+        is past ``REALIGN_PX``, else 0."""
+        return tuple(int(round(v)) if abs(v) > REALIGN_PX else 0 for v in (self.du, self.dv))
 
     def to_json(self) -> dict:
         return {"du": self.du, "dv": self.dv, "frames": self.frames, "realigned": self.realigns}
@@ -104,9 +114,9 @@ def depth_offset(frames) -> DepthOffset | None:
 
 
 def realigned_depth(depth: np.ndarray, offset: DepthOffset) -> np.ndarray:
-    """``depth`` (H, W) moved by ``-offset`` to the whole pixel (depth is not interpolated
-    across its edges), 0 where it leaves the image."""
-    du, dv = int(round(offset.du)), int(round(offset.dv))
+    """``depth`` (H, W) moved back by ``offset.shift_px`` (whole pixels: depth is not
+    interpolated across its edges), 0 where it leaves the image."""
+    du, dv = offset.shift_px
     height, width = depth.shape
     moved = np.zeros_like(depth)
     ys, xs = slice(max(dv, 0), height + min(dv, 0)), slice(max(du, 0), width + min(du, 0))
