@@ -18,7 +18,13 @@ from skincal.detect.module_fit import (
     placements,
     thermal_pads,
 )
-from skincal.detect.pattern import find_pads, radial_profiles
+from skincal.detect.pattern import (
+    colour_like_highlit,
+    colour_like_reference,
+    find_pads,
+    pad_chroma,
+    radial_profiles,
+)
 from skincal.model.module_geometry import TRIANGLE_10PAD
 
 MODULE = TRIANGLE_10PAD.offsets_m[TRIANGLE_10PAD.taxel_pads] / TRIANGLE_10PAD.pitch_m
@@ -178,3 +184,50 @@ def test_the_triangle_has_six_symmetries_its_thermal_pads_break():
         if not any(np.abs(moved[:, None] - other[None]).min(axis=1).max() < 0.1 for other in sets):
             sets.append(moved)
     assert len(sets) == 3  # a mirror keeps them: three turns are told apart
+
+
+def drawn_modules_in_a_highlight(seed, pitch_px=24.0):
+    """Four modules of copper discs on a green board, in a strip (as ``drawn_modules``), the
+    second under a highlight (the light's grey added, up to 120 of 255: its pads lose the
+    copper's colour, not their place); in the third, the pad nearest the highlight is a grey
+    bolt's head. Returns the image, the highlit module's centres, the bolt's centre and the
+    pad radius."""
+    rng = np.random.default_rng(seed)
+    board, copper, bolt = (30, 90, 40), (150, 80, 40), (130, 125, 120)
+    image = np.empty((420, 460, 3), np.float64)
+    image[:] = board
+    radius = PATTERN.radius_pitches * pitch_px
+    angle = rng.uniform(-30, 30)
+    along = np.array([np.cos(np.radians(angle)), np.sin(np.radians(angle))])
+    modules = [
+        placed(np.array([230.0, 210.0]) + (m - 1.5) * 4.3 * pitch_px * along, angle, pitch_px)
+        for m in range(4)
+    ]
+    highlit = modules[1]
+    bolt_at = int(np.argmin(np.linalg.norm(modules[2] - highlit.mean(axis=0), axis=1)))
+    for m, centres in enumerate(modules):
+        for k, (u, v) in enumerate(centres):
+            colour = bolt if (m, k) == (2, bolt_at) else copper
+            centre, axes = (int(u * 16), int(v * 16)), (int(radius * 16),) * 2
+            cv2.ellipse(image, centre, axes, 0, 0, 360, colour, -1, cv2.LINE_AA, 4)
+    yy, xx = np.mgrid[: image.shape[0], : image.shape[1]]
+    u0, v0 = highlit.mean(axis=0)
+    light = 120.0 * np.exp(-0.5 * ((xx - u0) ** 2 + (yy - v0) ** 2) / (1.5 * pitch_px) ** 2)
+    image += light[:, :, None] + rng.normal(0, 3, image.shape)
+    image = cv2.GaussianBlur(np.clip(image, 0, 255).astype(np.uint8), (0, 0), 0.7)
+    return image, highlit, modules[2][bolt_at], radius
+
+
+def test_pads_in_a_highlight_found_and_a_grey_bolt_not():
+    pitch_px = 24.0
+    for seed in (1, 2):
+        image, highlit, bolt, radius = drawn_modules_in_a_highlight(seed, pitch_px)
+        near = lambda points, uv: cKDTree(uv).query(points)[0] < pitch_px / 3  # noqa: E731
+        completed = find_pads(image, WITH_MODULES, radius_px=radius)
+        assert near(highlit, completed.uv).sum() >= 9, seed
+        assert not near(bolt[None], completed.uv).any(), seed
+        # the highlit pads are off the copper's colour, the bolt on the way to the light's
+        others = completed.uv[~near(completed.uv, highlit)]
+        reference = pad_chroma(image, others, radius)
+        assert (~colour_like_reference(pad_chroma(image, highlit, radius), reference)).sum() >= 5
+        assert colour_like_highlit(pad_chroma(image, bolt[None], radius), reference).all()

@@ -30,9 +30,8 @@ from skincal.detect.pattern import (
     PROFILE_FLOOR,
     PadCandidates,
     PadEdges,
-    colour_like_reference,
     in_large_clusters,
-    pad_chroma,
+    of_pads_colour,
     radial_profiles,
     radial_votes,
 )
@@ -245,8 +244,7 @@ def _predicted_pads(
         [places[p][free & (at_pads[p] > max(floor, at_between[p].max()))] for p, free in chosen]
     )
     added = _peaks_near(evidence, predicted, reach)
-    own_colour = pad_chroma(color, skin_uv, radius)
-    added = added[colour_like_reference(pad_chroma(color, added, radius), own_colour)]
+    added = added[of_pads_colour(color, added, radius, pitch, reference_uv=skin_uv)]
     if not len(added):
         return added
     added = added[tree.query(added)[0] > 0.5 * pitch]

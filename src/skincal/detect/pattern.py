@@ -288,12 +288,12 @@ def centred_on_rings(
     return uv
 
 
-def pad_chroma(
+def pad_rgb(
     color: np.ndarray, uv: np.ndarray, radius_px: float, squash: np.ndarray | None = None
 ) -> np.ndarray:
-    """(N, 3) float64: the mean chromaticity (r, g, b over their sum) of ``color`` (H, W, 3)
-    uint8 inside 0.8 pad radii of each point ``uv`` (N, 2) pixels (ellipses where ``squash``
-    (N, 3) gives each one's foreshortening): a pad's colour, whatever the light's strength."""
+    """(N, 3) float64, 0-255: the mean colour of ``color`` (H, W, 3) uint8 inside 0.8 pad
+    radii of each point ``uv`` (N, 2) pixels (ellipses where ``squash`` (N, 3) gives each
+    one's foreshortening)."""
     from scipy.ndimage import map_coordinates
 
     if not len(uv):
@@ -308,7 +308,15 @@ def pad_chroma(
         ],
         axis=-1,
     ).reshape(len(uv), -1, 3)
-    rgb = rgb.mean(axis=1) + 1.0
+    return rgb.mean(axis=1).astype(np.float64)
+
+
+def pad_chroma(
+    color: np.ndarray, uv: np.ndarray, radius_px: float, squash: np.ndarray | None = None
+) -> np.ndarray:
+    """(N, 3) float64: the mean chromaticity (r, g, b over their sum) of ``pad_rgb``: a
+    pad's colour, whatever the light's strength."""
+    rgb = pad_rgb(color, uv, radius_px, squash) + 1.0
     return rgb / rgb.sum(axis=1, keepdims=True)
 
 
@@ -330,6 +338,71 @@ def colour_like_reference(chroma: np.ndarray, reference: np.ndarray) -> np.ndarr
     centre = np.median(reference, axis=0)
     spread = np.maximum(1.4826 * np.median(np.abs(reference - centre), axis=0), COLOUR_FLOOR)
     return np.all(np.abs(chroma - centre) <= COLOUR_SPREAD * spread, axis=1)
+
+
+def colour_like_highlit(chroma: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """(N,) bool: the rows of ``chroma`` (N, 3) that are the median of ``reference`` (M, 3)
+    under a highlight: on the segment from it to the light's chromaticity (grey: a camera
+    balances its white), within ``COLOUR_SPREAD`` robust deviations in every channel
+    (``colour_like_reference``). Light reflected off a pad's surface adds the light's colour
+    to the pad's own (the dichromatic model), so a pad in a highlight keeps its place but
+    not its colour: on the twin's copper frames (seeds 3100000) 4.7 % of the visible pads
+    lay there, 0.74 of the way from the pads' colour to grey."""
+    if not len(reference) or not len(chroma):
+        return np.zeros(len(chroma), bool)
+    centre = np.median(reference, axis=0)
+    spread = np.maximum(1.4826 * np.median(np.abs(reference - centre), axis=0), COLOUR_FLOOR)
+    towards_light = np.full(3, 1.0 / 3.0) - centre
+    length2 = float(towards_light @ towards_light)
+    if length2 < 1e-12:
+        return colour_like_reference(chroma, reference)
+    share = np.clip((chroma - centre) @ towards_light / length2, 0.0, 1.0)
+    off = chroma - (centre + share[:, None] * towards_light)
+    return np.all(np.abs(off) <= COLOUR_SPREAD * spread, axis=1)
+
+
+def of_pads_colour(
+    color: np.ndarray,
+    uv: np.ndarray,
+    radius_px: float,
+    pitch_px: float,
+    reference_uv: np.ndarray | None = None,
+    squash: np.ndarray | None = None,
+) -> np.ndarray:
+    """(N,) bool: which points ``uv`` (N, 2) pixels of ``color`` (H, W, 3) have the colour of
+    the capture's pads, those at ``reference_uv`` (default ``uv`` itself, most of which are
+    pads), in the light (``colour_like_reference``) or in a highlight
+    (``colour_like_highlit``). A highlight adds light to a pad and takes none: each channel
+    of a highlit pad (``pad_rgb``) is at least that of its nearest pad of the plain colour (a
+    grey bolt among copper pads is less red than they are); and it lights a patch of skin,
+    not one pad: a highlit pad needs another a pitch away (``NEIGHBOUR_PITCHES``).
+    ``squash`` (N, 3): how each point of ``uv`` is foreshortened, if known."""
+    from scipy.spatial import cKDTree
+
+    chroma = pad_chroma(color, uv, radius_px, squash)
+    if reference_uv is None:
+        reference_uv, reference, reference_squash = uv, chroma, squash
+        if len(uv) < 5:
+            return np.ones(len(uv), bool)
+    else:
+        reference_squash = None
+        reference = pad_chroma(color, reference_uv, radius_px)
+    plain = colour_like_reference(chroma, reference)
+    highlit = colour_like_highlit(chroma, reference) & ~plain
+    of_plain = colour_like_reference(reference, reference)
+    if highlit.any() and of_plain.any():
+        plain_rgb = pad_rgb(color, reference_uv, radius_px, reference_squash)[of_plain]
+        nearest = cKDTree(reference_uv[of_plain]).query(uv[highlit])[1]
+        lit_rgb = pad_rgb(
+            color, uv[highlit], radius_px, None if squash is None else squash[highlit]
+        )
+        highlit[highlit] = np.all(lit_rgb >= plain_rgb[nearest], axis=1)
+    if highlit.sum() >= 2:
+        gap = cKDTree(uv[highlit]).query(uv[highlit], k=2)[0][:, 1]
+        highlit[highlit] = gap <= NEIGHBOUR_PITCHES[1] * pitch_px
+    else:
+        highlit[:] = False
+    return plain | highlit
 
 
 def profile_likeness(profiles: np.ndarray, reference: np.ndarray | None = None) -> np.ndarray:
@@ -803,8 +876,9 @@ def _finished(
     squash = edges.at(found.uv) if edges is not None else None
     found = replace(found, uv=better_centred(gray, found, radii, squash))
     squash = edges.at(found.uv) if edges is not None else None
-    own_colour = colour_like_most(pad_chroma(color, found.uv, float(np.median(radii)), squash))
-    found = found.select(own_colour)
+    found = found.select(
+        of_pads_colour(color, found.uv, float(np.median(radii)), found.pitch_px, squash=squash)
+    )
     if module_pads is not None:
         # below the cluster test: a module of which geometry found 3-5 pads is not a
         # large group until its other pads are found
