@@ -20,8 +20,10 @@ from skincal.detect.module_fit import (
 )
 from skincal.detect.pattern import (
     colour_like_highlit,
+    colour_like_most,
     colour_like_reference,
     find_pads,
+    of_pads_colour,
     pad_chroma,
     radial_profiles,
 )
@@ -231,3 +233,34 @@ def test_pads_in_a_highlight_found_and_a_grey_bolt_not():
         reference = pad_chroma(image, others, radius)
         assert (~colour_like_reference(pad_chroma(image, highlit, radius), reference)).sum() >= 5
         assert colour_like_highlit(pad_chroma(image, bolt[None], radius), reference).all()
+
+
+def test_a_blob_unlike_the_pads_about_it_is_refused_though_modules_differ_in_colour():
+    # four modules of pads in four batch colours, so unlike that the capture's pads
+    # spread wide in colour; a salmon blob on the shell a pitch beyond the green module's
+    # edge lies within that spread, but is unlike every pad about it
+    pitch_px = 24.0
+    image = np.empty((420, 460, 3), np.uint8)
+    image[:] = (190, 100, 90)
+    radius = PATTERN.radius_pitches * pitch_px
+    colours = [(200, 150, 100), (150, 190, 100), (120, 190, 120), (180, 180, 95)]
+    along = np.array([1.0, 0.0])
+    modules = [
+        placed(np.array([230.0, 210.0]) + (m - 1.5) * 4.3 * pitch_px * along, 0.0, 24.0)
+        for m in range(4)
+    ]
+    for centres, colour in zip(modules, colours):
+        for u, v in centres:
+            cv2.circle(image, (int(round(u)), int(round(v))), int(round(radius)), colour, -1)
+    pads = np.vstack(modules)
+    edge = modules[2][np.argmax(modules[2][:, 1])]
+    blob = edge + np.array([0.0, pitch_px])
+    cv2.circle(
+        image, (int(round(blob[0])), int(round(blob[1]))), int(round(radius)), (235, 135, 120), -1
+    )
+    uv = np.vstack([pads, blob])
+    chroma = pad_chroma(image, uv, radius)
+    assert colour_like_most(chroma)[-1], "the blob should lie within the pads' wide spread"
+    kept = of_pads_colour(image, uv, radius, pitch_px)
+    assert not kept[-1]
+    assert kept[:-1].sum() >= len(pads) - 2

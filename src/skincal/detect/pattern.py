@@ -375,8 +375,10 @@ def of_pads_colour(
     (``colour_like_highlit``). A highlight adds light to a pad and takes none: each channel
     of a highlit pad (``pad_rgb``) is at least that of its nearest pad of the plain colour (a
     grey bolt among copper pads is less red than they are); and it lights a patch of skin,
-    not one pad: a highlit pad needs another a pitch away (``NEIGHBOUR_PITCHES``).
-    ``squash`` (N, 3): how each point of ``uv`` is foreshortened, if known."""
+    not one pad: a highlit pad needs another a pitch away (``NEIGHBOUR_PITCHES``). Without
+    ``reference_uv``, each point must also have the colour of the points about it
+    (``colour_like_pads_about``). ``squash`` (N, 3): how each point of ``uv`` is
+    foreshortened, if known."""
     from scipy.spatial import cKDTree
 
     chroma = pad_chroma(color, uv, radius_px, squash)
@@ -384,7 +386,9 @@ def of_pads_colour(
         reference_uv, reference, reference_squash = uv, chroma, squash
         if len(uv) < 5:
             return np.ones(len(uv), bool)
+        alike_about = colour_like_pads_about(chroma, uv, pitch_px)
     else:
+        alike_about = np.ones(len(uv), bool)
         reference_squash = None
         reference = pad_chroma(color, reference_uv, radius_px)
     plain = colour_like_reference(chroma, reference)
@@ -402,7 +406,35 @@ def of_pads_colour(
         highlit[highlit] = gap <= NEIGHBOUR_PITCHES[1] * pitch_px
     else:
         highlit[:] = False
-    return plain | highlit
+    return (plain | highlit) & alike_about
+
+
+def colour_like_pads_about(chroma: np.ndarray, uv: np.ndarray, pitch_px: float) -> np.ndarray:
+    """(N,) bool: the points ``uv`` (N, 2) pixels whose colour ``chroma`` (N, 3) is that of
+    the points about them (within ``NEIGHBOUR_PITCHES[1]`` pitches): within
+    ``COLOUR_SPREAD`` deviations of their median, the deviation the larger of theirs and of
+    all points' from their own neighbours' (at least ``COLOUR_FLOOR``). The pads of one
+    module share a batch's colour and the light, where the capture's pads together may
+    spread wide (modules of several batches, shade, highlights): a blob of shell or metal
+    beside them passes the capture's wide test, not this one. A point with no neighbour
+    passes."""
+    from scipy.spatial import cKDTree
+
+    keep = np.ones(len(uv), bool)
+    if len(uv) < 5 or pitch_px <= 0:
+        return keep
+    local = chroma.copy()
+    spread_about = np.zeros_like(chroma)
+    around = cKDTree(uv).query_ball_point(uv, NEIGHBOUR_PITCHES[1] * pitch_px)
+    for i, near in enumerate(around):
+        near = [j for j in near if j != i]
+        if near:
+            local[i] = np.median(chroma[near], axis=0)
+            spread_about[i] = 1.4826 * np.median(np.abs(chroma[near] - local[i]), axis=0)
+    off = chroma - local
+    spread = 1.4826 * np.median(np.abs(off - np.median(off, axis=0)), axis=0)
+    spread = np.maximum(np.maximum(spread, COLOUR_FLOOR), spread_about)
+    return np.all(np.abs(off) <= COLOUR_SPREAD * spread, axis=1)
 
 
 def profile_likeness(profiles: np.ndarray, reference: np.ndarray | None = None) -> np.ndarray:
