@@ -249,7 +249,7 @@ def test_a_blob_unlike_the_pads_about_it_is_refused_though_modules_differ_in_col
         placed(np.array([230.0, 210.0]) + (m - 1.5) * 4.3 * pitch_px * along, 0.0, 24.0)
         for m in range(4)
     ]
-    for centres, colour in zip(modules, colours):
+    for centres, colour in zip(modules, colours, strict=True):
         for u, v in centres:
             cv2.circle(image, (int(round(u)), int(round(v))), int(round(radius)), colour, -1)
     pads = np.vstack(modules)
