@@ -20,7 +20,6 @@ from skincal.detect.module_fit import (
 )
 from skincal.detect.pattern import (
     colour_like_highlit,
-    colour_like_most,
     colour_like_reference,
     find_pads,
     of_pads_colour,
@@ -260,7 +259,9 @@ def test_a_blob_unlike_the_pads_about_it_is_refused_though_modules_differ_in_col
     )
     uv = np.vstack([pads, blob])
     chroma = pad_chroma(image, uv, radius)
-    assert colour_like_most(chroma)[-1], "the blob should lie within the pads' wide spread"
+    assert colour_like_reference(chroma, chroma)[-1], (
+        "the blob should lie within the pads' wide spread"
+    )
     kept = of_pads_colour(image, uv, radius, pitch_px)
     assert not kept[-1]
     assert kept[:-1].sum() >= len(pads) - 2

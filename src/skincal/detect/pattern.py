@@ -102,7 +102,7 @@ MIN_LIKENESS = 0.8
 # the lattice pads a capture needs before they, not the strong blobs, define its typical pad
 MIN_LATTICE_PADS = 5
 # A pad's colour lies within this many robust deviations of the median pad colour of the
-# capture (``colour_like_most``); the deviation is at least the floor (chromaticity units):
+# capture (``of_pads_colour``); the deviation is at least the floor (chromaticity units):
 # the light across one capture shifts a pad's chromaticity (the palm photo's pads in a
 # finger's shade: 0.07 in r), where clutter that passes the geometry differs by 0.15 or more
 # (a metal bracket beside gold skin, red shell, copper-coloured parts off the board)
@@ -316,23 +316,20 @@ def pad_chroma(
 ) -> np.ndarray:
     """(N, 3) float64: the mean chromaticity (r, g, b over their sum) of ``pad_rgb``: a
     pad's colour, whatever the light's strength."""
-    rgb = pad_rgb(color, uv, radius_px, squash) + 1.0
+    return chromaticity(pad_rgb(color, uv, radius_px, squash))
+
+
+def chromaticity(rgb: np.ndarray) -> np.ndarray:
+    """(N, 3) float64: ``rgb`` (N, 3) 0-255 over its sum (each channel plus one, so black is
+    grey)."""
+    rgb = np.asarray(rgb, float) + 1.0
     return rgb / rgb.sum(axis=1, keepdims=True)
-
-
-def colour_like_most(chroma: np.ndarray) -> np.ndarray:
-    """(N,) bool: the rows of ``chroma`` (N, 3) within ``COLOUR_SPREAD`` robust deviations
-    (1.4826 times the median absolute deviation, at least ``COLOUR_FLOOR``) of the median
-    in every channel: the capture's own pad colour, learnt from the pads found on the
-    lattice, most of which are pads."""
-    if len(chroma) < 5:
-        return np.ones(len(chroma), bool)
-    return colour_like_reference(chroma, chroma)
 
 
 def colour_like_reference(chroma: np.ndarray, reference: np.ndarray) -> np.ndarray:
     """(N,) bool: the rows of ``chroma`` (N, 3) within ``COLOUR_SPREAD`` robust deviations of
-    the median of ``reference`` (M, 3) in every channel (``colour_like_most``)."""
+    the median of ``reference`` (M, 3) in every channel (1.4826 times the median absolute
+    deviation, at least ``COLOUR_FLOOR``)."""
     if not len(reference):
         return np.ones(len(chroma), bool)
     centre = np.median(reference, axis=0)
@@ -381,26 +378,23 @@ def of_pads_colour(
     foreshortened, if known."""
     from scipy.spatial import cKDTree
 
-    chroma = pad_chroma(color, uv, radius_px, squash)
+    rgb = pad_rgb(color, uv, radius_px, squash)
+    chroma = chromaticity(rgb)
     if reference_uv is None:
-        reference_uv, reference, reference_squash = uv, chroma, squash
         if len(uv) < 5:
             return np.ones(len(uv), bool)
+        reference_uv, reference_rgb, reference = uv, rgb, chroma
         alike_about = colour_like_pads_about(chroma, uv, pitch_px)
     else:
+        reference_rgb = pad_rgb(color, reference_uv, radius_px)
+        reference = chromaticity(reference_rgb)
         alike_about = np.ones(len(uv), bool)
-        reference_squash = None
-        reference = pad_chroma(color, reference_uv, radius_px)
     plain = colour_like_reference(chroma, reference)
     highlit = colour_like_highlit(chroma, reference) & ~plain
     of_plain = colour_like_reference(reference, reference)
     if highlit.any() and of_plain.any():
-        plain_rgb = pad_rgb(color, reference_uv, radius_px, reference_squash)[of_plain]
         nearest = cKDTree(reference_uv[of_plain]).query(uv[highlit])[1]
-        lit_rgb = pad_rgb(
-            color, uv[highlit], radius_px, None if squash is None else squash[highlit]
-        )
-        highlit[highlit] = np.all(lit_rgb >= plain_rgb[nearest], axis=1)
+        highlit[highlit] = np.all(rgb[highlit] >= reference_rgb[of_plain][nearest], axis=1)
     if highlit.sum() >= 2:
         gap = cKDTree(uv[highlit]).query(uv[highlit], k=2)[0][:, 1]
         highlit[highlit] = gap <= NEIGHBOUR_PITCHES[1] * pitch_px
