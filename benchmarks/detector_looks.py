@@ -104,7 +104,7 @@ def main() -> None:
             if seeds is not None:
                 adapted, _ = adapt_network(base.network, [seeds], seed=seed)
                 detector = adapted_detector(adapted)
-                found["geometry + adapt"] = detect_adapted(detector, seeds).uv
+                found["geometry + adapt"] = detect_adapted(detector, seeds, pattern.module_pads).uv
             else:
                 found["geometry + adapt"] = np.zeros((0, 2))
             seconds["geometry + adapt"] = time.perf_counter() - start + seconds["geometry"]

@@ -129,7 +129,7 @@ def main() -> None:
             if seeds is not None:
                 adapted, _ = adapt_network(left_out_base.network, [seeds], seed=seed)
                 found["left-out network + adapt"] = detect_adapted(
-                    adapted_detector(adapted), seeds
+                    adapted_detector(adapted), seeds, pattern.module_pads
                 ).uv
             else:
                 found["left-out network + adapt"] = np.zeros((0, 2))

@@ -178,8 +178,8 @@ def write_detections(out: Path, frames, found_per_frame) -> list[dict]:
 
 def adapted_detections(frames, found_per_frame, weights, pattern, progress=None) -> list:
     """Detections of the network fine-tuned on ``found_per_frame``'s taxels as seeds
-    (``pattern``: the part's ``detect.pattern.PadPattern``, for the pads' radius and, in
-    frames without depth, its module layout: ``detect.adapt.detect_adapted``)."""
+    (``pattern``: the part's ``detect.pattern.PadPattern``, for the pads' radius and its
+    module layout: ``detect.adapt.detect_adapted``)."""
     from skincal.detect.adapt import AdaptFrame, adapt_network, adapted_detector, detect_adapted
     from skincal.detect.detector import Detections, TaxelDetector
 
@@ -196,10 +196,11 @@ def adapted_detections(frames, found_per_frame, weights, pattern, progress=None)
     network, _ = adapt_network(base.network, usable)
     detector = adapted_detector(network)
     out = []
-    for frame, found, (_, _, depth, _) in zip(seeds, found_per_frame, frames, strict=True):
-        # without depth nothing else confines the adapted network to the skin: the modules
-        # placed over the seeds do (with depth, modules with fewer seeds keep their pads)
-        modules = pattern.module_pads if depth is None else None
+    # the adapted network's pads must lie on the places of modules placed over the seeds,
+    # with depth too: on the twin's tuning frames (seeds 3100000) that kept precision near
+    # geometry's (dark 68 -> 80 %, the twin's look 57 -> 73 %) for 2-4 points of recall
+    modules = pattern.module_pads
+    for frame, found in zip(seeds, found_per_frame, strict=True):
         if frame is None:
             out.append(found)
             continue
