@@ -24,8 +24,10 @@ RESULTS = Path(__file__).parent / "results"
 
 
 def main() -> None:
-    # the same frames as benchmarks/detector_looks.py (this folder is on the path when run)
+    # the same frames and table as detector_looks.py and geometry_looks.py (this folder is
+    # on the path when run)
     from detector_looks import held_out_frame
+    from geometry_looks import print_rows
 
     from skincal.detect.adapt import AdaptFrame, adapt_network, adapted_detector, detect_adapted
     from skincal.detect.detector import TaxelDetector
@@ -86,14 +88,8 @@ def main() -> None:
                     "seconds_per_frame": float(np.mean(secs)),
                 }
             )
-    print("\n| skin look | method | recall | precision | median error px | s per frame |")
-    print("|---|---|---|---|---|---|")
-    for r in rows:
-        error = "-" if r["median_error_px"] is None else f"{r['median_error_px']:.2f}"
-        print(
-            f"| {r['skin_look']} | {r['method']} | {100 * r['recall']:.1f} % | "
-            f"{100 * r['precision']:.1f} % | {error} | {r['seconds_per_frame']:.2f} |"
-        )
+    print()
+    print_rows(rows)
     Path(args.out).write_text(json.dumps({"seed_base": args.seed_base, "rows": rows}, indent=1))
 
 

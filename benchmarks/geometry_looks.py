@@ -75,6 +75,15 @@ def main() -> None:
                     "seconds_per_frame": t["seconds"] / args.frames_per_look,
                 }
             )
+    print_rows(rows)
+    Path(args.out).write_text(
+        json.dumps({"seed_base": args.seed_base, "rows": rows}, indent=1) + "\n"
+    )
+
+
+def print_rows(rows: list[dict]) -> None:
+    """A markdown table of ``rows`` (skin_look, method, recall, precision, median_error_px or
+    None, seconds_per_frame)."""
     print("| skin look | method | recall | precision | median error px | s per frame |")
     print("|---|---|---|---|---|---|")
     for r in rows:
@@ -83,9 +92,6 @@ def main() -> None:
             f"| {r['skin_look']} | {r['method']} | {100 * r['recall']:.1f} % | "
             f"{100 * r['precision']:.1f} % | {error} | {r['seconds_per_frame']:.2f} |"
         )
-    Path(args.out).write_text(
-        json.dumps({"seed_base": args.seed_base, "rows": rows}, indent=1) + "\n"
-    )
 
 
 def oblique_figure(frame, seen: dict, fx: float, pattern, out: Path) -> None:
