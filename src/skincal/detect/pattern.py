@@ -326,14 +326,20 @@ def chromaticity(rgb: np.ndarray) -> np.ndarray:
     return rgb / rgb.sum(axis=1, keepdims=True)
 
 
-def colour_like_reference(chroma: np.ndarray, reference: np.ndarray) -> np.ndarray:
-    """(N,) bool: the rows of ``chroma`` (N, 3) within ``COLOUR_SPREAD`` robust deviations of
-    the median of ``reference`` (M, 3) in every channel (1.4826 times the median absolute
-    deviation, at least ``COLOUR_FLOOR``)."""
-    if not len(reference):
-        return np.ones(len(chroma), bool)
+def colour_centre_and_spread(reference: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(3,), (3,): the median of ``reference`` (M, 3) chromaticities and their robust
+    deviation (1.4826 times the median absolute deviation, at least ``COLOUR_FLOOR``)."""
     centre = np.median(reference, axis=0)
     spread = np.maximum(1.4826 * np.median(np.abs(reference - centre), axis=0), COLOUR_FLOOR)
+    return centre, spread
+
+
+def colour_like_reference(chroma: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """(N,) bool: the rows of ``chroma`` (N, 3) within ``COLOUR_SPREAD`` robust deviations of
+    the median of ``reference`` (M, 3) in every channel (``colour_centre_and_spread``)."""
+    if not len(reference):
+        return np.ones(len(chroma), bool)
+    centre, spread = colour_centre_and_spread(reference)
     return np.all(np.abs(chroma - centre) <= COLOUR_SPREAD * spread, axis=1)
 
 
@@ -347,8 +353,7 @@ def colour_like_highlit(chroma: np.ndarray, reference: np.ndarray) -> np.ndarray
     lay there, 0.74 of the way from the pads' colour to grey."""
     if not len(reference) or not len(chroma):
         return np.zeros(len(chroma), bool)
-    centre = np.median(reference, axis=0)
-    spread = np.maximum(1.4826 * np.median(np.abs(reference - centre), axis=0), COLOUR_FLOOR)
+    centre, spread = colour_centre_and_spread(reference)
     towards_light = np.full(3, 1.0 / 3.0) - centre
     length2 = float(towards_light @ towards_light)
     if length2 < 1e-12:
