@@ -66,3 +66,62 @@ def matched(found_uv, centres, pitch_px):
     back, _ = cKDTree(centres).query(found_uv)
     near = distance < pitch_px / 3
     return near.mean(), (back < pitch_px / 3).mean(), float(np.median(distance[near]))
+
+
+MODULE_PADS = TRIANGLE_10PAD.offsets_m[TRIANGLE_10PAD.taxel_pads] / TRIANGLE_10PAD.pitch_m
+MODULE_OUTLINE = TRIANGLE_10PAD.outline_gui * TRIANGLE_10PAD.gui_unit_m / TRIANGLE_10PAD.pitch_m
+
+
+def drawn_boards(look, pitch_px, seed, gap_m=0.5e-3):
+    """Four modules of 10 pads (``look``: "lighter" discs or "outlined" rings) on their
+    triangular boards, each turned at random, on a shell of another colour and brightness,
+    each board ``gap_m`` inside the module's outline (as mounted: the shell shows between
+    modules), so the outer pads' outlines nearly touch the shell. Returns the image, the
+    pad centres (40, 2) pixels, each pad's module (40,) and the pad radius in pixels."""
+    rng = np.random.default_rng(seed)
+    shell, board = (200, 110, 110), (30, 110, 60)
+    image = np.empty((400, 420, 3), np.uint8)
+    image[:] = shell
+    radius = PATTERN.radius_pitches * pitch_px
+    # the board's outline moved in by the gap (a triangle: scaled about its centroid)
+    centroid = MODULE_OUTLINE.mean(axis=0)
+    inradius = abs(MODULE_OUTLINE[0, 1] - centroid[1])
+    board_outline = centroid + (MODULE_OUTLINE - centroid) * (
+        1 - gap_m / TRIANGLE_10PAD.pitch_m / inradius
+    )
+    sub = 16  # cv2's fixed-point drawing: 4 fractional bits
+    centres, modules = [], []
+    for module, origin in enumerate([(120, 120), (300, 120), (120, 290), (300, 290)]):
+        angle = rng.uniform(0, 2 * np.pi)
+        turn = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+        origin = np.array(origin, float) + rng.uniform(-5, 5, 2)
+        corners = board_outline @ turn.T * pitch_px + origin
+        cv2.fillPoly(image, [np.round(corners * sub).astype(np.int32)], board, cv2.LINE_AA, 4)
+        pads = MODULE_PADS @ turn.T * pitch_px + origin
+        fill = [c + 90 for c in board] if look == "lighter" else [c - 25 for c in board]
+        thickness = -1 if look == "lighter" else 1
+        for u, v in pads:
+            centre = (int(round(u * sub)), int(round(v * sub)))
+            cv2.circle(image, centre, int(round(radius * sub)), fill, thickness, cv2.LINE_AA, 4)
+        centres.append(pads)
+        modules += [module] * len(pads)
+    noisy = image.astype(float) + rng.normal(0, 3, image.shape)
+    image = cv2.GaussianBlur(np.clip(noisy, 0, 255).astype(np.uint8), (0, 0), 0.6)
+    return image, np.vstack(centres), np.array(modules), radius
+
+
+def radial_offsets(found_uv, centres, modules, max_px=2.0):
+    """(M,) float: for each centre matched within ``max_px`` (not its module's centre pad),
+    how far the pad found lies out from its module's centre, over its true distance from
+    it: 0.01 is a module found 1 % too large."""
+    distance, index = cKDTree(found_uv).query(centres)
+    offsets = []
+    for module in np.unique(modules):
+        mine = modules == module
+        middle = centres[mine].mean(axis=0)
+        for k in np.flatnonzero(mine & (distance < max_px)):
+            out = centres[k] - middle
+            length = np.linalg.norm(out)
+            if length > 1.0:
+                offsets.append((found_uv[index[k]] - centres[k]) @ out / length**2)
+    return np.array(offsets)

@@ -268,14 +268,17 @@ def _chosen(
     from scipy.sparse import csr_matrix
 
     on = distance < tolerance_px
-    valid = (score > 0) & (on.sum(axis=1) >= min_found)
-    rows = np.repeat(np.arange(len(score)), on.sum(axis=1))
-    holds = csr_matrix((np.ones(len(rows)), (rows, index[on])), shape=(len(score), count))
+    # only the placements that could be chosen take part (most hold too few pads)
+    candidates = np.flatnonzero((score > 0) & (on.sum(axis=1) >= min_found))
+    on, index, score = on[candidates], index[candidates], score[candidates]
+    rows = np.repeat(np.arange(len(candidates)), on.sum(axis=1))
+    holds = csr_matrix((np.ones(len(rows)), (rows, index[on])), shape=(len(candidates), count))
+    valid = np.ones(len(candidates), bool)
     taken = np.zeros(count)
     chosen = []
     while valid.any():
         best = int(np.argmax(np.where(valid, score, -np.inf)))
-        chosen.append((best, ~on[best]))
+        chosen.append((int(candidates[best]), ~on[best]))
         taken[index[best][on[best]]] = 1.0
         valid &= holds @ taken == 0
     return chosen
@@ -435,6 +438,24 @@ def pads_in_modules(uv: np.ndarray, pitch_px: float, module_pads: np.ndarray) ->
     return on
 
 
+def module_places(
+    uv: np.ndarray, pitch_px: float, module_pads: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """For each point of ``uv`` (N, 2) pixels: (N,) int the pad of ``module_pads`` (K, 2)
+    pitches whose place it lies on, on a module placed over the points (``pads_in_modules``;
+    -1: none), and (N,) float64 radians, that module's turn in the image."""
+    from scipy.spatial import cKDTree
+
+    pads, turn = np.full(len(uv), -1), np.zeros(len(uv))
+    similarity = _modules_over(uv, pitch_px, module_pads, MIN_FOUND) if len(uv) else []
+    if not len(similarity):
+        return pads, turn
+    distance, index = cKDTree(_placed(similarity, module_pads).reshape(-1, 2)).query(uv)
+    on = distance < ON_PLACE_PITCHES * pitch_px
+    module, pad = np.divmod(index, len(module_pads))
+    return np.where(on, pad, -1), np.where(on, np.angle(similarity[module, 0]), 0.0)
+
+
 def _modules_over(
     uv: np.ndarray, pitch_px: float, module_pads: np.ndarray, min_found: int
 ) -> np.ndarray:
@@ -449,7 +470,8 @@ def _modules_over(
     tolerance = ON_PLACE_PITCHES * pitch_px
     tree = cKDTree(uv)
     score = _points_score(tree, similarity, module_pads, tolerance)
-    distance, index = tree.query(_placed(similarity, module_pads))
+    # only places within the tolerance count: the search stops there (index len(uv): none)
+    distance, index = tree.query(_placed(similarity, module_pads), distance_upper_bound=tolerance)
     chosen = _chosen(score, distance, index, tolerance, len(uv), min_found)
     return similarity[[p for p, _ in chosen]].reshape(-1, 2)
 
@@ -458,7 +480,8 @@ def _points_score(tree, similarity: np.ndarray, module_pads: np.ndarray, toleran
     """(P,) float: for each placement ``similarity`` (P, 2), its places holding a point of
     ``tree`` (a cKDTree of pixels, within ``tolerance_px``) less its places between pads
     holding one, scaled to as many places as pads."""
-    on_pads = tree.query(_placed(similarity, module_pads))[0] < tolerance_px
+    near = {"distance_upper_bound": tolerance_px}
+    on_pads = tree.query(_placed(similarity, module_pads), **near)[0] < tolerance_px
     between = between_points(module_pads)
-    on_between = tree.query(_placed(similarity, between))[0] < tolerance_px
+    on_between = tree.query(_placed(similarity, between), **near)[0] < tolerance_px
     return on_pads.sum(axis=1) - on_between.sum(axis=1) * len(module_pads) / max(len(between), 1)

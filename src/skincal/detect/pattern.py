@@ -118,13 +118,16 @@ class PadPattern:
     turn), or None: where given, modules are completed (``detect.module_fit``);
     ``module_thermal`` (T, 2) its thermal pads in the same frame and ``thermal_radius_m``
     their radius (metres), or None: where given, the thermal pads are looked for where the
-    modules placed put them (``module_fit.thermal_pads``)."""
+    modules placed put them (``module_fit.thermal_pads``); ``module_outline`` (V, 2) float64
+    the module board's outline in the same frame, or None: where given, the pads of placed
+    modules are centred on the rays that stay on their board (``detect.edge_centring``)."""
 
     pitch_m: float
     radius_m: float
     module_pads: np.ndarray | None = field(default=None, compare=False)
     module_thermal: np.ndarray | None = field(default=None, compare=False)
     thermal_radius_m: float | None = None
+    module_outline: np.ndarray | None = field(default=None, compare=False)
 
     def __post_init__(self):
         if not (np.isfinite(self.pitch_m) and self.pitch_m > 0):
@@ -141,6 +144,14 @@ class PadPattern:
                     field="module_pads",
                 )
             object.__setattr__(self, "module_pads", pads)
+        if self.module_outline is not None:
+            outline = np.asarray(self.module_outline, float)
+            if outline.ndim != 2 or outline.shape[1] != 2 or len(outline) < 3:
+                raise SkincalError(
+                    f"module outline must be (V >= 3, 2), got shape {outline.shape}",
+                    field="module_outline",
+                )
+            object.__setattr__(self, "module_outline", outline)
 
     @property
     def radius_pitches(self) -> float:
@@ -831,7 +842,7 @@ def _pads_at_working_scale(color, pattern, radius_map, mask, squash=None) -> Pad
     squash_w = None if squash is None else resampled_depth(squash[window], shape)
     edges = PadEdges(gray_w, native_px=scale, squash=squash_w)
     found, radii = _pads_by_depth(gray_w, pattern, radius_w, edges)
-    found = _finished(color_w, gray_w, found, radii, pattern.module_pads, edges).in_capture(scale)
+    found = _finished(color_w, gray_w, found, radii, pattern, edges).in_capture(scale)
     return replace(found, uv=found.uv + np.array([left, top], float))
 
 
@@ -895,32 +906,54 @@ def better_centred(
     return ringed if lattice_irregularity(ringed, found.pitch_px) < at_peaks else found.uv
 
 
-def _finished(
-    color, gray, found: PadCandidates, radii, module_pads=None, edges=None
-) -> PadCandidates:
+def _finished(color, gray, found: PadCandidates, radii, pattern: PadPattern, edges=None):
     """``found`` centred (``better_centred``; ``radii`` (N,) the radius each was found at),
     then only those of the capture's own pad colour; their modules completed where
-    ``module_pads`` (K, 2) gives the module's layout (``detect.module_fit``, with ``gray``'s
-    ``edges``); then only the pads in large linked groups."""
+    ``pattern`` gives the module's layout (``detect.module_fit``, with ``gray``'s
+    ``edges``); then only the pads in large linked groups, centred on their outlines
+    (``centred_on_outlines``)."""
     if not len(found):
         return found
     squash = edges.at(found.uv) if edges is not None else None
     found = replace(found, uv=better_centred(gray, found, radii, squash))
     squash = edges.at(found.uv) if edges is not None else None
-    found = found.select(
-        of_pads_colour(color, found.uv, float(np.median(radii)), found.pitch_px, squash=squash)
-    )
-    if module_pads is not None:
-        # below the cluster test: a module of which geometry found 3-5 pads is not a
-        # large group until its other pads are found
-        from skincal.detect.module_fit import completed_modules
+    radius = float(np.median(radii))
+    found = found.select(of_pads_colour(color, found.uv, radius, found.pitch_px, squash=squash))
+    if pattern.module_pads is None:
+        kept = found.select(in_large_clusters(found.uv, found.pitch_px))
+        return centred_on_outlines(gray, kept, radius, pattern, edges)
+    # below the cluster test: a module of which geometry found 3-5 pads is not a large group
+    # until its other pads are found
+    from skincal.detect.module_fit import completed_modules
 
-        completed = completed_modules(color, found, module_pads, edges)
-        # a group needs as many pads found as without completion: pads added to a few
-        # blobs of clutter that fit the layout make no group
-        was_found = np.arange(len(completed)) < len(found)
-        return completed.select(in_large_clusters(completed.uv, found.pitch_px, counted=was_found))
-    return found.select(in_large_clusters(found.uv, found.pitch_px))
+    completed = completed_modules(color, found, pattern.module_pads, edges)
+    # a group needs as many pads found as without completion: pads added to a few blobs of
+    # clutter that fit the layout make no group
+    was_found = np.arange(len(completed)) < len(found)
+    kept = completed.select(in_large_clusters(completed.uv, found.pitch_px, counted=was_found))
+    return centred_on_outlines(gray, kept, radius, pattern, edges)
+
+
+def centred_on_outlines(
+    gray: np.ndarray, found: PadCandidates, radius_px: float, pattern: PadPattern, edges=None
+) -> PadCandidates:
+    """``found`` (pads of ``gray`` (H, W) float32, of about ``radius_px``) where ``pattern``
+    has the module's layout and board outline: the pads of the modules placed over them
+    (``module_fit.module_places``) centred on their outlines along the rays that stay on
+    their board (``edge_centring``); the other pads as they were. All rays, the shell's
+    included, would move a drawn module's outer pads by up to 2 % of their distance from
+    its centre."""
+    from skincal.detect.edge_centring import centred_on_edges, rays_on_board
+    from skincal.detect.module_fit import module_places
+
+    if not len(found) or pattern.module_pads is None or pattern.module_outline is None:
+        return found
+    pads, turn = module_places(found.uv, found.pitch_px, pattern.module_pads)
+    on_board = rays_on_board(
+        pads, turn, radius_px / found.pitch_px, pattern.module_pads, pattern.module_outline
+    )
+    squash = edges.at(found.uv) if edges is not None else None
+    return replace(found, uv=centred_on_edges(gray, found.uv, radius_px, on_board, squash))
 
 
 def _pads_by_depth(gray, pattern, radius_map, edges) -> tuple[PadCandidates, np.ndarray]:

@@ -84,6 +84,7 @@ def pad_pattern_of(ini: Path | None = None):
         taxels,
         geometry.offsets_m[thermal] / geometry.pitch_m if len(thermal) else None,
         float(geometry.radii_gui[thermal].max() * geometry.gui_unit_m) if len(thermal) else None,
+        geometry.outline_gui * geometry.gui_unit_m / geometry.pitch_m,
     )
 
 
