@@ -26,10 +26,14 @@ import tempfile
 import time
 from pathlib import Path
 
+from skincal.synth.parts import PARTS as TWIN_PARTS
+
 REPO = Path(__file__).resolve().parents[1]
 ICUB = Path(os.environ.get("SKINCAL_ICUB_DATA", REPO.parent / "shared" / "data" / "icub"))
 SKINCAL = str(Path(sys.executable).with_name("skincal"))
 # parts whose module frames the URDF carries (the prior)
+# each is calibrated with the layout the twin drew it from (right_forearm: the V2 layout;
+# right_forearm.ini is the older V1 one, with other module turns)
 PARTS = {"right_leg_lower": "r_lower_leg", "right_forearm": "r_forearm"}
 LOOKS = ("twin", "plain", "gold", "copper", "dark")
 METHODS = {
@@ -100,7 +104,7 @@ def main() -> None:
                             "calibrate",
                             str(capture),
                             "--ini",
-                            str(ICUB / "skinGui" / f"{part}.ini"),
+                            str(ICUB / "skinGui" / TWIN_PARTS[part].ini),
                             "--link",
                             link,
                             "--prior",
