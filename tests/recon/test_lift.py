@@ -1,5 +1,4 @@
-"""Lifting on depth images with known answers: planes at known poses, a cylinder, holes and
-outliers."""
+"""Lifting on depth images with known answers: planes at known poses, with holes and outliers."""
 
 import numpy as np
 
@@ -30,31 +29,6 @@ def test_points_and_normals_of_a_tilted_plane():
     along = rays * (lifted.points[:, 2:] / rays[:, 2:])
     assert np.abs(along - lifted.points).max() < 1e-6
     assert np.allclose(lifted.normals, normal, atol=1e-6)
-
-
-def cylinder_hits(radius_m, distance_m, intrinsics=K):
-    """(H, W, 3) camera-frame points where each pixel's ray meets a cylinder of
-    ``radius_m`` along the camera's y axis, its axis ``distance_m`` away (NaN: missed)."""
-    rays = intrinsics.pixel_rays()
-    x, z = rays[..., 0], rays[..., 2]
-    # (t x)^2 + (t z - d)^2 = r^2, the nearer root
-    a, b, c = x * x + z * z, -2 * z * distance_m, distance_m**2 - radius_m**2
-    disc = b * b - 4 * a * c
-    t = np.where(disc >= 0, (-b - np.sqrt(np.maximum(disc, 0))) / (2 * a), np.nan)
-    return rays * t[..., None]
-
-
-def test_points_on_a_curved_shell_lie_on_it():
-    # a 30 mm cylinder, as a forearm: a plane through the 4.5 mm disc about a pad lies
-    # 0.08 mm inside it at the pad; the lifted point is the surface's
-    hits = cylinder_hits(0.03, 0.43)
-    depth = np.nan_to_num(hits[..., 2]).astype(np.float32)
-    rng = np.random.default_rng(1)
-    uv = rng.uniform([290, 160], [350, 320], size=(30, 2))
-    lifted = lift_detections(uv, depth, K)
-    assert len(lifted) == 30
-    radial = np.hypot(lifted.points[:, 0], lifted.points[:, 2] - 0.43)
-    assert np.abs(radial - 0.03).max() < 20e-6, np.abs(radial - 0.03).max()
 
 
 def test_noise_holes_and_flying_pixels_are_rejected():

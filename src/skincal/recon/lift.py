@@ -1,14 +1,9 @@
 """Lift 2D detections to 3D: a robust local plane of the aligned depth around each pad gives
-the surface normal and an uncertainty, and a quadric fitted to the plane's inliers the point
-(the pixel's ray cut with the surface there).
+the point (the pixel's ray cut with the plane), the surface normal and an uncertainty.
 
-The patch, not the depth at the pixel, because single depth pixels carry the sensor's noise
+The plane, not the depth at the pixel, because single depth pixels carry the sensor's noise
 (about 1 mm rms at 0.4 m), holes and flying pixels at edges; a disc of a few hundred pixels
-averages the noise and the robust fit drops the pixels of another surface. The quadric, not
-the plane, for the point: on a curved shell the plane lies off the surface at the pad (on a
-convex one, inside it): on the twin's copper right lower leg (seed 5100003, the true pixels)
-the modules lifted on planes came out 0.1-0.2 % too large, 0.20-0.39 mm median off the truth
-in each view; on the quadric 0.0-0.1 % and 0.13-0.21 mm.
+averages the noise and the robust fit drops the pixels of another surface.
 """
 
 from __future__ import annotations
@@ -95,34 +90,7 @@ def _robust_planes(points: np.ndarray, valid: np.ndarray, iterations: int = 3):
     count = weights.sum(axis=1)
     residual = np.einsum("nmi,ni->nm", points - centroid[:, None], normal)
     rms = np.sqrt((residual**2 * weights).sum(axis=1) / np.maximum(count, 1.0))
-    return centroid, normal, rms, count.astype(int), weights > 0
-
-
-def _heights_on_quadrics(points, inliers, centroid, normal, at) -> np.ndarray:
-    """(N,) metres: the height above each plane (``centroid``, ``normal`` (N, 3)) of the
-    quadric ``h = c0 + c1 x + c2 y + c3 x^2 + c4 x y + c5 y^2`` fitted to its ``inliers``
-    (N, M) of ``points`` (N, M, 3), at the points ``at`` (N, 3) on the plane; 0 where fewer
-    than ``MIN_SUPPORT`` inliers. A plane through a curved patch lies off the surface at its
-    middle: on a cylinder of radius R under a disc of radius a, a^2 / 8R (0.08 mm for the
-    4.5 mm disc on a 30 mm forearm)."""
-    helper = np.where(np.abs(normal[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-    e1 = np.cross(normal, helper)
-    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
-    e2 = np.cross(normal, e1)
-    rel = points - centroid[:, None]
-    x, y = np.einsum("nmi,ni->nm", rel, e1), np.einsum("nmi,ni->nm", rel, e2)
-    h = np.einsum("nmi,ni->nm", rel, normal)
-    design = np.stack([np.ones_like(x), x, y, x * x, x * y, y * y], axis=-1)  # (N, M, 6)
-    w = inliers.astype(float)
-    normal_eq = np.einsum("nm,nmi,nmj->nij", w, design, design)
-    enough = w.sum(axis=1) >= MIN_SUPPORT
-    normal_eq[~enough] = np.eye(6)
-    right = np.einsum("nm,nmi,nm->ni", w, design, h)
-    coefficients = np.linalg.solve(normal_eq, right[..., None])[..., 0]
-    x0 = np.einsum("ni,ni->n", at - centroid, e1)
-    y0 = np.einsum("ni,ni->n", at - centroid, e2)
-    basis = np.stack([np.ones_like(x0), x0, y0, x0 * x0, x0 * y0, y0 * y0], axis=-1)
-    return np.where(enough, np.einsum("ni,ni->n", basis, coefficients), 0.0)
+    return centroid, normal, rms, count.astype(int)
 
 
 def _pad_distances(depth: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
@@ -211,14 +179,9 @@ def lift_detections(
     rough = ray * np.nan_to_num(z0)[:, None]
     inside = np.linalg.norm(samples - rough[:, None], axis=-1) < radius_m
     valid = (z > 0) & inside & ok[:, None]
-    centroid, normal, rms, support, inliers = _robust_planes(samples, valid)
-    # the ray through the detected pixel cut with the plane, then with the plane moved to
-    # the surface there (the patch's quadric)
+    centroid, normal, rms, support = _robust_planes(samples, valid)
+    # the ray through the detected pixel cut with the plane
     normal, facing, s, points = _cut_rays_with_planes(ray, centroid, normal)
-    height = _heights_on_quadrics(samples, inliers, centroid, normal, np.nan_to_num(points))
-    normal, facing, s, points = _cut_rays_with_planes(
-        ray, centroid + height[:, None] * normal, normal
-    )
     cos_incidence = np.abs(facing) / np.linalg.norm(ray, axis=1)
     keep = (
         ok
