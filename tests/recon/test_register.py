@@ -45,6 +45,25 @@ def test_views_register_to_their_true_relative_poses(demo_views):
         assert np.linalg.norm(mine - true, axis=1).max() < 1.0e-3, result.view
 
 
+def test_views_with_their_colours_register_to_their_true_relative_poses(demo_views):
+    # each view's colours are lit by a ring light on its camera; with the depth refitted on
+    # colour after the taxels had pinned the slide along the cylinder, one view lay 51-87 mm
+    # off
+    capture, lifted, _ = demo_views
+    clouds = [
+        view_clouds(f.depth, capture.intrinsics, t, f.color)
+        for f, t in zip(capture.frames, lifted, strict=True)
+    ]
+    T_link_ref = capture.frames[1].T_link_cam
+    for result in register_views(clouds, reference=1):
+        assert result, result.reason
+        truth = np.linalg.inv(T_link_ref) @ capture.frames[result.view].T_link_cam
+        p = lifted[result.view].points
+        mine = p @ result.T_ref_cam[:3, :3].T + result.T_ref_cam[:3, 3]
+        true = p @ truth[:3, :3].T + truth[:3, 3]
+        assert np.linalg.norm(mine - true, axis=1).max() < 1.0e-3, result.view
+
+
 def test_a_view_of_something_else_is_left_out_with_a_reason(demo_views):
     capture, lifted, clouds = demo_views
     # a flat wall with a few taxels on it: nothing in common with the part

@@ -157,13 +157,14 @@ def _global(source: ViewClouds, target: ViewClouds, seed: int = 0):
     return np.asarray(result.transformation), float(result.fitness)
 
 
-def _icp(source: ViewClouds, target: ViewClouds, T_init: np.ndarray):
-    """Coloured ICP when both skins have colour (geometry alone slides along a limb), else
-    point-to-plane with a robust kernel; (T, fitness, rms), fitness 0 when it found nothing."""
+def _icp(source: ViewClouds, target: ViewClouds, T_init: np.ndarray, colour: bool = True):
+    """Coloured ICP when ``colour`` and both skins have colour (geometry alone slides along a
+    limb), else point-to-plane with a robust kernel; (T, fitness, rms), fitness 0 when it
+    found nothing."""
     import open3d as o3d
 
     reg = o3d.pipelines.registration
-    coloured = source.skin.has_colors() and target.skin.has_colors()
+    coloured = colour and source.skin.has_colors() and target.skin.has_colors()
     T = T_init
     result = None
     for distance in (8e-3, 4e-3, 2e-3):
@@ -210,13 +211,17 @@ def _taxel_icp(source: LiftedTaxels, target: LiftedTaxels, T: np.ndarray, iterat
 
 
 def _refine(source: ViewClouds, target: ViewClouds, T: np.ndarray):
-    """ICP on the depth, then on the taxels, then the depth again: (T, fitness, rms, pairs,
-    thermal pairs, taxel rms)."""
+    """ICP on the depth and colour, then on the taxels, then the depth again: (T, fitness,
+    rms, pairs, thermal pairs, taxel rms)."""
     T, fitness, rms = _icp(source, target, T)
     T, pairs, thermal_pairs, taxel_rms = _taxel_icp(source.taxels, target.taxels, T)
     if pairs >= MIN_TAXEL_PAIRS:
-        # the taxels may only correct what ICP could not see; refit the depth after them
-        T, fitness, rms = _icp(source, target, T)
+        # the taxels may only correct what ICP could not see; refit the depth after them, by
+        # its shape alone: the taxels have pinned the slide along the limb, and a view's
+        # colours are its light's too (a ring light moves with the camera), which pulled the
+        # views 0.6-1.7 mm apart at the skin (the twin's copper right lower leg and right
+        # forearm, seeds 5100003 and 4800013, the true pixels; 0.1-0.3 mm so)
+        T, fitness, rms = _icp(source, target, T, colour=False)
     return T, fitness, rms, pairs, thermal_pairs, taxel_rms
 
 
