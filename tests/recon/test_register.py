@@ -31,18 +31,25 @@ def demo_views():
     return capture, lifted, clouds
 
 
-def test_views_register_to_their_true_relative_poses(demo_views):
-    capture, lifted, clouds = demo_views
-    results = register_views(clouds, reference=1)
-    T_link_ref = capture.frames[1].T_link_cam
+def _worst_errors_at_skin(capture, lifted, results, reference=1):
+    """{view: metres} the farthest any of the view's taxels lies from where the true
+    relative pose puts it (each registration asserted to have succeeded)."""
+    T_link_ref = capture.frames[reference].T_link_cam
+    worst = {}
     for result in results:
         assert result, result.reason
         truth = np.linalg.inv(T_link_ref) @ capture.frames[result.view].T_link_cam
-        # error at the skin: the view's taxels mapped both ways
         p = lifted[result.view].points
         mine = p @ result.T_ref_cam[:3, :3].T + result.T_ref_cam[:3, 3]
         true = p @ truth[:3, :3].T + truth[:3, 3]
-        assert np.linalg.norm(mine - true, axis=1).max() < 1.0e-3, result.view
+        worst[result.view] = float(np.linalg.norm(mine - true, axis=1).max())
+    return worst
+
+
+def test_views_register_to_their_true_relative_poses(demo_views):
+    capture, lifted, clouds = demo_views
+    worst = _worst_errors_at_skin(capture, lifted, register_views(clouds, reference=1))
+    assert max(worst.values()) < 1.0e-3, worst
 
 
 def test_views_with_their_colours_register_to_their_true_relative_poses(demo_views):
@@ -54,14 +61,8 @@ def test_views_with_their_colours_register_to_their_true_relative_poses(demo_vie
         view_clouds(f.depth, capture.intrinsics, t, f.color)
         for f, t in zip(capture.frames, lifted, strict=True)
     ]
-    T_link_ref = capture.frames[1].T_link_cam
-    for result in register_views(clouds, reference=1):
-        assert result, result.reason
-        truth = np.linalg.inv(T_link_ref) @ capture.frames[result.view].T_link_cam
-        p = lifted[result.view].points
-        mine = p @ result.T_ref_cam[:3, :3].T + result.T_ref_cam[:3, 3]
-        true = p @ truth[:3, :3].T + truth[:3, 3]
-        assert np.linalg.norm(mine - true, axis=1).max() < 1.0e-3, result.view
+    worst = _worst_errors_at_skin(capture, lifted, register_views(clouds, reference=1))
+    assert max(worst.values()) < 1.0e-3, worst
 
 
 def test_a_view_of_something_else_is_left_out_with_a_reason(demo_views):
