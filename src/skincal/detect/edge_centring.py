@@ -104,10 +104,10 @@ def outline_shifts(
     return (shifts[inner] + peak * step) * radius_px, found
 
 
-def _fitted_shifts(shift: np.ndarray, used: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _fitted_shifts(shift: np.ndarray, used: np.ndarray) -> np.ndarray:
     """(N, 2) pixels each pad's centre moves by, from its outline's ``shift`` (N, RAYS) along
     the ``used`` (N, RAYS) rays (``t = rho + d . u`` in least squares, rays more than
-    ``REJECT_MADS`` from the fit dropped, once); and (N,) bool which pads had ``MIN_RAYS``."""
+    ``REJECT_MADS`` from the fit dropped, once); 0 for a pad of fewer than ``MIN_RAYS``."""
     angles = ray_angles()
     design = np.c_[np.ones(RAYS), np.cos(angles), np.sin(angles)]  # (RAYS, 3)
     weight = used.astype(float)
@@ -122,7 +122,7 @@ def _fitted_shifts(shift: np.ndarray, used: np.ndarray) -> tuple[np.ndarray, np.
         off[~(weight > 0).any(axis=1)] = 0.0
         spread = np.nanmedian(off, axis=1)
         weight = weight * (np.abs(residual) <= REJECT_MADS * 1.4826 * spread[:, None] + 1e-9)
-    return np.where(fitted[:, None], coefficients[:, 1:], 0.0), fitted
+    return np.where(fitted[:, None], coefficients[:, 1:], 0.0)
 
 
 def centred_on_edges(
@@ -145,14 +145,16 @@ def centred_on_edges(
     used = np.ones((len(uv), RAYS), bool) if on_board is None else np.asarray(on_board, bool)
     if not used.any():
         return uv
+    # on the skin facing the camera -> in the image: by Q's square root (rows S e_x, S e_y)
+    root = None
+    if squash is not None:
+        from skincal.detect.foreshortening import ellipse_points
+
+        root = ellipse_points(np.asarray(squash, float), np.eye(2))
     for _ in range(ROUNDS):
         shift, found = outline_shifts(gray, uv, radius_px, used, squash)
-        move, _ = _fitted_shifts(shift, used & found)
-        if squash is not None:
-            from skincal.detect.foreshortening import ellipse_points
-
-            # on the skin facing the camera -> in the image: by Q's square root
-            root = ellipse_points(np.asarray(squash, float), np.eye(2))  # rows: S e_x, S e_y
+        move = _fitted_shifts(shift, used & found)
+        if root is not None:
             move = np.einsum("nji,nj->ni", root, move)
         uv += np.clip(move, -MAX_SHIFT * radius_px, MAX_SHIFT * radius_px)
     return uv
