@@ -14,6 +14,7 @@ from skincal.detect.module_fit import (
     completed_modules,
     layout_symmetries,
     likeness_map,
+    module_support,
     on_module_places,
     placements,
     thermal_pads,
@@ -265,3 +266,87 @@ def test_a_blob_unlike_the_pads_about_it_is_refused_though_modules_differ_in_col
     kept = of_pads_colour(image, uv, radius, pitch_px)
     assert not kept[-1]
     assert kept[:-1].sum() >= len(pads) - 2
+
+
+def drawn_skin_beside_clutter(seed, pitch_px, clutter_colour, on_lattice):
+    """Three modules of copper discs on a green board, in a strip, and, four pitches below
+    them, 36 discs of ``clutter_colour`` on a box: on a lattice of the skin's pitch
+    (``on_lattice``) or scattered at random, at least 0.6 pitches apart. Returns the image,
+    the pads' centres, the clutter's centres and the pad radius."""
+    rng = np.random.default_rng(seed)
+    board, copper = (30, 90, 40), (150, 80, 40)
+    image = np.empty((460, 520, 3), np.float64)
+    image[:] = board
+    radius = PATTERN.radius_pitches * pitch_px
+    along = np.array([1.0, 0.0])
+    pads = np.vstack(
+        [
+            placed(np.array([260.0, 110.0]) + (m - 1) * 4.3 * pitch_px * along, 0.0, pitch_px)
+            for m in range(3)
+        ]
+    )
+    top = pads[:, 1].max() + 4 * pitch_px
+    if on_lattice:
+        rows, cols = np.mgrid[:4, :9]
+        rows, cols = rows.ravel(), cols.ravel()
+        clutter = np.c_[cols * pitch_px + (rows % 2) * pitch_px / 2, rows * pitch_px * 0.866]
+        clutter = clutter + np.array([150.0, top])
+    else:
+        clutter = []
+        while len(clutter) < 36:
+            point = rng.uniform([120.0, top], [400.0, top + 3.5 * pitch_px])
+            if all(np.linalg.norm(point - q) >= 0.6 * pitch_px for q in clutter):
+                clutter.append(point)
+        clutter = np.array(clutter)
+    cv2.rectangle(
+        image,
+        (100, int(top - pitch_px)),
+        (420, int(top + 4.2 * pitch_px)),
+        tuple(0.8 * np.array(clutter_colour)),
+        -1,
+    )
+    for centres, colour in ((pads, copper), (clutter, clutter_colour)):
+        for u, v in centres:
+            centre, axes = (int(u * 16), int(v * 16)), (int(radius * 16),) * 2
+            cv2.ellipse(image, centre, axes, 0, 0, 360, colour, -1, cv2.LINE_AA, 4)
+    image += rng.normal(0, 3, image.shape)
+    image = cv2.GaussianBlur(np.clip(image, 0, 255).astype(np.uint8), (0, 0), 0.7)
+    return image, pads, clutter, radius
+
+
+def test_the_pads_colour_is_that_of_the_pads_their_modules_explain():
+    # more pink blobs than copper pads: the median colour of all lies in the pink; the pads
+    # weighed by how full their modules are set it on the copper
+    pitch_px = 20.0
+    for seed in (1, 2):
+        image, pads, clutter, radius = drawn_skin_beside_clutter(
+            seed, pitch_px, (200, 130, 160), on_lattice=False
+        )
+        uv = np.vstack([pads, clutter])
+        weights = module_support(uv, pitch_px, MODULE)
+        assert (weights[: len(pads)] == 10).all(), seed
+        plain = of_pads_colour(image, uv, radius, pitch_px)
+        assert plain[len(pads) :].any() or plain[: len(pads)].sum() < len(pads) - 2, seed
+        kept = of_pads_colour(image, uv, radius, pitch_px, reference_weights=weights)
+        assert kept[: len(pads)].sum() >= len(pads) - 2, seed
+        assert not kept[len(pads) :].any(), seed
+
+
+def test_a_pale_box_beside_the_skin_is_no_highlight_on_it():
+    # pale discs on a lattice, between copper and the light's grey, four pitches from the
+    # skin: the colour of a highlight on copper, but no plain pad lies among them
+    pitch_px = 20.0
+    pale = (190, 165, 150)
+    image, pads, clutter, radius = drawn_skin_beside_clutter(1, pitch_px, pale, on_lattice=True)
+    reference = pad_chroma(image, pads, radius)
+    assert colour_like_highlit(pad_chroma(image, clutter, radius), reference).all()
+    uv = np.vstack([pads, clutter])
+    kept = of_pads_colour(
+        image,
+        uv,
+        radius,
+        pitch_px,
+        reference_weights=np.r_[np.full(len(pads), 10), np.zeros(len(clutter))],
+    )
+    assert kept[: len(pads)].sum() >= len(pads) - 2
+    assert not kept[len(pads) :].any()

@@ -438,6 +438,26 @@ def pads_in_modules(uv: np.ndarray, pitch_px: float, module_pads: np.ndarray) ->
     return on
 
 
+def module_support(uv: np.ndarray, pitch_px: float, module_pads: np.ndarray) -> np.ndarray:
+    """(N,) int: for each point of ``uv`` (N, 2) pixels, how many of the points lie on the
+    places of the module placed over it (``pads_in_modules``; 0: on none). The skin's pads
+    fill their modules; blobs of clutter that fit the layout by chance fill few places."""
+    from scipy.spatial import cKDTree
+
+    support = np.zeros(len(uv), int)
+    similarity = _modules_over(uv, pitch_px, module_pads, MIN_FOUND) if len(uv) else []
+    if not len(similarity):
+        return support
+    tolerance = ON_PLACE_PITCHES * pitch_px
+    distance, index = cKDTree(uv).query(
+        _placed(similarity, module_pads), distance_upper_bound=tolerance
+    )
+    on = distance < tolerance
+    for module in range(len(similarity)):
+        support[index[module][on[module]]] = on[module].sum()
+    return support
+
+
 def module_places(
     uv: np.ndarray, pitch_px: float, module_pads: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:

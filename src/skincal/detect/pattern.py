@@ -337,38 +337,61 @@ def chromaticity(rgb: np.ndarray) -> np.ndarray:
     return rgb / rgb.sum(axis=1, keepdims=True)
 
 
-def colour_centre_and_spread(reference: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _weighted_median(values: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """(C,): the weighted median of each column of ``values`` (M, C) (``weights`` (M,) >= 0,
+    some positive)."""
+    order = np.argsort(values, axis=0)
+    cumulative = np.cumsum(weights[order], axis=0)
+    rows = np.argmax(cumulative >= 0.5 * cumulative[-1], axis=0)
+    columns = np.arange(values.shape[1])
+    return values[order[rows, columns], columns]
+
+
+def colour_centre_and_spread(
+    reference: np.ndarray, weights: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """(3,), (3,): the median of ``reference`` (M, 3) chromaticities and their robust
-    deviation (1.4826 times the median absolute deviation, at least ``COLOUR_FLOOR``)."""
-    centre = np.median(reference, axis=0)
-    spread = np.maximum(1.4826 * np.median(np.abs(reference - centre), axis=0), COLOUR_FLOOR)
-    return centre, spread
+    deviation (1.4826 times the median absolute deviation, at least ``COLOUR_FLOOR``);
+    weighted medians where ``weights`` (M,) >= 0 gives each row's weight (none positive:
+    equal weights)."""
+    if weights is None or not np.any(np.asarray(weights) > 0):
+        weights = np.ones(len(reference))
+    weights = np.asarray(weights, float)
+    centre = _weighted_median(reference, weights)
+    deviation = _weighted_median(np.abs(reference - centre), weights)
+    return centre, np.maximum(1.4826 * deviation, COLOUR_FLOOR)
 
 
-def colour_like_reference(chroma: np.ndarray, reference: np.ndarray) -> np.ndarray:
+def colour_like_reference(
+    chroma: np.ndarray, reference: np.ndarray, weights: np.ndarray | None = None
+) -> np.ndarray:
     """(N,) bool: the rows of ``chroma`` (N, 3) within ``COLOUR_SPREAD`` robust deviations of
-    the median of ``reference`` (M, 3) in every channel (``colour_centre_and_spread``)."""
+    the median of ``reference`` (M, 3) in every channel (``colour_centre_and_spread``, with
+    the reference's ``weights`` (M,) if given)."""
     if not len(reference):
         return np.ones(len(chroma), bool)
-    centre, spread = colour_centre_and_spread(reference)
+    centre, spread = colour_centre_and_spread(reference, weights)
     return np.all(np.abs(chroma - centre) <= COLOUR_SPREAD * spread, axis=1)
 
 
-def colour_like_highlit(chroma: np.ndarray, reference: np.ndarray) -> np.ndarray:
+def colour_like_highlit(
+    chroma: np.ndarray, reference: np.ndarray, weights: np.ndarray | None = None
+) -> np.ndarray:
     """(N,) bool: the rows of ``chroma`` (N, 3) that are the median of ``reference`` (M, 3)
     under a highlight: on the segment from it to the light's chromaticity (grey: a camera
     balances its white), within ``COLOUR_SPREAD`` robust deviations in every channel
-    (``colour_like_reference``). Light reflected off a pad's surface adds the light's colour
-    to the pad's own (the dichromatic model), so a pad in a highlight keeps its place but
-    not its colour: on the twin's copper frames (seeds 3100000) 4.7 % of the visible pads
-    lay there, 0.74 of the way from the pads' colour to grey."""
+    (``colour_like_reference``; ``weights`` as there). Light reflected off a pad's surface
+    adds the light's colour to the pad's own (the dichromatic model), so a pad in a
+    highlight keeps its place but not its colour: on the twin's copper frames (seeds
+    3100000) 4.7 % of the visible pads lay there, 0.74 of the way from the pads' colour to
+    grey."""
     if not len(reference) or not len(chroma):
         return np.zeros(len(chroma), bool)
-    centre, spread = colour_centre_and_spread(reference)
+    centre, spread = colour_centre_and_spread(reference, weights)
     towards_light = np.full(3, 1.0 / 3.0) - centre
     length2 = float(towards_light @ towards_light)
     if length2 < 1e-12:
-        return colour_like_reference(chroma, reference)
+        return colour_like_reference(chroma, reference, weights)
     share = np.clip((chroma - centre) @ towards_light / length2, 0.0, 1.0)
     off = chroma - (centre + share[:, None] * towards_light)
     return np.all(np.abs(off) <= COLOUR_SPREAD * spread, axis=1)
@@ -381,15 +404,19 @@ def of_pads_colour(
     pitch_px: float,
     reference_uv: np.ndarray | None = None,
     squash: np.ndarray | None = None,
+    reference_weights: np.ndarray | None = None,
 ) -> np.ndarray:
     """(N,) bool: which points ``uv`` (N, 2) pixels of ``color`` (H, W, 3) have the colour of
     the capture's pads, those at ``reference_uv`` (default ``uv`` itself, most of which are
-    pads), in the light (``colour_like_reference``) or in a highlight
-    (``colour_like_highlit``). A highlight adds light to a pad and takes none: each channel
-    of a highlit pad (``pad_rgb``) is at least that of its nearest pad of the plain colour (a
-    grey bolt among copper pads is less red than they are); and it lights a patch of skin,
-    not one pad: a highlit pad needs another a pitch away (``NEIGHBOUR_PITCHES``). Without
-    ``reference_uv``, each point must also have the colour of the points about it
+    pads; ``reference_weights`` (M,) how much each counts, default alike), in the light
+    (``colour_like_reference``) or in a highlight (``colour_like_highlit``). A highlight
+    adds light to a pad and takes none: each channel of a highlit pad (``pad_rgb``) is at
+    least that of its nearest pad of the plain colour (a grey bolt among copper pads is less
+    red than they are); and it lights a patch of skin, not one pad or a lone object: a
+    highlit pad needs another a pitch away (``NEIGHBOUR_PITCHES``), and a chain of such
+    steps through highlit pads to a pad of the plain colour (a pale box beside the skin,
+    grey and mottled, is between copper and grey too, but no plain pad lies on it).
+    Without ``reference_uv``, each point must also have the colour of the points about it
     (``colour_like_pads_about``). ``squash`` (N, 3): how each point of ``uv`` is
     foreshortened, if known."""
     from scipy.spatial import cKDTree
@@ -405,9 +432,10 @@ def of_pads_colour(
         reference_rgb = pad_rgb(color, reference_uv, radius_px)
         reference = chromaticity(reference_rgb)
         alike_about = np.ones(len(uv), bool)
-    plain = colour_like_reference(chroma, reference)
-    highlit = colour_like_highlit(chroma, reference) & ~plain
-    of_plain = colour_like_reference(reference, reference)
+    weights = reference_weights
+    plain = colour_like_reference(chroma, reference, weights)
+    highlit = colour_like_highlit(chroma, reference, weights) & ~plain
+    of_plain = colour_like_reference(reference, reference, weights)
     if highlit.any() and of_plain.any():
         nearest = cKDTree(reference_uv[of_plain]).query(uv[highlit])[1]
         highlit[highlit] = np.all(rgb[highlit] >= reference_rgb[of_plain][nearest], axis=1)
@@ -416,7 +444,27 @@ def of_pads_colour(
         highlit[highlit] = gap <= NEIGHBOUR_PITCHES[1] * pitch_px
     else:
         highlit[:] = False
+    if highlit.any():
+        highlit[highlit] = _linked_to(uv[highlit], reference_uv[of_plain], pitch_px)
     return (plain | highlit) & alike_about
+
+
+def _linked_to(uv: np.ndarray, anchors: np.ndarray, pitch_px: float) -> np.ndarray:
+    """(N,) bool: the points ``uv`` (N, 2) pixels joined to one of ``anchors`` (M, 2) by a
+    chain of steps of at most ``NEIGHBOUR_PITCHES[1]`` pitches through ``uv``'s points."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    if not len(anchors) or not len(uv):
+        return np.zeros(len(uv), bool)
+    points = np.vstack([uv, anchors])
+    pairs = cKDTree(points).query_pairs(NEIGHBOUR_PITCHES[1] * pitch_px, output_type="ndarray")
+    graph = coo_matrix(
+        (np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), (len(points), len(points))
+    )
+    _, labels = connected_components(graph, directed=False)
+    return np.isin(labels[: len(uv)], labels[len(uv) :])
 
 
 def colour_like_pads_about(chroma: np.ndarray, uv: np.ndarray, pitch_px: float) -> np.ndarray:
@@ -918,7 +966,19 @@ def _finished(color, gray, found: PadCandidates, radii, pattern: PadPattern, edg
     found = replace(found, uv=better_centred(gray, found, radii, squash))
     squash = edges.at(found.uv) if edges is not None else None
     radius = float(np.median(radii))
-    found = found.select(of_pads_colour(color, found.uv, radius, found.pitch_px, squash=squash))
+    # the capture's pad colour is that of the pads its modules explain best: where clutter
+    # of another colour passes the geometry as often as the skin, the plain median of all
+    # lies between the two
+    weights = None
+    if pattern.module_pads is not None:
+        from skincal.detect.module_fit import module_support
+
+        weights = module_support(found.uv, found.pitch_px, pattern.module_pads)
+    found = found.select(
+        of_pads_colour(
+            color, found.uv, radius, found.pitch_px, squash=squash, reference_weights=weights
+        )
+    )
     if pattern.module_pads is None:
         kept = found.select(in_large_clusters(found.uv, found.pitch_px))
         return centred_on_outlines(gray, kept, radius, pattern, edges)
