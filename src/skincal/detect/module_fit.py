@@ -133,8 +133,9 @@ def placements(uv: np.ndarray, pitch_px: float, module_pads: np.ndarray) -> np.n
     if not len(pairs):
         return np.zeros((0, 2), complex)
     gap = np.linalg.norm(uv[pairs[:, 0]] - uv[pairs[:, 1]], axis=1)
+    # one way round: the layout's neighbours come both ways round, and (i, j) on (a, b)
+    # is the placement (j, i) on (b, a)
     pairs = pairs[gap >= 0.6 * pitch_px]
-    pairs = np.vstack([pairs, pairs[:, ::-1]])
     z = uv[:, 0] + 1j * uv[:, 1]
     layout = module_pads[:, 0] + 1j * module_pads[:, 1]
     i, j = module_neighbours(module_pads).T
