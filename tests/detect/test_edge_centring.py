@@ -56,7 +56,7 @@ def test_rays_toward_the_board_edge_are_left_out():
 
 def test_modules_placed_name_each_pad_of_the_layout():
     image, centres, modules, radius = drawn_boards("lighter", 20.0, seed=2)
-    pads, turn = module_places(centres, 20.0, MODULE_PADS)
+    pads, turn, _ = module_places(centres, 20.0, MODULE_PADS)
     assert (pads >= 0).all()
     # each module's pads are named once each, and the pad named sits where the layout says
     for module in range(4):
@@ -77,3 +77,26 @@ def test_nothing_to_fit_leaves_the_pads_where_they_are():
     assert np.array_equal(centred_on_edges(gray, start, radius, none), start)
     assert centred_on_edges(gray, start[:3], radius).shape == (3, 2)
     assert centred_on_edges(gray, np.zeros((0, 2)), radius).shape == (0, 2)
+
+
+def test_corner_pads_of_a_twin_frame_stay_on_their_pads():
+    # copper skin on the twin's right upper leg: with each pad's outline size fitted on
+    # its own, ten corner pads (the board's edge on two sides, rays on one side only) were
+    # moved 3-5 px off their pads; a module's pads share their outline's size
+    from skincal.detect.pattern_detector import pattern_detections
+    from skincal.pipeline.detect_jobs import pad_pattern_of
+    from skincal.synth.parts import load_part
+    from skincal.synth.twin import RenderSettings, Variant, render_capture
+
+    settings = RenderSettings(
+        1, (1280, 720), 5200304, "mixed", Variant(0.5, 1.0), skin_look="copper"
+    )
+    capture, truth, _ = render_capture(load_part("right_leg_upper"), settings)
+    frame = capture.frames[0]
+    found = pattern_detections(
+        frame.color, frame.depth, capture.intrinsics.fx, pad_pattern_of(None)
+    )
+    true_uv = np.array([[v["u"], v["v"]] for v in truth["frames"][0]["visible"]])
+    distance = cKDTree(true_uv).query(found.of_kind("taxel").uv)[0]
+    off_their_pads = (distance > 3.0) & (distance < 0.4 * 14.9)
+    assert off_their_pads.sum() <= 2, np.sort(distance[off_their_pads])

@@ -104,17 +104,14 @@ def outline_shifts(
     return (shifts[inner] + peak * step) * radius_px, found
 
 
-def _fitted_shifts(shift: np.ndarray, used: np.ndarray) -> np.ndarray:
-    """(N, 2) pixels each pad's centre moves by, from its outline's ``shift`` (N, RAYS) along
-    the ``used`` (N, RAYS) rays (``t = rho + d . u`` in least squares, rays more than
-    ``REJECT_MADS`` from the fit dropped, once); 0 for a pad of fewer than ``MIN_RAYS``."""
-    angles = ray_angles()
-    design = np.c_[np.ones(RAYS), np.cos(angles), np.sin(angles)]  # (RAYS, 3)
-    weight = used.astype(float)
+def _robust_fit(shift: np.ndarray, weight: np.ndarray, design: np.ndarray):
+    """(N, C) least-squares coefficients of ``shift`` (N, RAYS) on ``design`` (RAYS, C) with
+    the rays ``weight`` (N, RAYS) gives, rays more than ``REJECT_MADS`` from the fit dropped
+    once; and (N,) bool the pads of at least ``MIN_RAYS`` rays (the others' are 0)."""
     for _ in range(2):
         fitted = weight.sum(axis=1) >= MIN_RAYS
         normal = np.einsum("na,ai,aj->nij", weight, design, design)
-        normal[~fitted] = np.eye(3)
+        normal[~fitted] = np.eye(design.shape[1])
         right = np.einsum("na,ai,na->ni", weight, design, shift)
         coefficients = np.linalg.solve(normal, right[..., None])[..., 0]
         residual = shift - coefficients @ design.T
@@ -122,7 +119,32 @@ def _fitted_shifts(shift: np.ndarray, used: np.ndarray) -> np.ndarray:
         off[~(weight > 0).any(axis=1)] = 0.0
         spread = np.nanmedian(off, axis=1)
         weight = weight * (np.abs(residual) <= REJECT_MADS * 1.4826 * spread[:, None] + 1e-9)
-    return np.where(fitted[:, None], coefficients[:, 1:], 0.0)
+    return np.where(fitted[:, None], coefficients, 0.0), fitted
+
+
+def _fitted_shifts(
+    shift: np.ndarray, used: np.ndarray, groups: np.ndarray | None = None
+) -> np.ndarray:
+    """(N, 2) pixels each pad's centre moves by, from its outline's ``shift`` (N, RAYS) along
+    the ``used`` (N, RAYS) rays: ``t = rho + d . u`` in least squares (``_robust_fit``).
+    Where ``groups`` (N,) int puts pads together (a module's; -1: none), ``rho``, how far the
+    outline lies beyond the typical ray's, is the group's (the median of its pads' own): a
+    module's pads are alike and seen at one scale, and a pad seen along one side of its
+    outline only (a module's corner pad, the board's edge on two sides) cannot tell a larger
+    outline from a shift towards that side. 0 for a pad of fewer than ``MIN_RAYS``."""
+    angles = ray_angles()
+    weight = used.astype(float)
+    design = np.c_[np.ones(RAYS), np.cos(angles), np.sin(angles)]
+    with_rho, fitted = _robust_fit(shift, weight, design)
+    if groups is None:
+        return with_rho[:, 1:]
+    groups = np.asarray(groups, int)
+    rho = with_rho[:, 0].copy()
+    for group in np.unique(groups[fitted & (groups >= 0)]):
+        members = groups == group
+        rho[members] = np.median(with_rho[members & fitted, 0])
+    moves, _ = _robust_fit(shift - rho[:, None], weight, design[:, 1:])
+    return np.where((groups >= 0)[:, None], moves, with_rho[:, 1:])
 
 
 def centred_on_edges(
@@ -131,13 +153,16 @@ def centred_on_edges(
     radius_px: float,
     on_board: np.ndarray | None = None,
     squash: np.ndarray | None = None,
+    modules: np.ndarray | None = None,
 ) -> np.ndarray:
     """(N, 2) float64: the pads ``uv`` (N, 2) pixels of ``gray`` (H, W) float32, of about
     ``radius_px``, centred on their outlines. ``on_board`` (N, RAYS) bool: the rays that
     stay on the pad's module board for the span sampled (``rays_on_board``; default all:
     on a drawn module, whose outer pads' rays meet the shell, that puts them up to 2 % of
     their distance from the module's centre off, inwards or outwards by the look);
-    ``squash`` (N, 3): how each pad is foreshortened. A pad with fewer than ``MIN_RAYS``
+    ``squash`` (N, 3): how each pad is foreshortened; ``modules`` (N,) int: which placed
+    module each pad is on (-1: none), whose pads share their outline's size
+    (``_fitted_shifts``). A pad with fewer than ``MIN_RAYS``
     rays to fit, and the pads of a capture of fewer than 5, stay where they are."""
     uv = np.asarray(uv, float).reshape(-1, 2).copy()
     if len(uv) < 5:
@@ -153,7 +178,7 @@ def centred_on_edges(
         root = ellipse_points(np.asarray(squash, float), np.eye(2))
     for _ in range(ROUNDS):
         shift, found = outline_shifts(gray, uv, radius_px, used, squash)
-        move = _fitted_shifts(shift, used & found)
+        move = _fitted_shifts(shift, used & found, modules)
         if root is not None:
             move = np.einsum("nji,nj->ni", root, move)
         uv += np.clip(move, -MAX_SHIFT * radius_px, MAX_SHIFT * radius_px)

@@ -461,20 +461,25 @@ def module_support(uv: np.ndarray, pitch_px: float, module_pads: np.ndarray) -> 
 
 def module_places(
     uv: np.ndarray, pitch_px: float, module_pads: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """For each point of ``uv`` (N, 2) pixels: (N,) int the pad of ``module_pads`` (K, 2)
     pitches whose place it lies on, on a module placed over the points (``pads_in_modules``;
-    -1: none), and (N,) float64 radians, that module's turn in the image."""
+    -1: none), (N,) float64 radians, that module's turn in the image, and (N,) int which
+    module that is (-1: none)."""
     from scipy.spatial import cKDTree
 
     pads, turn = np.full(len(uv), -1), np.zeros(len(uv))
     similarity = _modules_over(uv, pitch_px, module_pads, MIN_FOUND) if len(uv) else []
     if not len(similarity):
-        return pads, turn
+        return pads, turn, pads.copy()
     distance, index = cKDTree(_placed(similarity, module_pads).reshape(-1, 2)).query(uv)
     on = distance < ON_PLACE_PITCHES * pitch_px
     module, pad = np.divmod(index, len(module_pads))
-    return np.where(on, pad, -1), np.where(on, np.angle(similarity[module, 0]), 0.0)
+    return (
+        np.where(on, pad, -1),
+        np.where(on, np.angle(similarity[module, 0]), 0.0),
+        np.where(on, module, -1),
+    )
 
 
 def _modules_over(

@@ -1008,12 +1008,13 @@ def centred_on_outlines(
 
     if not len(found) or pattern.module_pads is None or pattern.module_outline is None:
         return found
-    pads, turn = module_places(found.uv, found.pitch_px, pattern.module_pads)
+    pads, turn, modules = module_places(found.uv, found.pitch_px, pattern.module_pads)
     on_board = rays_on_board(
         pads, turn, radius_px / found.pitch_px, pattern.module_pads, pattern.module_outline
     )
     squash = edges.at(found.uv) if edges is not None else None
-    return replace(found, uv=centred_on_edges(gray, found.uv, radius_px, on_board, squash))
+    moved = centred_on_edges(gray, found.uv, radius_px, on_board, squash, modules)
+    return replace(found, uv=moved)
 
 
 def _pads_by_depth(gray, pattern, radius_map, edges) -> tuple[PadCandidates, np.ndarray]:
