@@ -39,3 +39,7 @@ def test_adapted_network_finds_a_drawn_look_from_half_its_pads():
     recall, precision, error = matched(found.uv, centres, pitch)
     assert matched(before, centres, pitch)[0] < 0.5  # a look the shipped network misses
     assert recall >= 0.9 and precision >= 0.95, (recall, precision)
+    # where the network finds a seed's pad again, the seed's own centre stands
+    from scipy.spatial import cKDTree
+
+    assert (cKDTree(found.uv).query(seeds.seed_uv)[0] < 1e-9).all()

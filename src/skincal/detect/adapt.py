@@ -254,7 +254,8 @@ def detect_adapted(detector, frame: AdaptFrame, module_pads: np.ndarray | None =
     times). With ``module_pads`` (K, 2), the taxels of the part's module in pitches, a
     detection must also lie on a place of a module placed over the seeds
     (``detect.module_fit.on_module_places``): the skin's pads are its modules' places, a
-    shell's edge two pitches from a seed is not. Seeds no detection lies near are kept too."""
+    shell's edge two pitches from a seed is not. Every seed is kept, and the detections that
+    are not a seed's pad (half a pitch or more from every seed) are added to them."""
     from scipy.spatial import cKDTree
 
     from skincal.detect.detector import Detections
@@ -277,11 +278,14 @@ def detect_adapted(detector, frame: AdaptFrame, module_pads: np.ndarray | None =
         if (grown == keep).all():
             break
         keep = grown
-    alone = seeds
+    # where a seed and a detection are the same pad, the seed's centre stands: geometry's
+    # pads are centred on their outlines, the network's on their rings (on the twin's copper
+    # right lower leg, seed 5500003, the adapted calibration read 0.66 mm where its seeds
+    # alone read 0.29 mm)
     if keep.any() and len(seeds):
-        alone = seeds[cKDTree(uv[keep]).query(seeds)[0] > 0.5 * frame.pitch_px]
+        keep &= cKDTree(seeds).query(uv)[0] > 0.5 * frame.pitch_px
     return Detections(
-        np.r_[uv[keep], alone],
-        np.r_[found.score[keep], np.ones(len(alone))],
-        np.full(int(keep.sum()) + len(alone), "taxel", dtype="<U7"),
+        np.r_[uv[keep], seeds],
+        np.r_[found.score[keep], np.ones(len(seeds))],
+        np.full(int(keep.sum()) + len(seeds), "taxel", dtype="<U7"),
     )
