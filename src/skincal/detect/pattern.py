@@ -432,10 +432,9 @@ def of_pads_colour(
         reference_rgb = pad_rgb(color, reference_uv, radius_px)
         reference = chromaticity(reference_rgb)
         alike_about = np.ones(len(uv), bool)
-    weights = reference_weights
-    plain = colour_like_reference(chroma, reference, weights)
-    highlit = colour_like_highlit(chroma, reference, weights) & ~plain
-    of_plain = colour_like_reference(reference, reference, weights)
+    plain = colour_like_reference(chroma, reference, reference_weights)
+    highlit = colour_like_highlit(chroma, reference, reference_weights) & ~plain
+    of_plain = colour_like_reference(reference, reference, reference_weights)
     if highlit.any() and of_plain.any():
         nearest = cKDTree(reference_uv[of_plain]).query(uv[highlit])[1]
         highlit[highlit] = np.all(rgb[highlit] >= reference_rgb[of_plain][nearest], axis=1)
