@@ -84,7 +84,6 @@ def test_corner_pads_of_a_twin_frame_stay_on_their_pads():
     # its own, ten corner pads (the board's edge on two sides, rays on one side only) were
     # moved 3-5 px off their pads; a module's pads share their outline's size
     from skincal.detect.pattern_detector import pattern_detections
-    from skincal.pipeline.detect_jobs import pad_pattern_of
     from skincal.synth.parts import load_part
     from skincal.synth.twin import RenderSettings, Variant, render_capture
 
@@ -93,9 +92,7 @@ def test_corner_pads_of_a_twin_frame_stay_on_their_pads():
     )
     capture, truth, _ = render_capture(load_part("right_leg_upper"), settings)
     frame = capture.frames[0]
-    found = pattern_detections(
-        frame.color, frame.depth, capture.intrinsics.fx, pad_pattern_of(None)
-    )
+    found = pattern_detections(frame.color, frame.depth, capture.intrinsics.fx, WITH_BOARDS)
     true_uv = np.array([[v["u"], v["v"]] for v in truth["frames"][0]["visible"]])
     distance = cKDTree(true_uv).query(found.of_kind("taxel").uv)[0]
     off_their_pads = (distance > 3.0) & (distance < 0.4 * 14.9)
