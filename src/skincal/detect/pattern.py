@@ -448,21 +448,25 @@ def of_pads_colour(
     return (plain | highlit) & alike_about
 
 
-def _linked_to(uv: np.ndarray, anchors: np.ndarray, pitch_px: float) -> np.ndarray:
-    """(N,) bool: the points ``uv`` (N, 2) pixels joined to one of ``anchors`` (M, 2) by a
-    chain of steps of at most ``NEIGHBOUR_PITCHES[1]`` pitches through ``uv``'s points."""
+def linked_groups(uv: np.ndarray, pitch_px: float) -> np.ndarray:
+    """(N,) int: a label per point of ``uv`` (N, 2) pixels, the same for points joined by a
+    chain of steps of at most ``NEIGHBOUR_PITCHES[1]`` pitches of ``pitch_px``."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
 
+    pairs = cKDTree(uv).query_pairs(NEIGHBOUR_PITCHES[1] * pitch_px, output_type="ndarray")
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), (len(uv), len(uv)))
+    return connected_components(graph, directed=False)[1]
+
+
+def _linked_to(uv: np.ndarray, anchors: np.ndarray, pitch_px: float) -> np.ndarray:
+    """(N,) bool: the points ``uv`` (N, 2) pixels joined to one of ``anchors`` (M, 2) by a
+    chain of steps of at most ``NEIGHBOUR_PITCHES[1]`` pitches through ``uv``'s points
+    (``linked_groups``)."""
     if not len(anchors) or not len(uv):
         return np.zeros(len(uv), bool)
-    points = np.vstack([uv, anchors])
-    pairs = cKDTree(points).query_pairs(NEIGHBOUR_PITCHES[1] * pitch_px, output_type="ndarray")
-    graph = coo_matrix(
-        (np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), (len(points), len(points))
-    )
-    _, labels = connected_components(graph, directed=False)
+    labels = linked_groups(np.vstack([uv, anchors]), pitch_px)
     return np.isin(labels[: len(uv)], labels[len(uv) :])
 
 
@@ -794,13 +798,7 @@ def in_large_clusters(
     keep = np.zeros(len(uv), bool)
     if len(uv) < min_pads or pitch_px <= 0:
         return keep
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-    from scipy.spatial import cKDTree
-
-    pairs = cKDTree(uv).query_pairs(NEIGHBOUR_PITCHES[1] * pitch_px, output_type="ndarray")
-    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), (len(uv), len(uv)))
-    _, labels = connected_components(graph, directed=False)
+    labels = linked_groups(uv, pitch_px)
     weights = None if counted is None else np.asarray(counted, float)
     return np.bincount(labels, weights)[labels] >= min_pads
 
