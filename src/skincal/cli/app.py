@@ -7,105 +7,67 @@ no traceback).
 from __future__ import annotations
 
 import functools
-import inspect
 import json
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING, Optional
+from typing import Optional
 
 import typer
 from rich.console import Console
 from rich.table import Table
 
+from skincal.cli.options import (
+    AsJson,
+    CalibrateOptions,
+    CaptureOptions,
+    LintOptions,
+    ModelOptions,
+    Robot,
+    Strict,
+    SynthCaptureOptions,
+    TrainOptions,
+    Urdf,
+    taking,
+)
 from skincal.errors import SkincalError
-
-if TYPE_CHECKING:
-    from skincal.pipeline.model_jobs import ModelRequest
-
-app = typer.Typer(
-    add_completion=False,
-    no_args_is_help=True,
-    help="Calibrate artificial robot skin: taxel positions, normals and ids.",
-)
-model_app = typer.Typer(no_args_is_help=True, help="Build and inspect skin models.")
-app.add_typer(model_app, name="model")
-synth_app = typer.Typer(
-    no_args_is_help=True, help="The digital twin: rendered captures with truth."
-)
-app.add_typer(synth_app, name="synth")
-robot_app = typer.Typer(no_args_is_help=True, help="Every skin part of a robot at once.")
-app.add_typer(robot_app, name="robot")
 
 console = Console()
 err_console = Console(stderr=True)
 
-IniOpt = typer.Option(..., "--ini", help="skinGui .ini layout of the part")
-RobotOpt = typer.Option(None, "--robot", help="icub-models robot name (default iCubGazeboV2_7)")
-UrdfOpt = typer.Option(None, "--urdf", help="a URDF file instead of --robot")
-LinkOpt = typer.Option(None, "--link", help="link whose frame the model is expressed in")
-PositionsOpt = typer.Option(None, "--positions", help="a taxel positions file")
-MirrorFromOpt = typer.Option(None, "--mirror-from", help="opposite-side link")
-MirrorIniOpt = typer.Option(None, "--mirror-ini", help="opposite-side .ini")
-PatternOpt = typer.Option(
-    r"^(?P<prefix>.+)_skin_(?P<module>\d+)$",
-    "--frame-pattern",
-    help="regex naming skin module frames (group 'module' = module id)",
+
+class _Commands(typer.Typer):
+    """A typer app whose every command ends a ``SkincalError`` as the user's error: one line
+    on stderr, exit code 2, no traceback (the one place the CLI applies the error policy)."""
+
+    def command(self, *args, **kwargs):
+        register = super().command(*args, **kwargs)
+
+        def decorate(command):
+            @functools.wraps(command)
+            def told(*a, **kw):
+                try:
+                    return command(*a, **kw)
+                except SkincalError as exc:
+                    err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+                    raise typer.Exit(2) from None
+
+            register(told)
+            return command
+
+        return decorate
+
+
+app = _Commands(
+    add_completion=False,
+    no_args_is_help=True,
+    help="Calibrate artificial robot skin: taxel positions, normals and ids.",
 )
-
-
-def _fail(exc: SkincalError) -> None:
-    err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
-    raise typer.Exit(2)
-
-
-RepairOpt = typer.Option(
-    False,
-    "--repair",
-    help="URDF frames swapped against the layout: exchange them as the layout places them "
-    "(without it the build stops and names them)",
-)
-
-
-# the options every `model` command takes, in their --help order: one ModelRequest
-_MODEL_OPTIONS = (
-    ("ini", Path, IniOpt),
-    ("robot", Optional[str], RobotOpt),
-    ("urdf", Optional[Path], UrdfOpt),
-    ("link", Optional[str], LinkOpt),
-    ("positions", Optional[Path], PositionsOpt),
-    ("mirror_from", Optional[str], MirrorFromOpt),
-    ("mirror_ini", Optional[Path], MirrorIniOpt),
-    ("frame_pattern", str, PatternOpt),
-    ("repair", bool, RepairOpt),
-)
-
-
-def _with_model_request(command):
-    """``command(request, **own_options)`` as a typer command taking the model options
-    (``_MODEL_OPTIONS``) before its own and handing them over as one ``ModelRequest``."""
-    keyword = inspect.Parameter.KEYWORD_ONLY
-    shared = [
-        inspect.Parameter(name, keyword, default=option, annotation=annotation)
-        for name, annotation, option in _MODEL_OPTIONS
-    ]
-    own = [
-        p.replace(kind=keyword)
-        for name, p in inspect.signature(command).parameters.items()
-        if name != "request"
-    ]
-
-    @functools.wraps(command)
-    def with_request(**options):
-        from skincal.pipeline.model_jobs import ModelRequest
-
-        request = ModelRequest(**{name: options.pop(name) for name, _, _ in _MODEL_OPTIONS})
-        return command(request, **options)
-
-    # typer reads the signature, and resolves the own options' annotations (text) in the
-    # command's module through __wrapped__
-    with_request.__signature__ = inspect.Signature(shared + own, return_annotation=None)
-    with_request.__annotations__ = {p.name: p.annotation for p in shared + own}
-    return with_request
+model_app = _Commands(no_args_is_help=True, help="Build and inspect skin models.")
+app.add_typer(model_app, name="model")
+synth_app = _Commands(no_args_is_help=True, help="The digital twin: rendered captures with truth.")
+app.add_typer(synth_app, name="synth")
+robot_app = _Commands(no_args_is_help=True, help="Every skin part of a robot at once.")
+app.add_typer(robot_app, name="robot")
 
 
 def _print_findings(findings, title: str = "findings") -> None:
@@ -127,15 +89,12 @@ def _print_findings(findings, title: str = "findings") -> None:
 
 
 @model_app.command("show")
-@_with_model_request
-def model_show(request: ModelRequest) -> None:
+@taking(ModelOptions)
+def model_show(options: ModelOptions) -> None:
     """Print a summary of a skin model."""
     from skincal.pipeline.model_jobs import build_model
 
-    try:
-        model, layout = build_model(request)
-    except SkincalError as exc:
-        _fail(exc)
+    model, layout = build_model(options.request())
     console.print(
         f"part [bold]{model.part}[/] in frame [bold]{model.frame}[/]: "
         f"{len(model.modules)} modules, {model.n_taxels} taxels, "
@@ -165,9 +124,9 @@ def model_show(request: ModelRequest) -> None:
 
 
 @model_app.command("export")
-@_with_model_request
+@taking(ModelOptions)
 def model_export(
-    request: ModelRequest,
+    options: ModelOptions,
     out: Path = typer.Option(..., "--out", help="positions file to write (+ .taxels.csv)"),
     rows: Optional[int] = typer.Option(
         None, "--rows", help="rows in the file (default: boards x 192)"
@@ -176,14 +135,11 @@ def model_export(
     """Write the model as a positions file plus its .taxels.csv sidecar."""
     from skincal.pipeline.model_jobs import build_model, export_model
 
-    try:
-        model, layout = build_model(request)
-        protect = tuple(
-            p for p in (request.ini, request.positions, request.mirror_ini) if p is not None
-        )
-        text_path, side = export_model(model, layout, out, rows, protect=protect)
-    except SkincalError as exc:
-        _fail(exc)
+    model, layout = build_model(options.request())
+    protect = tuple(
+        p for p in (options.ini, options.positions, options.mirror_ini) if p is not None
+    )
+    text_path, side = export_model(model, layout, out, rows, protect=protect)
     warnings = [f for f in model.findings if f.severity.value != "info"]
     console.print(
         f"wrote {text_path} ({model.n_taxels} taxels in {len(model.modules)} modules, "
@@ -197,44 +153,30 @@ def model_export(
 
 
 @model_app.command("plot")
-@_with_model_request
+@taking(ModelOptions)
 def model_plot(
-    request: ModelRequest,
+    options: ModelOptions,
     out: Path = typer.Option(..., "--out", help="FILE.png (2D layout + 3D view) or FILE.html"),
 ) -> None:
     """Plot the layout (module outlines, module and taxel ids) and the 3D model."""
     from skincal.pipeline.model_jobs import build_model, plot_model
 
     if out.suffix.lower() not in (".png", ".html"):
-        _fail(SkincalError("must end in .png or .html", path=out, field="--out"))
-    try:
-        model, layout = build_model(request)
-        plot_model(model, layout, out)
-    except SkincalError as exc:
-        _fail(exc)
+        raise SkincalError("must end in .png or .html", path=out, field="--out")
+    model, layout = build_model(options.request())
+    plot_model(model, layout, out)
     console.print(f"wrote {out}")
 
 
 @app.command("lint")
-def lint_command(
-    ini: Optional[Path] = typer.Option(None, "--ini", help="skinGui .ini layout"),
-    positions: Optional[Path] = PositionsOpt,
-    robot: Optional[str] = RobotOpt,
-    urdf: Optional[Path] = UrdfOpt,
-    link: Optional[str] = typer.Option(None, "--link", help="link carrying the URDF skin frames"),
-    frame_pattern: str = PatternOpt,
-    as_json: bool = typer.Option(False, "--json", help="one JSON document on stdout"),
-    strict: bool = typer.Option(False, "--strict", help="exit 1 when any error is found"),
-    no_mesh: bool = typer.Option(False, "--no-mesh", help="do not load the link mesh"),
-) -> None:
+@taking(LintOptions)
+def lint_command(options: LintOptions) -> None:
     """Cross-check layouts, positions files and URDF skin frames; report every problem."""
     from skincal.pipeline.model_jobs import lint_files
 
-    try:
-        report = lint_files(ini, positions, robot, urdf, link, frame_pattern, not no_mesh)
-    except SkincalError as exc:
-        _fail(exc)
-    if as_json:
+    o = options
+    report = lint_files(o.ini, o.positions, o.robot, o.urdf, o.link, o.frame_pattern, not o.no_mesh)
+    if options.as_json:
         sys.stdout.write(json.dumps(report.to_json(), indent=2) + "\n")
     else:
         _print_findings(report.findings, "lint")
@@ -245,34 +187,31 @@ def lint_command(
         console.print(
             f"{counts['error']} error(s), {counts['warning']} warning(s), {counts['info']} info"
         )
-    if strict and report.errors:
+    if options.strict and report.errors:
         raise typer.Exit(1)
 
 
 @robot_app.command("lint")
 def robot_lint_command(
-    robot: Optional[str] = RobotOpt,
-    urdf: Optional[Path] = UrdfOpt,
+    robot: Robot = None,
+    urdf: Urdf = None,
     files: Optional[Path] = typer.Option(
         None, "--files", help="the robot's skinGui conf folder (default: the iCub reference files)"
     ),
     manager: str = typer.Option(
         "skinManAll.ini", "--manager", help="the skinManager configuration listing the parts"
     ),
-    as_json: bool = typer.Option(False, "--json", help="one JSON document on stdout"),
-    strict: bool = typer.Option(False, "--strict", help="exit 1 when any error is found"),
+    as_json: AsJson = False,
+    strict: Strict = False,
     no_mesh: bool = typer.Option(False, "--no-mesh", help="do not load the links' meshes"),
 ) -> None:
     """Lint every part the skinManager configuration lists: positions file, layout, URDF
     frames; one table for the robot."""
     from skincal.pipeline.robot_jobs import default_files, robot_lint_job
 
-    try:
-        parts, overall = robot_lint_job(
-            files or default_files(), robot, urdf, manager, use_mesh=not no_mesh
-        )
-    except SkincalError as exc:
-        _fail(exc)
+    parts, overall = robot_lint_job(
+        files or default_files(), robot, urdf, manager, use_mesh=not no_mesh
+    )
     if as_json:
         document = {
             "findings": [f.to_json() for f in overall.findings],
@@ -364,10 +303,7 @@ def robot_calibrate_command(
     with sidecars, report/index.html; parts done before with the same inputs are skipped."""
     from skincal.pipeline.robot_calibrate import robot_calibrate_job
 
-    try:
-        _, outcomes = robot_calibrate_job(plan, out, jobs, _say)
-    except SkincalError as exc:
-        _fail(exc)
+    _, outcomes = robot_calibrate_job(plan, out, jobs, _say)
     _robot_outcomes(outcomes, out)
 
 
@@ -382,10 +318,7 @@ def robot_demo_command(
     checked against its truth, with the whole-robot report."""
     from skincal.pipeline.robot_demo import run_robot_demo
 
-    try:
-        _, outcomes = run_robot_demo(out, part, views, jobs, _say)
-    except SkincalError as exc:
-        _fail(exc)
+    _, outcomes = run_robot_demo(out, part, views, jobs, _say)
     _robot_outcomes(outcomes, out / "calibration")
 
 
@@ -393,110 +326,20 @@ def _say(text: str) -> None:
     err_console.print(text, highlight=False, soft_wrap=True)
 
 
-# ``synth capture``'s longer options, declared here so that its signature reads as a list
-SynthStyleOpt = typer.Option(
-    "default", "--style", help="default, lab, clutter, glare, dim, gloss, mixed"
-)
-SynthSkinThicknessMmOpt = typer.Option(
-    0.6, "--skin-thickness-mm", help="the skin's height above the shell (0: painted on it)"
-)
-SynthMarkersOpt = typer.Option(
-    0, "--markers", help="ArUco markers on the link beside the skin (writes markers.csv)"
-)
-SynthSkinLookOpt = typer.Option(
-    "twin", "--skin-look", help="the skin's look: twin, plain, gold, copper, dark"
-)
-SynthWideLookOpt = typer.Option(
-    False, "--wide-look", help="draw the look widely (any hue, stains, camera quirks)"
-)
-SynthDepthScaleErrorOpt = typer.Option(
-    0.0, "--depth-scale-error", help="depth written (1 + E) times too long"
-)
-SynthDepthShiftOpt = typer.Option(
-    "0,0", "--depth-shift", help="DU,DV: depth misaligned against colour, pixels"
-)
-SynthFocalErrorOpt = typer.Option(
-    0.0, "--focal-error", help="intrinsic.json's focal lengths (1 + E) times the true ones"
-)
-SynthLensOpt = typer.Option(
-    None, "--lens", help="K1,K2,P1,P2,K3: frames through a distorting lens (brown_conrady)"
-)
-SynthUndeclaredLensOpt = typer.Option(
-    False, "--undeclared-lens", help="leave --lens's coefficients out of intrinsic.json"
-)
-SynthDepthWarpMmOpt = typer.Option(
-    0.0, "--depth-warp-mm", help="a smooth depth error field up to this many mm"
-)
-
-
 @synth_app.command("capture")
-def synth_capture_command(
-    part: str = typer.Option("demo", "--part", help="named part, or a name for a custom one"),
-    ini: Optional[Path] = typer.Option(None, "--ini", help="layout of a custom part"),
-    positions: Optional[Path] = PositionsOpt,
-    model: Optional[str] = typer.Option(None, "--model", help="'urdf': module frames + --ini"),
-    robot: Optional[str] = RobotOpt,
-    urdf: Optional[Path] = UrdfOpt,
-    link: Optional[str] = LinkOpt,
-    views: int = typer.Option(3, "--views", help="views on an arc around the part"),
-    resolution: str = typer.Option("1280x720", "--resolution", help="1280x720, 848x480, 640x480"),
-    seed: int = typer.Option(0, "--seed"),
-    style: str = SynthStyleOpt,
-    remount_mm: float = typer.Option(0.0, "--remount-mm", help="rms in-plane shift per module"),
-    remount_deg: float = typer.Option(0.0, "--remount-deg", help="rms in-plane rotation"),
-    missing: int = typer.Option(0, "--missing", help="modules taken off"),
-    dead: int = typer.Option(0, "--dead", help="modules mounted but silent"),
-    skin_thickness_mm: float = SynthSkinThicknessMmOpt,
-    masks: bool = typer.Option(False, "--masks", help="write masks/NNNNNN_taxels.png (id + 1)"),
-    poses: bool = typer.Option(False, "--poses", help="write poses.json (known camera poses)"),
-    markers: int = SynthMarkersOpt,
-    skin_look: str = SynthSkinLookOpt,
-    wide_look: bool = SynthWideLookOpt,
-    depth_scale_error: float = SynthDepthScaleErrorOpt,
-    depth_shift: str = SynthDepthShiftOpt,
-    focal_error: float = SynthFocalErrorOpt,
-    lens: Optional[str] = SynthLensOpt,
-    undeclared_lens: bool = SynthUndeclaredLensOpt,
-    depth_warp_mm: float = SynthDepthWarpMmOpt,
-    out: Path = typer.Option(..., "--out", help="capture folder to write"),
-) -> None:
+@taking(SynthCaptureOptions)
+def synth_capture_command(options: SynthCaptureOptions) -> None:
     """Render a twin capture (capture folder + truth.json)."""
     from skincal.pipeline.progress import bars
-    from skincal.pipeline.synth_jobs import (
-        RenderSettings,
-        SynthCaptureRequest,
-        Variant,
-        camera_errors_of,
-        parse_resolution,
-        synth_capture,
-    )
+    from skincal.pipeline.synth_jobs import synth_capture
 
-    try:
-        errors = camera_errors_of(
-            depth_scale_error, depth_shift, focal_error, lens, undeclared_lens, depth_warp_mm, seed
-        )
-        with bars() as progress:
-            render = RenderSettings(
-                views,
-                parse_resolution(resolution),
-                seed,
-                style,
-                Variant(remount_mm, remount_deg, missing, dead, skin_thickness_mm),
-                markers,
-                skin_look,
-                wide_look,
-            )
-            request = SynthCaptureRequest(
-                out, part, ini, positions, link, model, render, masks, poses, errors, robot, urdf
-            )
-            truth = synth_capture(request, progress)
-    except SkincalError as exc:
-        _fail(exc)
+    with bars() as progress:
+        truth = synth_capture(options.request(), progress)
     seen = [len(f["visible"]) for f in truth["frames"]]
     console.print(
-        f"wrote {out}: part {truth['part']} on {truth['link']}, "
+        f"wrote {options.out}: part {truth['part']} on {truth['link']}, "
         f"{len(truth['taxels'])} taxels, {len(seen)} views ({', '.join(map(str, seen))} "
-        "visible taxels)" + (f", {len(truth['markers'])} markers" if markers else "")
+        "visible taxels)" + (f", {len(truth['markers'])} markers" if options.markers else "")
     )
 
 
@@ -514,12 +357,9 @@ def synth_cutouts_command(
     from skincal.pipeline.synth_jobs import parse_resolution
     from skincal.pipeline.train_jobs import CutoutScenes, synth_cutouts
 
-    try:
-        named = [p.strip() for p in parts.split(",") if p.strip()]
-        rendered = CutoutScenes(named, scenes, views, parse_resolution(resolution))
-        counts = synth_cutouts(out, rendered, size, seed)
-    except SkincalError as exc:
-        _fail(exc)
+    named = [p.strip() for p in parts.split(",") if p.strip()]
+    rendered = CutoutScenes(named, scenes, views, parse_resolution(resolution))
+    counts = synth_cutouts(out, rendered, size, seed)
     kinds = ", ".join(f"{k} {v}" for k, v in counts["kinds"].items())
     console.print(
         f"wrote {counts['patches']} patches from {counts['scenes']} scenes to {out} "
@@ -557,11 +397,8 @@ def detect_command(
     from skincal.pipeline.detect_jobs import detect_job
     from skincal.pipeline.progress import bars
 
-    try:
-        with bars() as progress:
-            report = detect_job(inputs, out, weights, progress, method, pad_px, ini, adapt)
-    except SkincalError as exc:
-        _fail(exc)
+    with bars() as progress:
+        report = detect_job(inputs, out, weights, progress, method, pad_px, ini, adapt)
     taxels = sum(r["taxels"] for r in report)
     console.print(
         f"wrote {out}: {len(report)} frame(s), {taxels} taxels "
@@ -569,133 +406,21 @@ def detect_command(
     )
 
 
-# ``train``'s longer options, declared here so that its signature reads as a list
-TrainCaptureArg = typer.Argument(
-    None, help="--from-calibration: the capture the calibration was made from"
-)
-TrainFromCalibrationOpt = typer.Option(
-    None,
-    "--from-calibration",
-    help="fine-tune on a finished calibration (RESULT.txt, its .views.json beside it) "
-    "projected into CAPTURE's frames",
-)
-TrainWeightsOpt = typer.Option(
-    None, "--weights", help="--from-calibration: weights to start from (default: shipped)"
-)
-TrainIniOpt = typer.Option(
-    None, "--ini", help="--from-calibration: the part's layout, for its pad pattern"
-)
-TrainCutoutsOpt = typer.Option(None, "--cutouts", help="cutout folder(s); repeat for more")
-TrainScheduleOpt = typer.Option(
-    "constant", "--schedule", help="learning rate: constant (thesis) or cosine to zero"
-)
-TrainGateOpt = typer.Option(
-    "thesis",
-    "--gate",
-    help="colour gate stored with the weights: thesis (RGB box), hsv, or any (depth only)",
-)
-TrainSkinLooksOpt = typer.Option(
-    "twin",
-    "--skin-looks",
-    help="--twin: skin looks the scenes take in turn, drawn widely (twin,plain,gold,...)",
-)
-TrainMiningGateOpt = typer.Option(
-    None, "--mining-gate", help="gate the hard negatives are mined in (default: --gate)"
-)
-TrainVerifierScenesOpt = typer.Option(
-    0,
-    "--verifier-scenes",
-    help="twin scenes whose candidates train the verifier (0: no verifier)",
-)
-TrainDenseSeedsOpt = typer.Option(
-    1,
-    "--dense-seeds",
-    help="train the dense pass with this many seeds; keep the one finding most taxels",
-)
-TrainMineWithoutDepthOpt = typer.Option(
-    False,
-    "--mine-without-depth",
-    help="mine hard negatives over the whole frame, not only inside the depth gate",
-)
-TrainColourMapsOpt = typer.Option(
-    0.0,
-    "--colour-maps",
-    help="share of training windows recoloured at random (hue, polarity, contrast), 0-1",
-    min=0.0,
-    max=1.0,
-)
-
-
 @app.command("train")
-def train_command(
-    capture: Optional[Path] = TrainCaptureArg,
-    out: Path = typer.Option(..., "--out", help="weights file to write (.pt)"),
-    from_calibration: Optional[Path] = TrainFromCalibrationOpt,
-    weights: Optional[Path] = TrainWeightsOpt,
-    ini: Optional[Path] = TrainIniOpt,
-    cutouts: Optional[list[Path]] = TrainCutoutsOpt,
-    twin: bool = typer.Option(False, "--twin", help="render twin cutouts first (seeded)"),
-    twin_scenes: int = typer.Option(6, "--twin-scenes", help="twin scenes per training part"),
-    network: str = typer.Option("cnn4", "--network", help="mlp, cnn1 ... cnn5"),
-    epochs: int = typer.Option(80, "--epochs"),
-    batch: int = typer.Option(32, "--batch"),
-    lr: float = typer.Option(1e-3, "--lr"),
-    optimizer: str = typer.Option("sgd", "--optimizer", help="sgd (thesis) or adam"),
-    schedule: str = TrainScheduleOpt,
-    bootstrap: int = typer.Option(1, "--bootstrap", help="hard-negative mining rounds"),
-    bootstrap_scenes: int = typer.Option(8, "--bootstrap-scenes"),
-    bootstrap_epochs: int = typer.Option(5, "--bootstrap-epochs"),
-    learn_gate: bool = typer.Option(False, "--learn-gate", help="learn the colour gate"),
-    gate: str = TrainGateOpt,
-    skin_looks: str = TrainSkinLooksOpt,
-    mining_gate: Optional[str] = TrainMiningGateOpt,
-    verifier_scenes: int = TrainVerifierScenesOpt,
-    verifier_epochs: int = typer.Option(20, "--verifier-epochs"),
-    dense_seeds: int = TrainDenseSeedsOpt,
-    mine_without_depth: bool = TrainMineWithoutDepthOpt,
-    colour_maps: float = TrainColourMapsOpt,
-    seed: int = typer.Option(0, "--seed"),
-) -> None:
+@taking(TrainOptions)
+def train_command(options: TrainOptions) -> None:
     """Train the taxel classifier from cutout folders (the twin's or labelled photos), or
     fine-tune it on a finished calibration of your own skin (--from-calibration)."""
-    if from_calibration is not None or capture is not None:
-        _train_from_calibration(capture, from_calibration, out, weights, ini)
+    o = options
+    if o.from_calibration is not None or o.capture is not None:
+        _train_from_calibration(o.capture, o.from_calibration, o.out, o.weights, o.ini)
         return
-    from skincal.pipeline.train_jobs import Recipe, TrainConfig, check_skin_looks
-
-    looks = tuple(name.strip() for name in skin_looks.split(",") if name.strip())
-    try:
-        check_skin_looks(looks)
-        # checked before minutes of rendering
-        config = TrainConfig(
-            network=network,
-            epochs=epochs,
-            batch=batch,
-            lr=lr,
-            optimizer=optimizer,
-            seed=seed,
-            schedule=schedule,
-            colour_maps=colour_maps,
-        )
-        recipe = Recipe(
-            bootstrap_rounds=bootstrap,
-            bootstrap_scenes=bootstrap_scenes,
-            bootstrap_epochs=bootstrap_epochs,
-            learn_gate=learn_gate,
-            gate_name=gate,
-            mining_gate_name=mining_gate,
-            verifier_scenes=verifier_scenes,
-            verifier_epochs=verifier_epochs,
-            dense_seeds=dense_seeds,
-            skin_looks=looks,
-            mine_without_depth=mine_without_depth,
-        )
-        twin_scenes_used = twin_scenes if twin else 0
-        summary = _train_on_cutouts(list(cutouts or []), out, config, recipe, twin_scenes_used)
-    except SkincalError as exc:
-        _fail(exc)
+    # checked before minutes of rendering
+    config, recipe = o.config_and_recipe()
+    twin_scenes = o.twin_scenes if o.twin else 0
+    summary = _train_on_cutouts(list(o.cutouts or []), o.out, config, recipe, twin_scenes)
     console.print(
-        f"wrote {out}: {network}, validation accuracy {summary['val_accuracy']:.4f} on "
+        f"wrote {o.out}: {o.network}, validation accuracy {summary['val_accuracy']:.4f} on "
         f"{summary['val']} cutouts; hard negatives and missed taxels per round: "
         f"{[(r['hard_negatives'], r['missed_taxels']) for r in summary['rounds']]}"
     )
@@ -707,16 +432,13 @@ def _train_from_calibration(capture, from_calibration, out, weights, ini) -> Non
     from skincal.pipeline.progress import bars
     from skincal.pipeline.relabel import train_from_calibration
 
-    try:
-        if from_calibration is None or capture is None:
-            raise SkincalError(
-                "--from-calibration RESULT.txt and a CAPTURE go together",
-                field="--from-calibration",
-            )
-        with bars() as progress:
-            summary = train_from_calibration(from_calibration, capture, out, weights, ini, progress)
-    except SkincalError as exc:
-        _fail(exc)
+    if from_calibration is None or capture is None:
+        raise SkincalError(
+            "--from-calibration RESULT.txt and a CAPTURE go together",
+            field="--from-calibration",
+        )
+    with bars() as progress:
+        summary = train_from_calibration(from_calibration, capture, out, weights, ini, progress)
     console.print(
         f"wrote {out}: fine-tuned on {sum(summary['labels_per_frame'])} taxels projected "
         f"into {summary['frames_used']} frame(s) in {summary['seconds']:.0f} s"
@@ -769,39 +491,13 @@ def label_command(
     """Click taxels in real photos to make training cutouts (or apply --clicks headless)."""
     from skincal.pipeline.detect_jobs import label_job
 
-    try:
-        saved = label_job(images, out, clicks, size)
-    except SkincalError as exc:
-        _fail(exc)
+    saved = label_job(images, out, clicks, size)
     console.print(f"saved {saved} cutouts to {out}")
 
 
 @app.command("capture")
-def capture_command(
-    out: Path = typer.Option(..., "--out", help="capture folder to write"),
-    realsense: bool = typer.Option(False, "--realsense", help="record from a live camera"),
-    bag: Optional[Path] = typer.Option(
-        None, "--bag", help="a RealSense recording (.bag or .db3) to convert"
-    ),
-    serial: Optional[str] = typer.Option(None, "--serial", help="camera serial number"),
-    resolution: str = typer.Option("1280x720", "--resolution"),
-    shots: int = typer.Option(3, "--shots", help="headless: snapshots to take"),
-    interval: float = typer.Option(2.0, "--interval", help="headless: seconds between shots"),
-    no_preview: bool = typer.Option(
-        False, "--no-preview", help="no window: timed snapshots (--shots, --interval)"
-    ),
-    filters: Optional[str] = typer.Option(
-        None,
-        "--filters",
-        help="depth post-processing: spatial,temporal,holes or none "
-        "(default: spatial,temporal live, none for recordings)",
-    ),
-    every: int = typer.Option(1, "--every", help="recording: keep every k-th frame"),
-    sharpest: bool = typer.Option(
-        False, "--sharpest", help="recording: keep the sharpest frame of each second"
-    ),
-    max_frames: Optional[int] = typer.Option(None, "--max-frames"),
-) -> None:
+@taking(CaptureOptions)
+def capture_command(options: CaptureOptions) -> None:
     """Record a capture folder from a RealSense camera or recording."""
     from skincal.pipeline.capture_jobs import (
         DepthFilters,
@@ -811,139 +507,30 @@ def capture_command(
     )
     from skincal.pipeline.synth_jobs import parse_resolution
 
-    try:
-        default = "spatial,temporal" if realsense else "none"
-        chosen = DepthFilters.parse(filters or default)
-        capture = capture_job(
-            out,
-            realsense,
-            bag,
-            LiveSettings(serial, parse_resolution(resolution), shots, interval, not no_preview),
-            chosen,
-            RecordingSelection(every, sharpest, max_frames),
-        )
-    except SkincalError as exc:
-        _fail(exc)
+    o = options
+    default = "spatial,temporal" if o.realsense else "none"
+    chosen = DepthFilters.parse(o.filters or default)
+    resolution = parse_resolution(o.resolution)
+    live = LiveSettings(o.serial, resolution, o.shots, o.interval, not o.no_preview)
+    selection = RecordingSelection(o.every, o.sharpest, o.max_frames)
+    capture = capture_job(o.out, o.realsense, o.bag, live, chosen, selection)
     k = capture.intrinsics
-    console.print(f"wrote {out}: {len(capture.frames)} frame(s) {k.width}x{k.height}")
-
-
-# ``calibrate``'s longer options, declared here so that its signature reads as a list
-CalibrateCaptureArg = typer.Argument(
-    ..., help="capture folder (design.md) or RealSense recording (.bag, .db3)"
-)
-CalibratePriorOpt = typer.Option(
-    None, "--prior", help="'urdf' (URDF module frames) or a positions file"
-)
-CalibrateAnchorOpt = typer.Option(
-    "auto",
-    "--anchor",
-    help="auto, markers, prior, mesh, poses, origin "
-    "(auto: origin if picked > markers > prior > poses.json > mesh)",
-)
-CalibrateMarkersOpt = typer.Option(
-    None, "--markers", help="CSV marker_id,x,y,z (m, link frame) of ArUco markers on the link"
-)
-CalibratePickOriginOpt = typer.Option(
-    False, "--pick-origin", help="last resort: click the module whose frame is the origin"
-)
-CalibrateOriginModuleOpt = typer.Option(
-    None, "--origin-module", help="the origin module's id (--pick-origin without a window)"
-)
-CalibrateRerunOpt = typer.Option(
-    None, "--rerun", help="also log images, depth, detections and taxels to FILE.rrd"
-)
-CalibrateNoFillOpt = typer.Option(
-    False, "--no-fill", help="only measured taxels (no layout fill of unseen pads)"
-)
-CalibrateSkinThicknessMmOpt = typer.Option(
-    None, "--skin-thickness-mm", help="skin above the link's CAD surface (default 0.6)"
-)
-CalibrateWeightsOpt = typer.Option(
-    None, "--weights", help="detector weights file, or shipped: default, any-look"
-)
-CalibrateMethodOpt = typer.Option(
-    "network",
-    "--method",
-    help="detector: network (trained weights) or geometry (round pads on a lattice)",
-)
-CalibrateDetectionsOpt = typer.Option(
-    None,
-    "--detections",
-    help="your own 2D detections: DIR/NNNNNN.csv per frame (u,v[,score,kind])",
-)
-CalibrateAdaptOpt = typer.Option(
-    None,
-    "--adapt/--no-adapt",
-    help="fine-tune the network on the detector's pads, and again on the calibration's "
-    "own taxels, and calibrate again (default: the second pass when the first one "
-    "misses 5 % of the pads the views show)",
-)
-CalibrateDepthScaleOpt = typer.Option(
-    "auto",
-    "--depth-scale",
-    help="correct the depth scale by the pads' pitch: auto (when clearly off), pitch "
-    "(always), given (never)",
-)
+    console.print(f"wrote {o.out}: {len(capture.frames)} frame(s) {k.width}x{k.height}")
 
 
 @app.command("calibrate")
-def calibrate_command(
-    capture: Path = CalibrateCaptureArg,
-    ini: Path = IniOpt,
-    link: str = typer.Option(..., "--link", help="link whose frame the taxels are given in"),
-    out: Path = typer.Option(..., "--out", help="positions file to write (.txt)"),
-    robot: Optional[str] = RobotOpt,
-    urdf: Optional[Path] = UrdfOpt,
-    prior: Optional[str] = CalibratePriorOpt,
-    anchor: str = CalibrateAnchorOpt,
-    markers: Optional[Path] = CalibrateMarkersOpt,
-    pick_origin: bool = CalibratePickOriginOpt,
-    origin_module: Optional[int] = CalibrateOriginModuleOpt,
-    rerun: Optional[Path] = CalibrateRerunOpt,
-    report: Optional[Path] = typer.Option(None, "--report", help="folder for figures + numbers"),
-    no_fill: bool = CalibrateNoFillOpt,
-    skin_thickness_mm: Optional[float] = CalibrateSkinThicknessMmOpt,
-    weights: Optional[Path] = CalibrateWeightsOpt,
-    method: str = CalibrateMethodOpt,
-    detections: Optional[Path] = CalibrateDetectionsOpt,
-    adapt: Optional[bool] = CalibrateAdaptOpt,
-    depth_scale: str = CalibrateDepthScaleOpt,
-) -> None:
+@taking(CalibrateOptions)
+def calibrate_command(options: CalibrateOptions) -> None:
     """Calibrate a skin part: taxel positions, normals and ids in the link frame."""
-    from skincal.pipeline.calibrate_jobs import CalibrateRequest, calibrate_job
+    from skincal.pipeline.calibrate_jobs import calibrate_job
     from skincal.pipeline.progress import bars
 
-    request = CalibrateRequest(
-        capture,
-        ini,
-        link,
-        out,
-        robot=robot,
-        urdf=urdf,
-        prior=prior,
-        anchor=anchor,
-        report=report,
-        fill=not no_fill,
-        skin_thickness_m=None if skin_thickness_mm is None else skin_thickness_mm * 1e-3,
-        weights=weights,
-        markers=markers,
-        origin_module=origin_module,
-        pick_origin=pick_origin,
-        rerun=rerun,
-        method=method,
-        adapt=adapt,
-        detections=detections,
-        depth_scale=depth_scale,
-    )
-    try:
-        with bars() as progress:
-            calibration = calibrate_job(request, progress)
-    except SkincalError as exc:
-        _fail(exc)
+    request = options.request()
+    with bars() as progress:
+        calibration = calibrate_job(request, progress)
     for line in calibration.findings:
         console.print(f"[yellow]note:[/] {line}", highlight=False, soft_wrap=True)
-    console.print(f"wrote {out}: {calibration.summary()}", highlight=False, soft_wrap=True)
+    console.print(f"wrote {options.out}: {calibration.summary()}", highlight=False, soft_wrap=True)
 
 
 @app.command("compare")
@@ -964,10 +551,7 @@ def compare_command(
     """Per-taxel errors of a calibration against a reference (absolute, shape, wrong ids)."""
     from skincal.pipeline.compare_jobs import compare_job
 
-    try:
-        comparison, summary = compare_job(result, reference, ids_from, report)
-    except SkincalError as exc:
-        _fail(exc)
+    comparison, summary = compare_job(result, reference, ids_from, report)
     if as_json:
         summary["per_module"] = comparison.per_module()
         sys.stdout.write(json.dumps(summary) + "\n")
@@ -1003,10 +587,7 @@ def demo_command(
     """The embedded default: the project's demo part rendered, calibrated and checked."""
     from skincal.pipeline.demo import run_demo
 
-    try:
-        summary = run_demo(out)
-    except SkincalError as exc:
-        _fail(exc)
+    summary = run_demo(out)
     for line in summary:
         console.print(line, highlight=False, soft_wrap=True)
 
