@@ -495,19 +495,27 @@ def _modules_over(
         return similarity
     tolerance = ON_PLACE_PITCHES * pitch_px
     tree = cKDTree(uv)
-    score = _points_score(tree, similarity, module_pads, tolerance)
     # only places within the tolerance count: the search stops there (index len(uv): none)
     distance, index = tree.query(_placed(similarity, module_pads), distance_upper_bound=tolerance)
+    # a placement holding fewer than ``min_found`` points is never chosen: not scored (most
+    # are such, and scoring is most of the time a frame's modules take)
+    able = (distance < tolerance).sum(axis=1) >= min_found
+    similarity, distance, index = similarity[able], distance[able], index[able]
+    score = _points_score(tree, similarity, module_pads, tolerance, distance < tolerance)
     chosen = _chosen(score, distance, index, tolerance, len(uv), min_found)
     return similarity[[p for p, _ in chosen]].reshape(-1, 2)
 
 
-def _points_score(tree, similarity: np.ndarray, module_pads: np.ndarray, tolerance_px: float):
+def _points_score(
+    tree, similarity: np.ndarray, module_pads: np.ndarray, tolerance_px: float, on_pads=None
+):
     """(P,) float: for each placement ``similarity`` (P, 2), its places holding a point of
-    ``tree`` (a cKDTree of pixels, within ``tolerance_px``) less its places between pads
-    holding one, scaled to as many places as pads."""
+    ``tree`` (a cKDTree of pixels, within ``tolerance_px``; ``on_pads`` (P, K) bool where the
+    caller has them) less its places between pads holding one, scaled to as many places as
+    pads."""
     near = {"distance_upper_bound": tolerance_px}
-    on_pads = tree.query(_placed(similarity, module_pads), **near)[0] < tolerance_px
+    if on_pads is None:
+        on_pads = tree.query(_placed(similarity, module_pads), **near)[0] < tolerance_px
     between = between_points(module_pads)
     on_between = tree.query(_placed(similarity, between), **near)[0] < tolerance_px
     return on_pads.sum(axis=1) - on_between.sum(axis=1) * len(module_pads) / max(len(between), 1)
