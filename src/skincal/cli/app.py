@@ -17,16 +17,16 @@ from rich.console import Console
 from rich.table import Table
 
 from skincal.cli.options import (
-    AsJson,
+    JSON_HELP,
+    ROBOT_HELP,
+    STRICT_HELP,
+    URDF_HELP,
     CalibrateOptions,
     CaptureOptions,
     LintOptions,
     ModelOptions,
-    Robot,
-    Strict,
     SynthCaptureOptions,
     TrainOptions,
-    Urdf,
     taking,
 )
 from skincal.errors import SkincalError
@@ -193,16 +193,16 @@ def lint_command(options: LintOptions) -> None:
 
 @robot_app.command("lint")
 def robot_lint_command(
-    robot: Robot = None,
-    urdf: Urdf = None,
+    robot: Optional[str] = typer.Option(None, "--robot", help=ROBOT_HELP),
+    urdf: Optional[Path] = typer.Option(None, "--urdf", help=URDF_HELP),
     files: Optional[Path] = typer.Option(
         None, "--files", help="the robot's skinGui conf folder (default: the iCub reference files)"
     ),
     manager: str = typer.Option(
         "skinManAll.ini", "--manager", help="the skinManager configuration listing the parts"
     ),
-    as_json: AsJson = False,
-    strict: Strict = False,
+    as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
+    strict: bool = typer.Option(False, "--strict", help=STRICT_HELP),
     no_mesh: bool = typer.Option(False, "--no-mesh", help="do not load the links' meshes"),
 ) -> None:
     """Lint every part the skinManager configuration lists: positions file, layout, URDF
@@ -542,7 +542,7 @@ def compare_command(
     ids_from: Optional[Path] = typer.Option(
         None, "--ids-from", help="twin truth.json: compare the taxels its views saw"
     ),
-    as_json: bool = typer.Option(False, "--json", help="one JSON document on stdout"),
+    as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
     report: Optional[Path] = typer.Option(None, "--report", help="folder for figures"),
     max_mean_mm: Optional[float] = typer.Option(
         None, "--max-mean-mm", help="exit 1 when the mean absolute error is above this"
