@@ -186,3 +186,46 @@ def test_a_module_seen_without_corners_or_thermal_pads_is_labelled_by_its_place(
     result = identify(points, normals, kind, layout, model if with_prior else None)
     on_target = ids // 12 == target
     assert (result.pad_ids[on_target] == ids[on_target]).all()
+
+
+def _stray_for_a_shifted_labelling(geometry, seen_pads):
+    """(2,) metres in the module's frame: a place where a turned or shifted labelling of the
+    module puts a taxel, 3 mm or more from every pad of the module, with ``seen_pads`` seen:
+    a false pad there makes that labelling hold one pad more than the true one."""
+    from skincal.identify.modules import lattice_placements
+
+    template = geometry.offsets_m
+    kinds_thermal = ~np.isin(np.arange(len(template)), geometry.taxel_pads)
+    seen = np.isin(np.arange(len(template)), seen_pads)
+    for M, _ in lattice_placements(template, kinds_thermal, seen):
+        moved = (
+            np.c_[template, np.zeros(len(template)), np.ones(len(template))] @ np.linalg.inv(M).T
+        )
+        for i in geometry.taxel_pads:
+            place = moved[i, :2]
+            if np.linalg.norm(template - place, axis=1).min() > 3e-3:
+                return place
+    raise AssertionError("no shifted labelling puts a taxel off the module")
+
+
+def test_a_stray_pad_does_not_shift_a_module_its_neighbours_place(demo):
+    # four taxels of a module and one false pad where a shifted labelling puts a taxel: the
+    # module's own fit holds all five in that labelling (the true one holds four), and its
+    # neighbours, seen whole, place it right through the layout (the twin's copper lower
+    # leg, adapted: 4 taxels under wrong ids so)
+    layout, model = demo
+    points, normals, kind, ids, T = observe(model, 3, drop=0.0)
+    target = int(layout.modules[len(layout.modules) // 2].module_id)
+    seen_pads = [2, 4, 5, 7]
+    hidden = (ids // 12 == target) & ~np.isin(ids % 12, seen_pads)
+    points, normals, kind, ids = points[~hidden], normals[~hidden], kind[~hidden], ids[~hidden]
+    place = _stray_for_a_shifted_labelling(TRIANGLE_10PAD, seen_pads)
+    T_frame_module = model.placements[target].T_frame_module
+    stray = T @ T_frame_module @ np.r_[place, 0.0, 1.0]
+    points = np.vstack([points, stray[:3]])
+    normals = np.vstack([normals, normals[ids // 12 == target][0]])
+    kind = np.append(kind, "taxel")
+    result = identify(points, normals, kind, layout)
+    on_target = ids // 12 == target
+    assert (result.pad_ids[: len(ids)][on_target] == ids[on_target]).all()
+    assert result.pad_ids[-1] == -1

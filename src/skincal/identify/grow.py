@@ -41,11 +41,13 @@ def grow_from_layout(
     layout: SkinLayout,
     placed: dict[int, Labelling],
     owner: np.ndarray,
+    tight_m: float = TIGHT_M,
 ):
     """New modules from the layout around ``placed`` (module id -> its ``Labelling``).
 
-    ``owner`` (N,) bool marks pads already taken by identified modules. Returns a dict module
-    id -> ``ObservedModule`` of the modules added (their labelling is the layout's)."""
+    ``owner`` (N,) bool marks pads already taken by identified modules. ``tight_m``: the
+    mean misfit under which a prediction is trusted without a thermal pad. Returns a dict
+    module id -> ``ObservedModule`` of the modules added (their labelling is the layout's)."""
     from scipy.spatial import cKDTree
 
     by_id = layout.by_id()
@@ -93,7 +95,7 @@ def grow_from_layout(
             # a prediction off by a pitch would still find taxels (they form a lattice), never
             # the thermal pads, which sit off it: without one the labels are not to be trusted
             has_thermal = (~taxel_pads).any()
-            tight = float(np.nanmean(misfit)) < TIGHT_M
+            tight = float(np.nanmean(misfit)) < tight_m
             if has_thermal and (pad_of[~taxel_pads] < 0).all() and not tight:
                 continue
             seen = pad_of >= 0

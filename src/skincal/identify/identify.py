@@ -12,6 +12,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from skincal.identify.grow import MATCH_M as GROW_MATCH_M
 from skincal.identify.grow import grow_from_layout
 from skincal.identify.layout_match import LayoutMatch, match_layout
 from skincal.identify.modules import ObservedModule, find_modules
@@ -268,6 +269,55 @@ def _place_from_neighbours(points, kind, layout: SkinLayout, modules, identities
     return new_modules, identities
 
 
+def _weak_modules_from_neighbours(points, kind, layout: SkinLayout, modules, identities):
+    """Identified modules whose own pads allow other labellings (no thermal pad seen, not
+    every taxel: ``modules.lattice_placements``) placed again from their identified
+    neighbours through the layout (``grow.grow_from_layout``, on the fused pads no other
+    module holds), and relabelled so where that placement differs. One stray pad among a
+    few can shift such a module's own fit by a pitch and leave the right labelling out of
+    its alternatives (the twin's copper right lower leg, adapted, seed 5500003: module 20
+    from 4 of its pads and a false one, 4 taxels under wrong ids); its neighbours, seen
+    whole, place it from the layout. Returns (modules, identities)."""
+    from skincal.model.module_geometry import PadKind
+
+    geometry = layout_geometry(layout)
+    all_taxels = sum(k is PadKind.TAXEL for k in geometry.kinds)
+    modules, identities = list(modules), list(identities)
+    for row, identity in enumerate(identities):
+        module = modules[identity.index]
+        if identity.module_id < 0 or module.n_thermal or module.n_taxels >= all_taxels:
+            continue
+        others = {
+            i.module_id: modules[i.index].labellings[i.labelling]
+            for i in identities
+            if i.module_id >= 0 and i.module_id != identity.module_id
+        }
+        owner = np.zeros(len(points), bool)
+        for labelling in others.values():
+            owner[labelling.pad_of[labelling.pad_of >= 0]] = True
+        # placed from identified modules only, not from modules placed in the same growth
+        ids = set(others) | {identity.module_id}
+        around = replace(layout, sensors=tuple(x for x in layout.sensors if x.module_id in ids))
+        # no thermal pad either way: the neighbour's prediction is trusted within the match
+        # (it puts the module's pads a lattice step from where its own labelling does), if it
+        # holds all the module's own pads but one
+        grown = grow_from_layout(points, kind, around, others, owner, tight_m=GROW_MATCH_M)
+        grown = grown.get(identity.module_id)
+        if grown is None or grown.n_taxels < module.n_taxels - 1:
+            continue
+        if np.array_equal(grown.pad_of, module.labellings[identity.labelling].pad_of):
+            continue
+        modules[identity.index] = grown
+        identities[row] = replace(
+            identity,
+            labelling=0,
+            method="layout (placed from neighbours)",
+            confidence=min(identity.confidence, 0.7),
+            note="placed again from its neighbours: its own pads allowed other labellings",
+        )
+    return modules, identities
+
+
 def _pad_ids(n_points: int, modules, identities) -> np.ndarray:
     """(N,) int taxel id of every fused pad (-1: in no identified module)."""
     pad_ids = np.full(n_points, -1)
@@ -303,6 +353,7 @@ def identify(
     patch = _separate_patch(modules, layout, match, prior_ids if registration else None)
     identities = _name_modules(modules, match, margin, patch, prior_ids, prior_labelling, findings)
     modules, identities = _place_from_neighbours(points, kind, layout, modules, identities)
+    modules, identities = _weak_modules_from_neighbours(points, kind, layout, modules, identities)
     unidentified = sum(i.module_id < 0 for i in identities)
     if unidentified:
         findings.append(
