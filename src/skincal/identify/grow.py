@@ -43,11 +43,9 @@ def grow_from_layout(
     owner: np.ndarray,
     tight_m: float = TIGHT_M,
 ):
-    """New modules from the layout around ``placed`` (module id -> its ``Labelling``).
-
-    ``owner`` (N,) bool marks pads already taken by identified modules. ``tight_m``: the
-    mean misfit under which a prediction is trusted without a thermal pad. Returns a dict
-    module id -> ``ObservedModule`` of the modules added (their labelling is the layout's)."""
+    """Module id -> ``ObservedModule`` (labelled as the layout says) of the modules added around
+    ``placed`` (module id -> its ``Labelling``); ``owner`` (N,) bool: pads taken already;
+    ``tight_m``: the mean misfit under which a prediction is trusted without a thermal pad."""
     from scipy.spatial import cKDTree
 
     by_id = layout.by_id()
