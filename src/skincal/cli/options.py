@@ -29,22 +29,24 @@ STRICT_HELP = "exit 1 when any error is found"
 FRAME_PATTERN = r"^(?P<prefix>.+)_skin_(?P<module>\d+)$"
 
 
+def _cli_field(default, cli: dict):
+    """A dataclass field carrying its command-line declaration ``cli`` (``default`` ``...``:
+    required, no default)."""
+    if default is ...:
+        return dataclasses.field(metadata={"cli": cli})
+    return dataclasses.field(default=default, metadata={"cli": cli})
+
+
 def option(default=..., *, help: str | None = None, flag: str | None = None, **click):
     """A dataclass field that is a command-line option: ``default`` (``...``: required),
     ``help``, ``flag`` (default: the field's name with dashes) and typer's other settings
     (``min``, ``max``)."""
-    cli = {"kind": "option", "help": help, "flag": flag, "click": click}
-    if default is ...:
-        return dataclasses.field(metadata={"cli": cli})
-    return dataclasses.field(default=default, metadata={"cli": cli})
+    return _cli_field(default, {"kind": "option", "help": help, "flag": flag, "click": click})
 
 
 def argument(default=..., *, help: str | None = None):
     """A dataclass field that is a positional argument (``default`` ``...``: required)."""
-    cli = {"kind": "argument", "help": help}
-    if default is ...:
-        return dataclasses.field(metadata={"cli": cli})
-    return dataclasses.field(default=default, metadata={"cli": cli})
+    return _cli_field(default, {"kind": "argument", "help": help})
 
 
 def _typer_parameter(field: dataclasses.Field, annotation) -> inspect.Parameter:
