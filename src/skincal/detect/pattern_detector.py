@@ -16,7 +16,7 @@ def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
     from skincal.detect.pattern import find_pads
 
     radius_px = None
-    radius_map = squash = None
+    radius_map = squash = skin = None
     if pad_px is not None:
         radius_px = pad_px / 2
     elif depth is not None and fx is not None and np.any(depth > 0):
@@ -28,6 +28,14 @@ def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
         radius_map = np.where(skin, fx * pattern.radius_m / np.where(skin, depth, 1.0), 0.0)
         squash = shape_from_depth(depth, fx, skin, float(np.median(radius_map[skin])))
     found = find_pads(color, pattern, radius_px, radius_map=radius_map, squash=squash)
+    if pattern.module_outline is not None and len(pattern.module_outline) == 3:
+        pitch = radius_map if radius_map is not None else radius_px
+        if pitch is None and len(found):
+            pitch = found.radius_px
+        if pitch is not None:
+            found = with_outlined_modules(
+                color, found, pattern, np.asarray(pitch) / pattern.radius_pitches, skin, squash
+            )
     taxels = Detections(
         found.uv, np.clip(found.likeness, 0.0, 1.0), np.full(len(found.uv), "taxel", dtype="<U7")
     )
@@ -43,6 +51,55 @@ def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
         np.vstack([taxels.uv, thermal]),
         np.r_[taxels.score, np.ones(len(thermal))],
         np.r_[taxels.kind, np.full(len(thermal), "thermal", dtype="<U7")],
+    )
+
+
+def with_outlined_modules(color, found, pattern, pitch_px, mask=None, squash=None):
+    """``found`` (``PadCandidates``) with the pads of the module boards seen by their
+    outline (``detect.module_outline``) put in, and the found pads inside a board but on none
+    of its places dropped; ``pitch_px`` the pad pitch in pixels, a number or (H, W) map."""
+    from dataclasses import replace
+
+    from skincal.detect.module_outline import (
+        board_inset,
+        outlined_modules,
+        pads_with_outlined,
+        tiled,
+    )
+    from skincal.detect.pattern import _linked_to
+
+    if pattern.module_pads is None:
+        return found
+    boards = outlined_modules(color, pattern.module_outline, pitch_px, mask, squash)
+    if not len(boards):
+        return found
+    pitch_map = pitch_px if np.ndim(pitch_px) == 2 else None
+    inset = board_inset(boards, pattern.module_pads, found.uv, pitch_map)
+    kept, on_place, added = pads_with_outlined(
+        found.uv, boards, pattern.module_outline, pattern.module_pads, inset
+    )
+    tiling = boards.select(tiled(boards, pattern.module_outline))
+    if len(tiling):
+        # where the skin's tiling shows, its pads lie on its boards: a linked group of pads
+        # none of which is on a board's place is clutter of the skin's size (a mottled box),
+        # not skin whose boards hide (its pads on the boards found would join it)
+        _, on_tiling, _ = pads_with_outlined(
+            found.uv[kept], tiling, pattern.module_outline, pattern.module_pads, inset
+        )
+        stretch = np.linalg.svd(tiling.affine[:, :, :2], compute_uv=False)[:, 0]
+        kept = kept[
+            _linked_to(found.uv[kept], found.uv[kept][on_tiling], float(np.median(stretch)))
+        ]
+    base = found.select(kept)
+    extra = len(added)
+    return replace(
+        base,
+        uv=np.vstack([base.uv, added]),
+        votes=np.r_[base.votes, np.zeros(extra)],
+        # a pad placed by its board passed the board's tests, not a pad's: full score, as
+        # the thermal pads the modules place
+        likeness=np.r_[base.likeness, np.ones(extra)],
+        triangles=np.r_[base.triangles, np.zeros(extra, int)],
     )
 
 
