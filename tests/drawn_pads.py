@@ -125,3 +125,63 @@ def radial_offsets(found_uv, centres, modules, max_px=2.0):
             if length > 1.0:
                 offsets.append((found_uv[index[k]] - centres[k]) @ out / length**2)
     return np.array(offsets)
+
+
+def drawn_tiling(pitch_px, seed, pads=None, squash=1.0, gap_pitches=0.35, shape=(420, 460)):
+    """A strip of 6 modules' boards as the skin tiles them (each beside one turned half
+    round, ``gap_pitches`` of shell between: iCub's module centres lie 18-19.5 mm apart,
+    two inradii are 16.2), of a random board and shell colour, turned at random
+    and shortened to ``squash`` along the image's rows (skin seen obliquely); ``pads``
+    None (the pads do not show: a gold flexible board seen from afar), "lighter" discs or
+    "outlined" rings. Returns the image, the true places of every board's taxels (6, 10, 2)
+    pixels and each board's map from the pattern's frame (6, 2, 3)."""
+    rng = np.random.default_rng(seed)
+    shell = rng.integers(40, 216, 3)
+    board = np.clip(shell + rng.choice([-1, 1], 3) * rng.integers(25, 60, 3), 0, 255)
+    # the skin's tiling
+    angle = rng.uniform(0, 2 * np.pi)
+    turn = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    view = np.diag([1.0, squash]) @ turn * pitch_px
+    # the strip along the pattern's x: each board the last one turned half round about the
+    # middle of its edge furthest along x (the edge they share)
+    linear, origin = (
+        np.eye(2),
+        np.array([-2.5 * np.linalg.norm(MODULE_OUTLINE[1] - MODULE_OUTLINE[0]) / 2, 0.0]),
+    )
+    frames = []
+    for _ in range(6):
+        frames.append((linear.copy(), origin.copy()))
+        corners = MODULE_OUTLINE @ linear.T + origin
+        middles = (corners + np.roll(corners, -1, axis=0)) / 2
+        middle = middles[np.argmax(middles[:, 0])]
+        outward = (middle - origin) / np.linalg.norm(middle - origin)
+        linear, origin = -linear, 2 * (middle + outward * gap_pitches / 2) - origin
+    centre = np.array(shape[::-1], float) / 2 + rng.uniform(-5, 5, 2)
+    # drawn 8 times larger and averaged down: each pixel the share of it the board covers
+    # (OpenCV's anti-aliased polygons put their edges a fraction of a pixel off)
+    fine = 8
+    large = np.empty((shape[0] * fine, shape[1] * fine, 3), np.uint8)
+    large[:] = shell
+    places, maps = [], []
+    for local, shift in frames:
+        affine = np.c_[view @ local, view @ shift + centre]
+        corners = MODULE_OUTLINE @ affine[:, :2].T + affine[:, 2]
+        cv2.fillPoly(
+            large, [np.round(corners * fine + (fine - 1) / 2).astype(np.int32)], board.tolist()
+        )
+        on_board = MODULE_PADS @ affine[:, :2].T + affine[:, 2]
+        if pads is not None:
+            fill = np.clip(board + 80, 0, 255) if pads == "lighter" else np.clip(board - 60, 0, 255)
+            radius = PATTERN.radius_pitches * pitch_px * fine
+            for u, v in on_board * fine + (fine - 1) / 2:
+                axes = (int(round(radius)), int(round(radius * squash)))
+                width = -1 if pads == "lighter" else fine
+                cv2.ellipse(
+                    large, (int(round(u)), int(round(v))), axes, 0, 0, 360, fill.tolist(), width
+                )
+        places.append(on_board)
+        maps.append(affine)
+    image = cv2.resize(large, (shape[1], shape[0]), interpolation=cv2.INTER_AREA)
+    noisy = image.astype(float) + rng.normal(0, 4, image.shape)
+    image = cv2.GaussianBlur(np.clip(noisy, 0, 255).astype(np.uint8), (0, 0), 0.7)
+    return image, np.array(places), np.array(maps)

@@ -302,7 +302,10 @@ def coarse_outlines(
     kernel = np.ones((2 * reach_px + 1,) * 2, np.uint8)
     found = []
     for c in range(count):
-        peaks = (best[c] >= cv2.dilate(best[c], kernel)) & (best[c] >= COARSE_SNR)
+        # the edges' free distance makes the score flat over the centres that keep all three
+        # in reach: its middle, where a smoothing of the plateau peaks, is the board's
+        plateau = cv2.GaussianBlur(np.maximum(best[c], 0), (0, 0), 0.3 * inradius)
+        peaks = (plateau >= cv2.dilate(plateau, kernel)) & (best[c] >= COARSE_SNR)
         rows, cols = np.nonzero(peaks)
         found.append(
             (np.stack([cols, rows], 1).astype(float), best_turn[c, rows, cols], best[c, rows, cols])
@@ -414,9 +417,13 @@ def edge_evidence(gx, gy, vertices, step_unit, sigma_point, blur_px):
 
 
 def _affine(outline: np.ndarray, corners: np.ndarray) -> np.ndarray:
-    """(2, 3): the affine map taking the outline's corners (3, 2) pitches to ``corners`` (3, 2)
-    pixels."""
-    source = np.c_[outline, np.ones(3)]
+    """(2, 3): the affine map taking the outline's corners (3, 2) pitches, moved so that their
+    centroid is the pattern frame's origin (the module's centre), to ``corners`` (3, 2)
+    pixels. A triangle's corners do not tell which is which; where the outline's centroid is
+    not the centre of the pads (the iCub triangle's lies 0.026 pitch from its centre pad),
+    each way round would put the pads up to 0.045 pitch elsewhere, centred all put them the
+    same 0.026 off."""
+    source = np.c_[outline - outline.mean(axis=0), np.ones(3)]
     return np.linalg.solve(source, corners).T
 
 
