@@ -5,9 +5,9 @@ holes between boards refused; the pads of boards merged with the pads found."""
 import cv2
 import numpy as np
 import pytest
-from drawn_pads import MODULE_OUTLINE, MODULE_PADS, PATTERN, drawn_tiling
 from scipy.spatial import cKDTree
 
+from drawn_pads import MODULE_OUTLINE, MODULE_PADS, PATTERN, drawn_tiling
 from skincal.detect.module_outline import (
     OutlinedModules,
     board_inset,
