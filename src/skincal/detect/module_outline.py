@@ -74,10 +74,11 @@ MAX_SHIFT_PITCHES = 0.6
 MIN_SQUASH = 0.35
 MAX_STRETCH = 1.35
 # A board has a neighbour: the skin's boards tile it, each beside another turned half round
-# with its centre two inradii and a gap away (2.7 pitches for the iCub triangle), here up to
-# this many inradii where the skin is stretched or seen at an angle; a lone triangle is a
-# blob of clutter that happens to have three edges (the twin's textured boxes)
-NEIGHBOUR_INRADII = 2.6
+# with its centre two inradii and a gap away (2.7 pitches for the iCub triangle), or corner
+# to corner four inradii away (5 pitches: its edge neighbours not seen), here up to this
+# many inradii; a lone triangle is a blob of clutter that happens to have three edges (the
+# twin's textured boxes)
+NEIGHBOUR_INRADII = 4.4
 # A found pad stands on a board's place within this share of a pitch (an outline placed by
 # its corners predicts the places to a tenth of a pitch or so), and a board's map fitted to
 # its found pads must put them within this rms of their places (pads are centred to a few
@@ -692,7 +693,11 @@ def board_inset(
 
 
 def on_found_pads(
-    boards: OutlinedModules, module_pads: np.ndarray, found_uv: np.ndarray
+    boards: OutlinedModules,
+    outline: np.ndarray,
+    module_pads: np.ndarray,
+    found_uv: np.ndarray,
+    pads_show: bool = False,
 ) -> OutlinedModules:
     """``boards`` checked against the found pads ``found_uv`` (N, 2) pixels on their places
     (``module_pads`` (K, 2)), those within ``PLACE_REACH_PITCHES`` of one. A board holding
@@ -709,10 +714,20 @@ def on_found_pads(
     tree = cKDTree(found_uv)
     homogeneous = np.c_[module_pads, np.ones(len(module_pads))]
     affine, keep = boards.affine.copy(), np.ones(len(boards), bool)
-    for b, board in enumerate(boards.placed(module_pads)):
-        pitch = float(np.linalg.svd(boards.affine[b, :, :2], compute_uv=False)[0])
-        distance, index = tree.query(board)
+    corners = boards.placed(outline)
+    pitches = np.linalg.svd(boards.affine[:, :, :2], compute_uv=False)[:, 0]
+    distances, indices = tree.query(boards.placed(module_pads))
+    for b in range(len(boards)):
+        pitch, distance, index = pitches[b], distances[b], indices[b]
         on = distance < PLACE_REACH_PITCHES * pitch
+        if pads_show and on.sum() < 3:
+            keep[b] = False
+            continue
+        inside = int(_in_triangles(found_uv, corners[b : b + 1], 0.05).sum())
+        if inside >= 3 and on.sum() < inside / 2:
+            # the pads seen on it are not where its places are
+            keep[b] = False
+            continue
         if on.sum() < 3:
             continue
         if on.sum() >= MIN_FIT_PADS:
@@ -731,11 +746,12 @@ def pads_with_outlined(
     outline: np.ndarray,
     module_pads: np.ndarray,
     inset: float = 0.0,
+    pads_show: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The pads ``found_uv`` (N, 2) pixels with the boards ``outlined`` (of ``outline`` (3,
     2)) put in: every place of ``module_pads`` (K, 2) on a board (corrected by ``inset``,
-    ``board_inset``)
-    that holds no found pad within ``ON_PLACE_PITCHES`` gets its predicted place; a found pad
+    ``board_inset``; checked against the pads found, ``on_found_pads``, ``pads_show`` passed
+    on) that holds no found pad within ``ON_PLACE_PITCHES`` gets its predicted place; a found pad
     inside a board but on none of its places is dropped (a via, a print, the gap between
     pads: no pad lies there). Returns the rows of ``found_uv`` kept, (n,) int, which of them
     lie on a board's place, (n,) bool, and the places added, (M, 2) float64 pixels."""
@@ -746,9 +762,8 @@ def pads_with_outlined(
         return np.arange(len(found_uv)), np.zeros(len(found_uv), bool), np.zeros((0, 2))
     affine = outlined.affine.copy()
     affine[:, :, :2] /= 1 - inset
-    boards = on_found_pads(
-        OutlinedModules(affine, outlined.step, outlined.snr), module_pads, found_uv
-    )
+    boards = OutlinedModules(affine, outlined.step, outlined.snr)
+    boards = on_found_pads(boards, outline, module_pads, found_uv, pads_show)
     places = boards.placed(module_pads)  # (B, K, 2)
     pitch = np.linalg.svd(boards.affine[:, :, :2], compute_uv=False)[:, 0]
     reach = np.repeat(ON_PLACE_PITCHES * pitch, places.shape[1])

@@ -75,8 +75,11 @@ def with_outlined_modules(color, found, pattern, pitch_px, mask=None, squash=Non
         return found
     pitch_map = pitch_px if np.ndim(pitch_px) == 2 else None
     inset = board_inset(boards, pattern.module_pads, found.uv, pitch_map)
+    # without depth the board's size is the pads' hint and nothing confines the search to
+    # the skin: a board must then hold pads found (a photo's pads show where its boards do)
+    pads_show = pitch_map is None
     kept, on_place, added = pads_with_outlined(
-        found.uv, boards, pattern.module_outline, pattern.module_pads, inset
+        found.uv, boards, pattern.module_outline, pattern.module_pads, inset, pads_show
     )
     tiling = boards.select(tiled(boards, pattern.module_outline))
     if len(tiling):
@@ -84,7 +87,7 @@ def with_outlined_modules(color, found, pattern, pitch_px, mask=None, squash=Non
         # none of which is on a board's place is clutter of the skin's size (a mottled box),
         # not skin whose boards hide (its pads on the boards found would join it)
         _, on_tiling, _ = pads_with_outlined(
-            found.uv[kept], tiling, pattern.module_outline, pattern.module_pads, inset
+            found.uv[kept], tiling, pattern.module_outline, pattern.module_pads, inset, pads_show
         )
         stretch = np.linalg.svd(tiling.affine[:, :, :2], compute_uv=False)[:, 0]
         kept = kept[
