@@ -42,8 +42,17 @@ def main() -> None:
         metavar="PNG",
         help="draw the first copper frame's pads, as the ellipses geometry looked for, and exit",
     )
+    parser.add_argument(
+        "--outline-figure",
+        metavar="PNG",
+        help="draw the boards found by their outline in the first gold frame, and exit",
+    )
     args = parser.parse_args()
     pattern = pad_pattern_of(None)
+    if args.outline_figure:
+        _, _, frame, seen, fx = held_out_frame("gold", SKIN_LOOKS.index("gold"), 0, args.seed_base)
+        outline_figure(frame, seen, fx, pattern, Path(args.outline_figure))
+        return
     if args.oblique_figure:
         _, _, frame, seen, fx = held_out_frame(
             "copper", SKIN_LOOKS.index("copper"), 0, args.seed_base
@@ -131,6 +140,49 @@ def oblique_figure(frame, seen: dict, fx: float, pattern, out: Path) -> None:
     bottom, right = ((truth.max(axis=0)[::-1] + 20) * zoom).astype(int)
     cv2.imwrite(str(out), image[top:bottom, left:right])
     print(f"{out}: {len(found)} pads found, {len(missed)} of {len(truth)} visible missed")
+
+
+def outline_figure(frame, seen: dict, fx: float, pattern, out: Path) -> None:
+    """A crop of ``frame``, as it is (left) and with the boards found by their outline (cyan),
+    the taxels geometry gives (green circles) and the visible taxels it missed (red dots),
+    enlarged 2 times."""
+    import cv2
+    from scipy.spatial import cKDTree
+
+    from skincal.detect.filters import depth_gate
+    from skincal.detect.foreshortening import shape_from_depth
+    from skincal.detect.module_outline import outlined_modules
+    from skincal.detect.pattern_detector import pattern_detections
+
+    found = pattern_detections(frame.color, frame.depth, fx, pattern).of_kind("taxel").uv
+    skin = depth_gate(frame.depth)
+    pitch = np.where(skin, fx * pattern.pitch_m / np.where(skin, frame.depth, 1.0), 0.0)
+    squash = shape_from_depth(
+        frame.depth, fx, skin, float(np.median(pitch[skin])) * pattern.radius_pitches
+    )
+    boards = outlined_modules(frame.color, pattern.module_outline, pitch, skin, squash)
+    truth = np.array([[p["u"], p["v"]] for p in seen["visible"] if p["incidence_deg"] <= 60])
+    missed = truth[cKDTree(found).query(truth)[0] > 3] if len(found) else truth
+    zoom = 2
+    plain = cv2.resize(
+        frame.color[:, :, ::-1], None, fx=zoom, fy=zoom, interpolation=cv2.INTER_CUBIC
+    )
+    image = plain.copy()
+    for corners in boards.placed(pattern.module_outline):
+        cv2.polylines(
+            image, [((corners + 0.5) * zoom).astype(np.int32)], True, (255, 255, 0), 1, cv2.LINE_AA
+        )
+    for u, v in found:
+        cv2.circle(
+            image, (int((u + 0.5) * zoom), int((v + 0.5) * zoom)), 5, (0, 220, 0), 1, cv2.LINE_AA
+        )
+    for u, v in missed:
+        cv2.circle(image, (int((u + 0.5) * zoom), int((v + 0.5) * zoom)), 3, (0, 0, 255), -1)
+    top, left = (np.maximum(truth.min(axis=0)[::-1] - 20, 0) * zoom).astype(int)
+    bottom, right = ((truth.max(axis=0)[::-1] + 20) * zoom).astype(int)
+    crop = np.s_[top:bottom, left:right]
+    cv2.imwrite(str(out), np.hstack([plain[crop], image[crop]]))
+    print(f"{out}: {len(boards)} boards, {len(found)} taxels, {len(missed)} of {len(truth)} missed")
 
 
 if __name__ == "__main__":
