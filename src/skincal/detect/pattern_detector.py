@@ -66,7 +66,6 @@ def with_outlined_modules(color, found, pattern, pitch_px, mask=None, squash=Non
         pads_with_outlined,
         tiled,
     )
-    from skincal.detect.pattern import _linked_to
 
     if pattern.module_pads is None:
         return found
@@ -83,16 +82,12 @@ def with_outlined_modules(color, found, pattern, pitch_px, mask=None, squash=Non
     )
     tiling = boards.select(tiled(boards, pattern.module_outline))
     if len(tiling):
-        # where the skin's tiling shows, its pads lie on its boards: a linked group of pads
-        # none of which is on a board's place is clutter of the skin's size (a mottled box),
-        # not skin whose boards hide (its pads on the boards found would join it)
-        _, on_tiling, _ = pads_with_outlined(
-            found.uv[kept], tiling, pattern.module_outline, pattern.module_pads, inset, pads_show
-        )
-        stretch = np.linalg.svd(tiling.affine[:, :, :2], compute_uv=False)[:, 0]
-        kept = kept[
-            _linked_to(found.uv[kept], found.uv[kept][on_tiling], float(np.median(stretch)))
-        ]
+        # where the skin's tiling shows, its pads lie on its boards or near them: a linked
+        # group of pads that comes no nearer the tiling than a few modules is clutter of the
+        # skin's size (a mottled box), not skin whose boards hide
+        places = tiling.placed(pattern.module_pads).reshape(-1, 2)
+        pitch = float(np.median(np.linalg.svd(tiling.affine[:, :, :2], compute_uv=False)[:, 0]))
+        kept = kept[_near_groups(found.uv[kept], places, pitch)]
     base = found.select(kept)
     extra = len(added)
     return replace(
@@ -104,6 +99,26 @@ def with_outlined_modules(color, found, pattern, pitch_px, mask=None, squash=Non
         likeness=np.r_[base.likeness, np.ones(extra)],
         triangles=np.r_[base.triangles, np.zeros(extra, int)],
     )
+
+
+# A group of pads this many pitches or more from every place of the boards that tile is
+# not the skin's: two modules' width, where a patch of skin cut off by an occlusion or a
+# seam (its own boards unseen) lies within one
+FAR_PITCHES = 6.0
+
+
+def _near_groups(uv: np.ndarray, places: np.ndarray, pitch_px: float) -> np.ndarray:
+    """(N,) bool: the pads ``uv`` (N, 2) of linked groups (``pattern.linked_groups``) one of
+    whose pads lies within ``FAR_PITCHES`` of ``places`` (M, 2) pixels."""
+    from scipy.spatial import cKDTree
+
+    from skincal.detect.pattern import linked_groups
+
+    if not len(uv) or not len(places):
+        return np.ones(len(uv), bool)
+    labels = linked_groups(uv, pitch_px)
+    near = cKDTree(places).query(uv)[0] < FAR_PITCHES * pitch_px
+    return np.isin(labels, labels[near])
 
 
 class PatternDetector:
