@@ -102,7 +102,7 @@ def test_found_pads_on_places_stay_a_stray_inside_goes_missing_places_come():
     stray = places[0, :3].mean(axis=0)
     outside = true.max(axis=0) + 5 * PITCH_PX
     uv = np.vstack([found, stray, outside])
-    kept, on_place, added = pads_with_outlined(uv, boards, MODULE_OUTLINE, MODULE_PADS)
+    kept, on_place, added, _ = pads_with_outlined(uv, boards, MODULE_OUTLINE, MODULE_PADS)
     assert set(kept) == set(range(len(found))) | {len(found) + 1}
     assert on_place.sum() == len(found)
     everything = np.vstack([uv[kept], added])
@@ -117,7 +117,7 @@ def test_a_board_whose_places_miss_its_pads_is_dropped():
     moved[0, :, 2] += [0.33 * PITCH_PX, 0.0]
     off = OutlinedModules(moved, boards.step, boards.snr)
     found = places[0, :4]
-    kept, _, added = pads_with_outlined(found, off, MODULE_OUTLINE, MODULE_PADS)
+    kept, _, added, _ = pads_with_outlined(found, off, MODULE_OUTLINE, MODULE_PADS)
     assert len(kept) == 4
     assert cKDTree(added).query(places[0])[0].min() > 0.3 * PITCH_PX
 
@@ -147,3 +147,21 @@ def test_geometry_with_outlines_finds_the_pads_of_gold_like_boards():
     assert len(found) == 60
     distance = cKDTree(found.uv).query(places.reshape(-1, 2))[0]
     assert distance.max() < CENTRING_PX + 0.3
+
+
+def test_in_a_photo_boards_that_hold_no_pads_found_leave_the_pads_alone():
+    # without depth a board must hold pads found; boards that hold none are dropped before
+    # they could take the pads found elsewhere for clutter
+    image, places, _ = drawn_tiling(PITCH_PX, 5)
+    pattern = PadPattern(
+        PATTERN.pitch_m, PATTERN.radius_m, MODULE_PADS, module_outline=MODULE_OUTLINE
+    )
+    elsewhere = places.reshape(-1, 2)[:20] + [0.0, 30 * PITCH_PX]
+    found = PadCandidates(
+        elsewhere, np.ones(20), np.ones(20), np.full(20, 3), PITCH_PX * 0.34, PITCH_PX
+    )
+    kept = with_outlined_modules(image, found, pattern, PITCH_PX)
+    assert np.array_equal(kept.uv, elsewhere)
+    # with depth (a map of the pitch) the boards are trusted, and the far group dropped
+    with_depth = with_outlined_modules(image, found, pattern, np.full(image.shape[:2], PITCH_PX))
+    assert len(with_depth) == 60

@@ -747,19 +747,25 @@ def pads_with_outlined(
     module_pads: np.ndarray,
     inset: float = 0.0,
     pads_show: bool = False,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, OutlinedModules]:
     """The pads ``found_uv`` (N, 2) pixels with the boards ``outlined`` (of ``outline`` (3,
     2)) put in: every place of ``module_pads`` (K, 2) on a board (corrected by ``inset``,
     ``board_inset``; checked against the pads found, ``on_found_pads``, ``pads_show`` passed
     on) that holds no found pad within ``ON_PLACE_PITCHES`` gets its predicted place; a found pad
     inside a board but on none of its places is dropped (a via, a print, the gap between
     pads: no pad lies there). Returns the rows of ``found_uv`` kept, (n,) int, which of them
-    lie on a board's place, (n,) bool, and the places added, (M, 2) float64 pixels."""
+    lie on a board's place, (n,) bool, the places added, (M, 2) float64 pixels, and the
+    boards as checked and corrected."""
     from scipy.spatial import cKDTree
 
     found_uv = np.asarray(found_uv, float).reshape(-1, 2)
     if not len(outlined):
-        return np.arange(len(found_uv)), np.zeros(len(found_uv), bool), np.zeros((0, 2))
+        return (
+            np.arange(len(found_uv)),
+            np.zeros(len(found_uv), bool),
+            np.zeros((0, 2)),
+            outlined,
+        )
     affine = outlined.affine.copy()
     affine[:, :, :2] /= 1 - inset
     boards = OutlinedModules(affine, outlined.step, outlined.snr)
@@ -787,4 +793,4 @@ def pads_with_outlined(
             if keep[i]:
                 near = np.array(tree.query_ball_point(added[i], added_reach[i]), int)
                 keep[near[near > i]] = False
-    return kept, on_place[kept], added[keep]
+    return kept, on_place[kept], added[keep], boards

@@ -77,9 +77,10 @@ def with_outlined_modules(color, found, pattern, pitch_px, mask=None, squash=Non
     # without depth the board's size is the pads' hint and nothing confines the search to
     # the skin: a board must then hold pads found (a photo's pads show where its boards do)
     pads_show = pitch_map is None
-    kept, on_place, added = pads_with_outlined(
+    kept, _, added, boards = pads_with_outlined(
         found.uv, boards, pattern.module_outline, pattern.module_pads, inset, pads_show
     )
+    # the boards that held to the pads found
     tiling = boards.select(tiled(boards, pattern.module_outline))
     if len(tiling):
         # where the skin's tiling shows, its pads lie on its boards or near them: a linked
