@@ -7,17 +7,20 @@ printed on still shows: along its whole outline it differs from the shell betwee
 The outline and the pads are one print (``PadPattern.module_outline`` and ``module_pads``, in
 the same frame), so the outline placed in the image places every pad.
 
-1. **Coarse** (``coarse_outlines``): at a working pitch of ``WORKING_PITCH_PX``, every pixel
-   and turn is scored by its three edges' colour steps, each the mean along the edge of the
-   colour gradient across it (an RGB vector). The score is the weakest edge's step along the
-   three's common colour, in units of the noise of such a mean: a straight edge of the shell
-   gives one strong edge, not three, and clutter rarely steps the same colour on all three.
+1. **Coarse** (``coarse_outlines``): at a working pitch of ``WORKING_PITCH_PX``, on each of
+   the image's three main colour axes (``edge_colours``), every pixel and turn is scored by
+   its three edges' steps, each the mean gradient across the middle half of the edge, the
+   edge free to lie a range of distances from the centre (``edge_map``: foreshortening, the
+   pitch's spread). The score is the weakest edge's step, in units of the noise of such a
+   mean: a straight edge of the shell gives one strong edge, not three.
 2. **Refined** (``refined_outline``): in the capture's own pixels each edge is located along
    its normals, a line fitted through the points; the three lines' corners give the board's
    affine map (a board seen obliquely is a squashed triangle).
-3. **Kept** (``outlined_modules``): boards whose three edges each stand out of the noise and
-   whose colour step is the capture's typical board's: the boards of one skin are one print
-   on one shell, and a hole between boards steps the other way.
+3. **Kept** (``outlined_modules``): boards whose three edges each step out of the noise all
+   along (``edge_evidence``), whose colour step is the capture's typical board's (the boards
+   of one skin are one print on one shell; a hole between boards steps the other way), and
+   which have another board beside them (the skin's boards tile it). ``pads_with_outlined``
+   then merges their places with the pads found.
 
 No colour is assumed: the step's colour is measured, and compared only with the capture's
 own boards.
@@ -66,13 +69,14 @@ STRONG_SNR = 8.0
 # between boards steps the other way (180) and clutter of another colour anywhere
 MAX_STEP_ANGLE_DEG = 60.0
 # Edges are looked for this share of a pitch either side of where the coarse turn put them,
-# then half of it: a coarse edge is within a working pixel or two
+# then of where the last pass did: the coarse edge may lie anywhere in its range of
+# distances (0.7-1.25 of 1.24 pitches), the refined ones within a pixel
 SEARCH_PITCHES = (0.65, 0.25, 0.12)
 # A refined board whose centre moved more than this share of a pitch from its coarse place, or
 # whose size left the foreshortening's range, was pulled onto another structure
 MAX_SHIFT_PITCHES = 0.6
-MIN_SQUASH = 0.35
-MAX_STRETCH = 1.35
+MIN_SQUASH = 0.35  # cos 70 degrees
+MAX_STRETCH = 1.35  # the coarse search's range of distances, and some
 # A board has a neighbour: the skin's boards tile it, each beside another turned half round
 # with its centre two inradii and a gap away (2.7 pitches for the iCub triangle), or corner
 # to corner four inradii away (5 pitches: its edge neighbours not seen), here up to this
@@ -128,29 +132,6 @@ class OutlinedModules:
 
     def select(self, keep: np.ndarray) -> OutlinedModules:
         return OutlinedModules(self.affine[keep], self.step[keep], self.snr[keep])
-
-
-def _edge_kernel(start: np.ndarray, end: np.ndarray) -> tuple[np.ndarray, int]:
-    """(S, S) float32: the mean over the segment ``start``-``end`` (pixels from the kernel's
-    centre, (2,) each) splatted bilinearly, for ``cv2.filter2D`` (a correlation): at a pixel,
-    the mean of the image along the segment placed there. And the segment's samples."""
-    length = float(np.linalg.norm(end - start))
-    count = max(2, int(np.ceil(2 * length)))
-    t = (np.arange(count) + 0.5) / count
-    points = start[None] + t[:, None] * (end - start)[None]
-    half = int(np.ceil(np.abs(points).max())) + 2
-    kernel = np.zeros((2 * half + 1, 2 * half + 1), np.float32)
-    x, y = points[:, 0] + half, points[:, 1] + half
-    x0, y0 = np.floor(x).astype(int), np.floor(y).astype(int)
-    fx, fy = x - x0, y - y0
-    for dx, dy, weight in (
-        (0, 0, (1 - fx) * (1 - fy)),
-        (1, 0, fx * (1 - fy)),
-        (0, 1, (1 - fx) * fy),
-        (1, 1, fx * fy),
-    ):
-        np.add.at(kernel, (y0 + dy, x0 + dx), weight / count)
-    return kernel, count
 
 
 def _noise_sigma(gradient: np.ndarray, mask: np.ndarray | None) -> np.ndarray:
