@@ -1,16 +1,24 @@
-"""The geometry stage (``detect.pattern``) with a detector's call shape: pads sized by a
-user's hint, by the depth and the focal length, or by a search, returned as ``Detections``."""
+"""The geometry stage (``detect.pattern``, then ``detect.module_outline``'s boards) with a
+detector's call shape: pads sized by a user's hint, by the depth and the focal length, or by
+a search, returned as ``Detections``."""
 
 from __future__ import annotations
 
 import numpy as np
 
+# A group of pads this many pitches or more from every place of the boards that tile is
+# not the skin's: two modules' width, where a patch of skin cut off by an occlusion or a
+# seam (its own boards unseen) lies within one
+FAR_PITCHES = 6.0
+
 
 def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
     """``Detections`` from geometry alone (``detect.pattern.find_pads``): the pad radius in
     pixels from ``pad_px`` (a pad's diameter given by the user), else from the depth and
-    focal length, else searched over ``PHOTO_RADIUS_RANGE_PX``; with the module's thermal pads
-    in ``pattern``, those the placed modules tell (``detect.module_fit.thermal_pads``)."""
+    focal length, else searched over ``PHOTO_RADIUS_RANGE_PX``; where ``pattern`` has a
+    triangular board outline, with the pads of the boards seen by it
+    (``with_outlined_modules``); with the module's thermal pads in ``pattern``, those the
+    placed modules tell (``detect.module_fit.thermal_pads``)."""
     from skincal.detect.detector import Detections
     from skincal.detect.filters import depth_gate
     from skincal.detect.pattern import find_pads
@@ -56,8 +64,11 @@ def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
 
 def with_outlined_modules(color, found, pattern, pitch_px, mask=None, squash=None):
     """``found`` (``PadCandidates``) with the pads of the module boards seen by their
-    outline (``detect.module_outline``) put in, and the found pads inside a board but on none
-    of its places dropped; ``pitch_px`` the pad pitch in pixels, a number or (H, W) map."""
+    outline (``detect.module_outline``) put in, the found pads inside a board but on none of
+    its places dropped, and, where boards tile, the groups of pads ``FAR_PITCHES`` from them;
+    ``pitch_px`` the pad pitch in pixels, an (H, W) map from the depth (boards of that size
+    trusted) or a number (a photo: boards must hold pads found); ``mask`` (H, W) bool where
+    boards may lie, ``squash`` the skin's foreshortening (``detect.foreshortening``)."""
     from dataclasses import replace
 
     from skincal.detect.module_outline import (
@@ -100,12 +111,6 @@ def with_outlined_modules(color, found, pattern, pitch_px, mask=None, squash=Non
         likeness=np.r_[base.likeness, np.ones(extra)],
         triangles=np.r_[base.triangles, np.zeros(extra, int)],
     )
-
-
-# A group of pads this many pitches or more from every place of the boards that tile is
-# not the skin's: two modules' width, where a patch of skin cut off by an occlusion or a
-# seam (its own boards unseen) lies within one
-FAR_PITCHES = 6.0
 
 
 def _near_groups(uv: np.ndarray, places: np.ndarray, pitch_px: float) -> np.ndarray:
