@@ -11,6 +11,7 @@ from drawn_pads import MODULE_OUTLINE, MODULE_PADS, PATTERN, drawn_tiling
 from skincal.detect.module_outline import (
     OutlinedModules,
     board_inset,
+    grown_boards,
     outlined_modules,
     pads_with_outlined,
     tiled,
@@ -165,3 +166,31 @@ def test_in_a_photo_boards_that_hold_no_pads_found_leave_the_pads_alone():
     # with depth (a map of the pitch) the boards are trusted, and the far group dropped
     with_depth = with_outlined_modules(image, found, pattern, np.full(image.shape[:2], PITCH_PX))
     assert len(with_depth) == 60
+
+
+@pytest.mark.parametrize("squash", [1.0, 0.55])
+def test_boards_grow_from_one_along_the_tiling_even_seen_obliquely(squash):
+    # seen at 57 degrees the edges lie beyond the coarse search's range of distances; a
+    # board's neighbour, turned half round about their common edge, is found from it
+    image, places, maps = drawn_tiling(PITCH_PX, 3, squash=squash)
+    # the first board, from the truth, its colour step measured outside less inside
+    centre = maps[0][:, 2]
+    corner = maps[0] @ np.r_[MODULE_OUTLINE[0] * 1.15, 1.0]
+    step = image[int(corner[1]), int(corner[0])].astype(float) - image[
+        int(centre[1]), int(centre[0])
+    ].astype(float)
+    seed = OutlinedModules(maps[:1].copy(), step[None], np.array([20.0]))
+    grown = grown_boards(image, seed, MODULE_OUTLINE, PITCH_PX)
+    assert len(grown) == 6
+    predicted = grown.placed(MODULE_PADS).reshape(-1, 2)
+    distance = cKDTree(predicted).query(places.reshape(-1, 2))[0]
+    assert np.median(distance) < CENTRING_PX + 0.15
+    assert distance.max() < CENTRING_PX + 0.5
+
+
+def test_boards_grow_into_nothing_on_a_plain_shell():
+    image, places, maps = drawn_tiling(PITCH_PX, 3)
+    plain = np.empty_like(image)
+    plain[:] = image[2, 2]
+    seed = OutlinedModules(maps[:1].copy(), np.array([[30.0, 30.0, 30.0]]), np.array([20.0]))
+    assert len(grown_boards(plain, seed, MODULE_OUTLINE, PITCH_PX)) == 1

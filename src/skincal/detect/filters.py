@@ -85,6 +85,36 @@ def depth_gate(depth: np.ndarray, depth_range: tuple[float, float] | None = None
     return (depth >= low) & (depth <= high)
 
 
+def skin_holes_filled(
+    depth: np.ndarray, skin: np.ndarray, span_px: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """``skin`` (H, W) bool and ``depth`` (H, W) metres with the skin's holes filled: pixels
+    without depth (0) that a closing of ``skin`` by a disc of ``span_px`` pixels (about a
+    module's side) takes in become skin, their depth the skin's around them (its mean under
+    a Gaussian of ``span_px / 2``). A shiny board saturates the depth camera and leaves a
+    hole of its own shape, where the boards are to be looked for; pixels with another
+    surface's depth stay out. Returns (skin, depth)."""
+    import cv2
+
+    holes = depth <= 0
+    if not skin.any() or not holes.any():
+        return skin, depth
+    radius = max(1, int(round(span_px / 2)))
+    disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+    closed = cv2.morphologyEx(skin.astype(np.uint8), cv2.MORPH_CLOSE, disc).astype(bool)
+    filled = closed & holes
+    if not filled.any():
+        return skin, depth
+    sigma = max(1.0, span_px / 2)
+    weight = cv2.GaussianBlur(skin.astype(np.float32), (0, 0), sigma)
+    total = cv2.GaussianBlur(np.where(skin, depth, 0).astype(np.float32), (0, 0), sigma)
+    around = total / np.maximum(weight, 1e-6)
+    filled &= weight > 1e-3
+    out = depth.copy()
+    out[filled] = around[filled]
+    return skin | filled, out
+
+
 def candidate_mask(
     color: np.ndarray,
     depth: np.ndarray | None,

@@ -505,7 +505,8 @@ def outlined_modules(
 def _refined_and_kept(
     color, outline, centres, turns, sizes, pitch_map, mask, squash=None
 ) -> OutlinedModules:
-    """Stages 2 and 3 of the module docstring, in the capture's own pixels."""
+    """Stages 2 and 3 of the module docstring, in the capture's own pixels, then the boards'
+    unseen edge neighbours (``_grown``)."""
     from skincal.detect.foreshortening import ellipse_points, shape_at
 
     blur = max(0.7, 0.08 * float(np.median(sizes)))
@@ -521,34 +522,124 @@ def _refined_and_kept(
             vertices = ellipse_points(shape_at(squash, centre[None]), vertices)[0]
         vertices = centre[None] + vertices
         # the board's colour step: the mean gradient across its edges, outward
-        normals = _edge_normals(vertices)
-        step = np.zeros(image.shape[-1])
-        for k in range(3):
-            t = np.linspace(0.15, 0.85, 12)[:, None]
-            points = vertices[k] + t * (vertices[(k + 1) % 3] - vertices[k])
-            sx, sy = _sampled(gx, gy, points)
-            step += (sx * normals[k][0] + sy * normals[k][1]).mean(0)
+        step = _outward_step(gx, gy, vertices)
         if not np.linalg.norm(step) > 0:
             continue
-        unit = step / np.linalg.norm(step)
-        sigma_point = float(np.sqrt(np.sum((unit * sigma) ** 2)))
-        corners = refined_outline(gx, gy, vertices, unit, size, sigma_point)
-        if corners is None:
-            continue
-        affine = _affine(outline, corners)
-        moved = np.linalg.norm(affine[:, 2] - centre) / size
-        if moved > MAX_SHIFT_PITCHES or not _plausible(affine, size):
-            continue
-        snr, share = edge_evidence(gx, gy, corners, unit, sigma_point, blur)
-        if snr.min() < MIN_EDGE_SNR or share.min() < MIN_EDGE_SHARE:
-            continue
-        affines.append(affine)
-        steps.append(step / 3)
-        snrs.append(snr.min())
+        board = _board_from_guess(gx, gy, outline, vertices, step, size, sigma, blur)
+        if board is not None:
+            affines.append(board[0])
+            steps.append(step / 3)
+            snrs.append(board[1])
     if not affines:
         return OutlinedModules.empty()
     found = OutlinedModules(np.array(affines), np.array(steps), np.array(snrs))
-    return _with_neighbours(_one_print(_apart(found, pitch_map)), outline)
+    found = _with_neighbours(_one_print(_apart(found, pitch_map)), outline)
+    return _grown(found, gx, gy, outline, pitch_map, mask, sigma, blur)
+
+
+def _outward_step(gx, gy, vertices: np.ndarray) -> np.ndarray:
+    """(C,) float64: the gradient across the edges of the triangle ``vertices`` (3, 2)
+    pixels, outward, summed over its three edges' means (their middle 70 %)."""
+    normals = _edge_normals(vertices)
+    step = np.zeros(gx.shape[-1])
+    for k in range(3):
+        t = np.linspace(0.15, 0.85, 12)[:, None]
+        points = vertices[k] + t * (vertices[(k + 1) % 3] - vertices[k])
+        sx, sy = _sampled(gx, gy, points)
+        step += (sx * normals[k][0] + sy * normals[k][1]).mean(0)
+    return step
+
+
+def _board_from_guess(gx, gy, outline, vertices, step, size, sigma, blur):
+    """The board whose first guess is the triangle ``vertices`` (3, 2) pixels, refined
+    (``refined_outline``) along the colour step ``step`` (C,), of pitch ``size`` pixels:
+    (its affine map (2, 3), its weakest edge's snr), or None where it is not found, moved
+    more than ``MAX_SHIFT_PITCHES``, not a pitch of skin (``_plausible``) or its edges do
+    not step all along (``edge_evidence``); ``sigma`` (C,) one gradient's noise."""
+    unit = step / np.linalg.norm(step)
+    sigma_point = float(np.sqrt(np.sum((unit * sigma) ** 2)))
+    corners = refined_outline(gx, gy, vertices, unit, size, sigma_point)
+    if corners is None:
+        return None
+    affine = _affine(outline, corners)
+    moved = np.linalg.norm(affine[:, 2] - vertices.mean(axis=0)) / size
+    if moved > MAX_SHIFT_PITCHES or not _plausible(affine, size):
+        return None
+    snr, share = edge_evidence(gx, gy, corners, unit, sigma_point, blur)
+    if snr.min() < MIN_EDGE_SNR or share.min() < MIN_EDGE_SHARE:
+        return None
+    return affine, float(snr.min())
+
+
+def grown_boards(
+    color: np.ndarray,
+    boards: OutlinedModules,
+    outline: np.ndarray,
+    pitch_px: float | np.ndarray,
+    mask: np.ndarray | None = None,
+) -> OutlinedModules:
+    """``boards`` (of ``outline`` (3, 2) pitches) in ``color`` (H, W, 3) uint8 with their
+    edge neighbours found from them (``_grown``, as ``outlined_modules`` does after its
+    search): ``pitch_px`` the pitch in pixels, a number or (H, W) map (0 off the skin),
+    ``mask`` (H, W) bool where boards may lie."""
+    check_rgb(color, error=SkincalError)
+    pitch_map = np.broadcast_to(np.asarray(pitch_px, np.float32), color.shape[:2])
+    if not len(boards):
+        return boards
+    blur = max(0.7, 0.08 * float(np.median(pitch_map[pitch_map > 0])))
+    gx, gy = _gradients(np.ascontiguousarray(color, np.float32), blur)
+    sigma = _noise_sigma(gx, mask)
+    return _grown(boards, gx, gy, np.asarray(outline, float), pitch_map, mask, sigma, blur)
+
+
+def _grown(found, gx, gy, outline, pitch_map, mask, sigma, blur) -> OutlinedModules:
+    """``found`` with the edge neighbours of its boards that the coarse search missed (a
+    board seen more obliquely than its range of distances, at a part's silhouette): each
+    board turned half round about the middle of each of its edges, where no board is, is a
+    first guess refined and tested as the coarse ones are, along its neighbour's colour
+    step (one print); the new boards' neighbours in turn, until none is new (each new board
+    lies apart from all before it, so the skin's area bounds the rounds)."""
+    h, w = pitch_map.shape
+    centred = outline - outline.mean(axis=0)
+    boards, parents = found, np.arange(len(found))
+    while len(parents):
+        typical = _typical_step(boards)
+        corners = boards.select(parents).placed(centred)  # (P, 3, 2)
+        affines, steps, snrs = [], [], []
+        for p, vertices in zip(parents, corners, strict=True):
+            for k in range(3):
+                middle = (vertices[k] + vertices[(k + 1) % 3]) / 2
+                guess = 2 * middle - vertices
+                centre = guess.mean(axis=0)
+                u, v = int(round(centre[0])), int(round(centre[1]))
+                if not (0 <= u < w and 0 <= v < h) or not pitch_map[v, u] > 0:
+                    continue
+                if mask is not None and not mask[v, u]:
+                    continue
+                size = float(pitch_map[v, u])
+                taken = np.r_[boards.affine[:, :, 2], np.reshape(affines, (-1, 2, 3))[:, :, 2]]
+                if np.min(np.linalg.norm(taken - centre, axis=1)) < SAME_BOARD_PITCHES * size:
+                    continue
+                board = _board_from_guess(gx, gy, outline, guess, boards.step[p], size, sigma, blur)
+                if board is None:
+                    continue
+                step = _outward_step(gx, gy, (board[0] @ np.c_[centred, np.ones(3)].T).T) / 3
+                if not _of_print(step[None], typical)[0]:
+                    continue
+                affines.append(board[0])
+                steps.append(step)
+                snrs.append(board[1])
+        if not affines:
+            break
+        new = OutlinedModules(np.array(affines), np.array(steps), np.array(snrs))
+        new = _apart(new, pitch_map)
+        parents = np.arange(len(boards), len(boards) + len(new))
+        boards = OutlinedModules(
+            np.r_[boards.affine, new.affine],
+            np.r_[boards.step, new.step],
+            np.r_[boards.snr, new.snr],
+        )
+    return boards
 
 
 def _apart(found: OutlinedModules, pitch_map: np.ndarray) -> OutlinedModules:
@@ -601,17 +692,31 @@ def tiled(found: OutlinedModules, outline: np.ndarray) -> np.ndarray:
     return sizes[labels] >= MIN_TILING
 
 
-def _one_print(found: OutlinedModules) -> OutlinedModules:
-    """``found`` whose colour step lies within ``MAX_STEP_ANGLE_DEG`` of the capture's
-    typical board's (the median direction of the steps of boards above ``STRONG_SNR``);
-    empty where no board is strong."""
+def _typical_step(found: OutlinedModules) -> np.ndarray | None:
+    """(3,) float64: the unit colour step of the capture's typical board (the median
+    direction of the steps of ``found``'s boards above ``STRONG_SNR``); None where none is
+    strong."""
     strong = found.snr >= STRONG_SNR
     if not strong.any():
-        return OutlinedModules.empty()
+        return None
     units = found.step / np.linalg.norm(found.step, axis=1, keepdims=True)
     typical = np.median(units[strong], axis=0)
-    typical /= max(np.linalg.norm(typical), 1e-9)
-    return found.select(units @ typical >= np.cos(np.deg2rad(MAX_STEP_ANGLE_DEG)))
+    return typical / max(np.linalg.norm(typical), 1e-9)
+
+
+def _of_print(steps: np.ndarray, typical: np.ndarray | None) -> np.ndarray:
+    """(N,) bool: the colour steps ``steps`` (N, 3) within ``MAX_STEP_ANGLE_DEG`` of the
+    unit step ``typical`` (3,); none where it is None."""
+    if typical is None:
+        return np.zeros(len(steps), bool)
+    units = steps / np.maximum(np.linalg.norm(steps, axis=1, keepdims=True), 1e-12)
+    return units @ typical >= np.cos(np.deg2rad(MAX_STEP_ANGLE_DEG))
+
+
+def _one_print(found: OutlinedModules) -> OutlinedModules:
+    """``found`` whose colour step lies within ``MAX_STEP_ANGLE_DEG`` of the capture's
+    typical board's (``_typical_step``); empty where no board is strong."""
+    return found.select(_of_print(found.step, _typical_step(found)))
 
 
 def _in_triangles(uv: np.ndarray, corners: np.ndarray, grown: float) -> np.ndarray:

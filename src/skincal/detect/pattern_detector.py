@@ -20,7 +20,7 @@ def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
     (``with_outlined_modules``); with the module's thermal pads in ``pattern``, those the
     placed modules tell (``detect.module_fit.thermal_pads``)."""
     from skincal.detect.detector import Detections
-    from skincal.detect.filters import depth_gate
+    from skincal.detect.filters import depth_gate, skin_holes_filled
     from skincal.detect.pattern import find_pads
 
     radius_px = None
@@ -33,6 +33,10 @@ def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
         # the skin is the nearest strong surface; there, a pad's radius in pixels is known,
         # and how obliquely it is seen
         skin = depth_gate(depth)
+        if skin.any() and pattern.module_outline is not None:
+            # a board's side in pixels: holes of a board's size are filled (shiny boards)
+            side_px = fx * module_side_m(pattern) / float(np.median(depth[skin]))
+            skin, depth = skin_holes_filled(depth, skin, side_px)
         radius_map = np.where(skin, fx * pattern.radius_m / np.where(skin, depth, 1.0), 0.0)
         squash = shape_from_depth(depth, fx, skin, float(np.median(radius_map[skin])))
     found = find_pads(color, pattern, radius_px, radius_map=radius_map, squash=squash)
@@ -60,6 +64,12 @@ def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
         np.r_[taxels.score, np.ones(len(thermal))],
         np.r_[taxels.kind, np.full(len(thermal), "thermal", dtype="<U7")],
     )
+
+
+def module_side_m(pattern) -> float:
+    """The longest side of ``pattern``'s board outline, metres."""
+    corners = np.asarray(pattern.module_outline, float) * pattern.pitch_m
+    return float(np.max(np.linalg.norm(corners - np.roll(corners, 1, axis=0), axis=1)))
 
 
 def with_outlined_modules(color, found, pattern, pitch_px, mask=None, squash=None):
