@@ -28,22 +28,23 @@ def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
     if pad_px is not None:
         radius_px = pad_px / 2
     elif depth is not None and fx is not None and np.any(depth > 0):
-        from skincal.detect.foreshortening import shape_from_depth
-
         # the skin is the nearest strong surface; there, a pad's radius in pixels is known,
         # and how obliquely it is seen
         skin = depth_gate(depth)
-        if skin.any() and pattern.module_outline is not None:
-            # a board's side in pixels: holes of a board's size are filled (shiny boards)
-            side_px = fx * module_side_m(pattern) / float(np.median(depth[skin]))
-            skin, depth = skin_holes_filled(depth, skin, side_px)
-        radius_map = np.where(skin, fx * pattern.radius_m / np.where(skin, depth, 1.0), 0.0)
-        squash = shape_from_depth(depth, fx, skin, float(np.median(radius_map[skin])))
+        radius_map, squash = _radius_and_squash(depth, fx, skin, pattern)
     found = find_pads(color, pattern, radius_px, radius_map=radius_map, squash=squash)
     if pattern.module_outline is not None and len(pattern.module_outline) == 3:
         pitch = radius_map if radius_map is not None else radius_px
         if pitch is None and len(found):
             pitch = found.radius_px
+        if radius_map is not None and skin.any():
+            # a shiny board saturates the depth camera and leaves a hole of its own shape:
+            # the boards are looked for in the skin's holes too, at the depth around them
+            side_px = fx * module_side_m(pattern) / float(np.median(depth[skin]))
+            filled_skin, filled = skin_holes_filled(depth, skin, side_px)
+            if filled_skin.sum() > skin.sum():
+                skin = filled_skin
+                pitch, squash = _radius_and_squash(filled, fx, skin, pattern)
         if pitch is not None:
             found = with_outlined_modules(
                 color, found, pattern, np.asarray(pitch) / pattern.radius_pitches, skin, squash
@@ -64,6 +65,18 @@ def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
         np.r_[taxels.score, np.ones(len(thermal))],
         np.r_[taxels.kind, np.full(len(thermal), "thermal", dtype="<U7")],
     )
+
+
+def _radius_and_squash(depth, fx, skin, pattern):
+    """(H, W) float64 the pad radius in pixels over ``skin`` (0 elsewhere) and (H, W, 3)
+    the skin's foreshortening (``detect.foreshortening.shape_from_depth``), from ``depth``
+    (H, W) metres and the focal length ``fx`` pixels."""
+    from skincal.detect.foreshortening import shape_from_depth
+
+    radius_map = np.where(skin, fx * pattern.radius_m / np.where(skin, depth, 1.0), 0.0)
+    if not skin.any():
+        return radius_map, None
+    return radius_map, shape_from_depth(depth, fx, skin, float(np.median(radius_map[skin])))
 
 
 def module_side_m(pattern) -> float:
