@@ -1,11 +1,15 @@
-"""The skin's depth holes filled (``detect.filters.skin_holes_filled``): a shiny board that
-the depth camera misses becomes skin at the depth around it; the room and a gap at the
-skin's edge stay out."""
+"""The skin's depth (``detect.filters``): holes filled (a shiny board that the depth camera
+misses becomes skin at the depth around it; the room and a gap at the skin's edge stay
+out), and its surfaces (a ball at the skin's depth is one of its own; pads on a surface
+that holds no module the pads fill are dropped)."""
 
 import cv2
 import numpy as np
 
-from skincal.detect.filters import depth_gate, skin_holes_filled
+from drawn_pads import MODULE_PADS, PATTERN
+from skincal.detect.filters import depth_gate, skin_holes_filled, skin_surfaces
+from skincal.detect.pattern import PadPattern
+from skincal.detect.pattern_detector import on_skin_surfaces
 
 
 def _scene():
@@ -47,3 +51,39 @@ def test_no_skin_or_no_hole_leaves_all_as_it_was():
     whole = np.where(depth > 0, depth, 0.4).astype(np.float32)
     skin, out = skin_holes_filled(whole, depth_gate(whole), 60.0)
     assert np.array_equal(skin, depth_gate(whole)) and out is whole
+
+
+def test_a_ball_beside_the_skin_is_a_surface_of_its_own_flying_pixels_join_nothing():
+    h, w = 200, 300
+    rows, cols = np.mgrid[0:h, 0:w]
+    # the skin steeply tilted (2.5 mm a pixel, as at 80 degrees) and a ball 3 cm behind it,
+    # touching it in the image, with a line of flying pixels between them
+    depth = (0.5 + 0.0025 * (cols - 100)).astype(np.float32)
+    skin_side = cols < 150
+    ball = ~skin_side & ((rows - 100) ** 2 + (cols - 200) ** 2 < 60**2)
+    depth[~skin_side] = 1.5
+    depth[ball] = depth[100, 149] + 0.03
+    depth[95:105, 150] = depth[100, 149] + 0.015
+    skin = depth_gate(depth, (0.2, 0.9))
+    labels = skin_surfaces(depth, skin)
+    assert len(np.unique(labels[skin_side & (cols < 140)])) == 1
+    assert labels[100, 50] != labels[100, 200]
+    assert labels[100, 200] > 0 and labels[100, 50] > 0
+
+
+def test_pads_on_a_surface_without_a_filled_module_are_dropped():
+    pitch = 12.0
+    surfaces = np.zeros((200, 400), np.int32)
+    surfaces[:, :200] = 1
+    surfaces[:, 200:] = 2
+    # a whole module on surface 1, blobs on a lattice of their own on surface 2
+    module = MODULE_PADS * pitch + [100, 100]
+    blobs = np.stack(np.meshgrid(np.arange(230, 380, 15.0), np.arange(40, 160, 15.0)), -1)
+    uv = np.vstack([module, blobs.reshape(-1, 2)])
+    pattern = PadPattern(PATTERN.pitch_m, PATTERN.radius_m, MODULE_PADS)
+    radius_map = np.full(surfaces.shape, pitch * pattern.radius_pitches)
+    keep = on_skin_surfaces(uv, surfaces, pattern, radius_map)
+    assert keep[: len(module)].all() and not keep[len(module) :].any()
+    # no filled module anywhere: nothing is dropped
+    keep = on_skin_surfaces(uv[len(module) + 1 :], surfaces, pattern, radius_map)
+    assert keep.all()

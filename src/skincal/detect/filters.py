@@ -90,8 +90,10 @@ def skin_holes_filled(
 ) -> tuple[np.ndarray, np.ndarray]:
     """``skin`` (H, W) bool and ``depth`` (H, W) metres with the skin's holes filled: pixels
     without depth (0) that a closing of ``skin`` by a disc of ``span_px`` pixels (about a
-    module's side) takes in become skin, their depth the skin's around them (its mean under
-    a Gaussian of ``span_px / 2``). A shiny board saturates the depth camera and leaves a
+    module's side) takes in become skin, their depth the skin's nearest them (from the
+    hole's rim inwards, each ring the mean of the skin within a few pixels, the reach
+    doubled until the hole is full: a mean over the whole span would take in skin a curved
+    part holds centimetres further). A shiny board saturates the depth camera and leaves a
     hole of its own shape, where the boards are to be looked for; pixels with another
     surface's depth stay out. Returns (skin, depth)."""
     import cv2
@@ -105,14 +107,72 @@ def skin_holes_filled(
     filled = closed & holes
     if not filled.any():
         return skin, depth
-    sigma = max(1.0, span_px / 2)
-    weight = cv2.GaussianBlur(skin.astype(np.float32), (0, 0), sigma)
-    total = cv2.GaussianBlur(np.where(skin, depth, 0).astype(np.float32), (0, 0), sigma)
-    around = total / np.maximum(weight, 1e-6)
-    filled &= weight > 1e-3
-    out = depth.copy()
-    out[filled] = around[filled]
-    return skin | filled, out
+    out = np.where(skin, depth, 0).astype(np.float32)
+    known = skin.copy()
+    sigma = 1.0
+    while True:
+        weight = cv2.GaussianBlur(known.astype(np.float32), (0, 0), sigma)
+        total = cv2.GaussianBlur(np.where(known, out, 0).astype(np.float32), (0, 0), sigma)
+        # a pixel is filled once a tenth of its neighbourhood is known skin
+        new = filled & ~known & (weight > 0.1)
+        out[new] = total[new] / weight[new]
+        known |= new
+        if not (filled & ~known).any() or sigma > span_px:
+            break
+        sigma *= 2
+    filled &= known
+    result = depth.astype(np.float32, copy=True)
+    result[filled] = out[filled]
+    return skin | filled, result
+
+
+# Neighbouring pixels of one surface differ by less than this in depth: at 0.3-0.6 m a
+# pixel spans about 0.5 mm, so a surface seen at 80 degrees steps 3 mm a pixel, its noise
+# and the 1 mm quantisation less; another object stands centimetres apart
+SURFACE_JUMP_M = 0.01
+
+
+def skin_surfaces(depth: np.ndarray, skin: np.ndarray) -> np.ndarray:
+    """(H, W) int32: the connected surfaces of ``skin`` (H, W) bool, labelled 1, 2, ...
+    (0 off them): pixels joined where neighbouring depths (``depth`` (H, W) metres) differ
+    by less than ``SURFACE_JUMP_M``. The pixels beside a jump are left out, so that a line
+    of flying pixels (depths between the two surfaces) joins nothing. A ball or a box at
+    the skin's depth is a surface of its own."""
+    import cv2
+
+    depth = np.asarray(depth, np.float32)
+    valid = depth > 0
+    # a hole (no depth) is no jump: it is left out of the skin by the gate, or filled
+    jump_x = (np.abs(np.diff(depth, axis=1)) > SURFACE_JUMP_M) & valid[:, 1:] & valid[:, :-1]
+    jump_y = (np.abs(np.diff(depth, axis=0)) > SURFACE_JUMP_M) & valid[1:] & valid[:-1]
+    jump = np.zeros(depth.shape, bool)
+    jump[:, 1:] |= jump_x
+    jump[:, :-1] |= jump_x
+    jump[1:] |= jump_y
+    jump[:-1] |= jump_y
+    beside = cv2.dilate(jump.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    _, labels = cv2.connectedComponents((skin & ~beside).astype(np.uint8), connectivity=4)
+    return labels.astype(np.int32)
+
+
+def surface_at(labels: np.ndarray, uv: np.ndarray, reach_px: float) -> np.ndarray:
+    """(N,) int32: the surface (``skin_surfaces``' label) most of the labelled pixels within
+    ``reach_px`` of each of ``uv`` (N, 2) pixels lie on; 0 where none is labelled (a pad
+    in a hole of the depth, or beside a jump)."""
+    uv = np.asarray(uv, float).reshape(-1, 2)
+    h, w = labels.shape
+    r = max(1, int(round(reach_px)))
+    offsets = np.arange(-r, r + 1)
+    du, dv = np.meshgrid(offsets, offsets)
+    u = np.clip(np.round(uv[:, 0]).astype(int)[:, None] + du.ravel(), 0, w - 1)
+    v = np.clip(np.round(uv[:, 1]).astype(int)[:, None] + dv.ravel(), 0, h - 1)
+    window = labels[v, u]  # (N, (2r + 1)^2)
+    out = np.zeros(len(uv), np.int32)
+    for i, values in enumerate(window):
+        values = values[values > 0]
+        if len(values):
+            out[i] = np.bincount(values).argmax()
+    return out
 
 
 def candidate_mask(

@@ -20,11 +20,11 @@ def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
     (``with_outlined_modules``); with the module's thermal pads in ``pattern``, those the
     placed modules tell (``detect.module_fit.thermal_pads``)."""
     from skincal.detect.detector import Detections
-    from skincal.detect.filters import depth_gate, skin_holes_filled
+    from skincal.detect.filters import depth_gate, skin_holes_filled, skin_surfaces
     from skincal.detect.pattern import find_pads
 
     radius_px = None
-    radius_map = squash = skin = None
+    radius_map = squash = skin = surfaces = None
     if pad_px is not None:
         radius_px = pad_px / 2
     elif depth is not None and fx is not None and np.any(depth > 0):
@@ -32,23 +32,33 @@ def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
         # and how obliquely it is seen
         skin = depth_gate(depth)
         radius_map, squash = _radius_and_squash(depth, fx, skin, pattern)
+        filled_skin, filled = skin, depth
+        if skin.any() and pattern.module_outline is not None:
+            # a shiny board saturates the depth camera and leaves a hole of its own shape
+            side_px = fx * module_side_m(pattern) / float(np.median(depth[skin]))
+            filled_skin, filled = skin_holes_filled(depth, skin, side_px)
+        surfaces = skin_surfaces(filled, filled_skin)
     found = find_pads(color, pattern, radius_px, radius_map=radius_map, squash=squash)
     if pattern.module_outline is not None and len(pattern.module_outline) == 3:
         pitch = radius_map if radius_map is not None else radius_px
         if pitch is None and len(found):
             pitch = found.radius_px
-        if radius_map is not None and skin.any():
-            # a shiny board saturates the depth camera and leaves a hole of its own shape:
+        if radius_map is not None and filled_skin.sum() > skin.sum():
             # the boards are looked for in the skin's holes too, at the depth around them
-            side_px = fx * module_side_m(pattern) / float(np.median(depth[skin]))
-            filled_skin, filled = skin_holes_filled(depth, skin, side_px)
-            if filled_skin.sum() > skin.sum():
-                skin = filled_skin
-                pitch, squash = _radius_and_squash(filled, fx, skin, pattern)
+            # (the pads on the depth measured)
+            skin = filled_skin
+            pitch, squash = _radius_and_squash(filled, fx, skin, pattern)
         if pitch is not None:
             found = with_outlined_modules(
-                color, found, pattern, np.asarray(pitch) / pattern.radius_pitches, skin, squash
+                color,
+                found,
+                pattern,
+                np.asarray(pitch) / pattern.radius_pitches,
+                skin,
+                squash,
             )
+    if surfaces is not None and pattern.module_pads is not None and len(found):
+        found = found.select(on_skin_surfaces(found.uv, surfaces, pattern, radius_map))
     taxels = Detections(
         found.uv, np.clip(found.likeness, 0.0, 1.0), np.full(len(found.uv), "taxel", dtype="<U7")
     )
@@ -65,6 +75,25 @@ def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
         np.r_[taxels.score, np.ones(len(thermal))],
         np.r_[taxels.kind, np.full(len(thermal), "thermal", dtype="<U7")],
     )
+
+
+def on_skin_surfaces(uv, surfaces, pattern, radius_map) -> np.ndarray:
+    """(N,) bool: the pads ``uv`` (N, 2) pixels kept, those on the depth's surfaces
+    (``surfaces`` (H, W) int, ``filters.skin_surfaces``) that hold a module filled by the
+    pads, all of its places but one (``module_fit.module_support``; a board's places fill
+    it), and those on no labelled surface. A ball or a box at the skin's depth, textured
+    like pads, stands apart in depth, and its blobs fill a module by chance to 8 places of
+    10 at the most (the twin's clutter). Where no surface holds a filled module, all stay."""
+    from skincal.detect.filters import surface_at
+    from skincal.detect.module_fit import module_support
+
+    pitch = float(np.median(radius_map[radius_map > 0])) / pattern.radius_pitches
+    filled = module_support(uv, pitch, pattern.module_pads) >= len(pattern.module_pads) - 1
+    at = surface_at(surfaces, uv, pitch)
+    skin = np.unique(at[filled & (at > 0)])
+    if not len(skin):
+        return np.ones(len(uv), bool)
+    return (at == 0) | np.isin(at, skin)
 
 
 def _radius_and_squash(depth, fx, skin, pattern):
