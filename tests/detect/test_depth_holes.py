@@ -71,19 +71,21 @@ def test_a_ball_beside_the_skin_is_a_surface_of_its_own_flying_pixels_join_nothi
     assert labels[100, 200] > 0 and labels[100, 50] > 0
 
 
-def test_pads_on_a_surface_without_a_filled_module_are_dropped():
+def test_pads_on_a_surface_without_two_filled_modules_are_dropped():
     pitch = 12.0
     surfaces = np.zeros((200, 400), np.int32)
     surfaces[:, :200] = 1
     surfaces[:, 200:] = 2
-    # a whole module on surface 1, blobs on a lattice of their own on surface 2
-    module = MODULE_PADS * pitch + [100, 100]
+    # two whole modules on surface 1; on surface 2 blobs on a lattice of their own and one
+    # module's worth that fills a module by chance
+    skin = np.vstack([MODULE_PADS * pitch + [60, 100], MODULE_PADS * pitch + [140, 100]])
     blobs = np.stack(np.meshgrid(np.arange(230, 380, 15.0), np.arange(40, 160, 15.0)), -1)
-    uv = np.vstack([module, blobs.reshape(-1, 2)])
+    chance = MODULE_PADS * pitch + [300, 175]
+    uv = np.vstack([skin, blobs.reshape(-1, 2), chance])
     pattern = PadPattern(PATTERN.pitch_m, PATTERN.radius_m, MODULE_PADS)
     radius_map = np.full(surfaces.shape, pitch * pattern.radius_pitches)
     keep = on_skin_surfaces(uv, surfaces, pattern, radius_map)
-    assert keep[: len(module)].all() and not keep[len(module) :].any()
-    # no filled module anywhere: nothing is dropped
-    keep = on_skin_surfaces(uv[len(module) + 1 :], surfaces, pattern, radius_map)
+    assert keep[: len(skin)].all() and not keep[len(skin) :].any()
+    # no surface holds two filled modules: nothing is dropped
+    keep = on_skin_surfaces(uv[10:], surfaces, pattern, radius_map)
     assert keep.all()

@@ -10,6 +10,11 @@ import numpy as np
 # not the skin's: two modules' width, where a patch of skin cut off by an occlusion or a
 # seam (its own boards unseen) lies within one
 FAR_PITCHES = 6.0
+# A surface of the depth is the skin's where it holds this many modules filled by the pads:
+# the skin is a tiling of modules, and one module filled by chance is the most the twin's
+# textured clutter showed (a dimpled ball: 9 pads on one module, where the skin's surfaces
+# held 40-220)
+SKIN_MODULES = 2
 
 
 def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
@@ -79,18 +84,20 @@ def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
 
 def on_skin_surfaces(uv, surfaces, pattern, radius_map) -> np.ndarray:
     """(N,) bool: the pads ``uv`` (N, 2) pixels kept, those on the depth's surfaces
-    (``surfaces`` (H, W) int, ``filters.skin_surfaces``) that hold a module filled by the
-    pads, all of its places but one (``module_fit.module_support``; a board's places fill
-    it), and those on no labelled surface. A ball or a box at the skin's depth, textured
-    like pads, stands apart in depth, and its blobs fill a module by chance to 8 places of
-    10 at the most (the twin's clutter). Where no surface holds a filled module, all stay."""
+    (``surfaces`` (H, W) int, ``filters.skin_surfaces``) that hold ``SKIN_MODULES``
+    modules' worth of pads on modules they fill, all places but one
+    (``module_fit.module_support``; a board's places fill it), and those on no labelled
+    surface. A ball or a box at the skin's depth, textured like pads, stands apart in
+    depth. Where no surface holds as many, all stay."""
     from skincal.detect.filters import surface_at
     from skincal.detect.module_fit import module_support
 
     pitch = float(np.median(radius_map[radius_map > 0])) / pattern.radius_pitches
     filled = module_support(uv, pitch, pattern.module_pads) >= len(pattern.module_pads) - 1
     at = surface_at(surfaces, uv, pitch)
-    skin = np.unique(at[filled & (at > 0)])
+    counts = np.bincount(at[filled], minlength=int(surfaces.max()) + 1)
+    counts[0] = 0
+    skin = np.flatnonzero(counts >= SKIN_MODULES * (len(pattern.module_pads) - 1))
     if not len(skin):
         return np.ones(len(uv), bool)
     return (at == 0) | np.isin(at, skin)
