@@ -24,15 +24,22 @@ PITCH_PX = 12.0
 CENTRING_PX = 0.026 * PITCH_PX
 
 
+def _place_errors(boards, places):
+    """The median and largest distance (px) from each true place (B, 10, 2) to the nearest
+    place the boards put."""
+    predicted = boards.placed(MODULE_PADS).reshape(-1, 2)
+    distance = cKDTree(predicted).query(places.reshape(-1, 2))[0]
+    return float(np.median(distance)), float(distance.max())
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2, 5])
 def test_boards_of_any_colour_place_pads_that_do_not_show(seed):
     image, places, _ = drawn_tiling(PITCH_PX, seed)
     boards = outlined_modules(image, MODULE_OUTLINE, PITCH_PX)
     assert len(boards) == 6
-    predicted = boards.placed(MODULE_PADS).reshape(-1, 2)
-    distance = cKDTree(predicted).query(places.reshape(-1, 2))[0]
-    assert np.median(distance) < CENTRING_PX + 0.1
-    assert distance.max() < CENTRING_PX + 0.3
+    median, worst = _place_errors(boards, places)
+    assert median < CENTRING_PX + 0.1
+    assert worst < CENTRING_PX + 0.3
 
 
 def test_a_board_of_a_frame_larger_and_smaller_is_found():
@@ -182,10 +189,9 @@ def test_boards_grow_from_one_along_the_tiling_even_seen_obliquely(squash):
     seed = OutlinedModules(maps[:1].copy(), step[None], np.array([20.0]))
     grown = grown_boards(image, seed, MODULE_OUTLINE, PITCH_PX)
     assert len(grown) == 6
-    predicted = grown.placed(MODULE_PADS).reshape(-1, 2)
-    distance = cKDTree(predicted).query(places.reshape(-1, 2))[0]
-    assert np.median(distance) < CENTRING_PX + 0.15
-    assert distance.max() < CENTRING_PX + 0.5
+    median, worst = _place_errors(grown, places)
+    assert median < CENTRING_PX + 0.15
+    assert worst < CENTRING_PX + 0.5
 
 
 def test_boards_grow_into_nothing_on_a_plain_shell():

@@ -19,8 +19,11 @@ the same frame), so the outline placed in the image places every pad.
 3. **Kept** (``outlined_modules``): boards whose three edges each step out of the noise all
    along (``edge_evidence``), whose colour step is the capture's typical board's (the boards
    of one skin are one print on one shell; a hole between boards steps the other way), and
-   which have another board beside them (the skin's boards tile it). ``pads_with_outlined``
-   then merges their places with the pads found.
+   which have another board beside them (the skin's boards tile it).
+4. **Grown** (``_grown``): each board kept, turned half round about the middle of each of
+   its edges, is its neighbour's first guess where no board is, refined and kept as in 2
+   and 3 (a board seen beyond about 45 degrees lies outside the coarse range of distances).
+   ``pads_with_outlined`` then merges the boards' places with the pads found.
 
 No colour is assumed: the step's colour is measured, and compared only with the capture's
 own boards.

@@ -34,7 +34,7 @@ def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
         radius_px = pad_px / 2
     elif depth is not None and fx is not None and np.any(depth > 0):
         # the skin is the nearest strong surface; there, a pad's radius in pixels is known,
-        # and how obliquely it is seen
+        # and how obliquely it is seen; its surfaces are told apart where the depth jumps
         skin = depth_gate(depth)
         radius_map, squash = _radius_and_squash(depth, fx, skin, pattern)
         filled_skin, filled = skin, depth
@@ -92,6 +92,8 @@ def on_skin_surfaces(uv, surfaces, pattern, radius_map) -> np.ndarray:
     from skincal.detect.filters import surface_at
     from skincal.detect.module_fit import module_support
 
+    if not (radius_map > 0).any():
+        return np.ones(len(uv), bool)
     pitch = float(np.median(radius_map[radius_map > 0])) / pattern.radius_pitches
     filled = module_support(uv, pitch, pattern.module_pads) >= len(pattern.module_pads) - 1
     at = surface_at(surfaces, uv, pitch)
