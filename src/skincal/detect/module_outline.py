@@ -49,9 +49,13 @@ ANGLE_STEP_DEG = 6.0
 # Smoothing before the gradients, in working pixels: about the width of the step a board's
 # edge makes once the sensor's blur and the resampling are in
 COARSE_BLUR_PX = 1.0
+# The coarse search takes each edge anywhere from this low to this high a share of the
+# template's distance from the centre: a board seen at up to 45 degrees (cos 0.7) or up to a
+# quarter larger than the depth says (the skin's thickness, a depth scale off, a size step)
+EDGE_RANGE = (0.7, 1.25)
 # Template sizes, in steps of this ratio, where the pitch varies over the skin (a part seen
-# from nearer at one end): the coarse search takes edges from 0.7 to 1.25 of the template's
-# distance from the centre, so a board 16 % off its template's size is still found
+# from nearer at one end): within ``EDGE_RANGE``, a board 16 % off its template's size is
+# still found
 SIZE_STEP = 1.35
 # A coarse candidate's weakest edge must stand this many noise deviations above zero: a mean
 # of noise alone does so for about one placement in a thousand, of which the refinement and
@@ -73,7 +77,7 @@ STRONG_SNR = 8.0
 MAX_STEP_ANGLE_DEG = 60.0
 # Edges are looked for this share of a pitch either side of where the coarse turn put them,
 # then of where the last pass did: the coarse edge may lie anywhere in its range of
-# distances (0.7-1.25 of 1.24 pitches), the refined ones within a pixel
+# distances (``EDGE_RANGE`` of 1.24 pitches), the refined ones within a pixel
 SEARCH_PITCHES = (0.65, 0.25, 0.12)
 # A refined board whose centre moved more than this share of a pitch from its coarse place, or
 # whose size left the foreshortening's range, was pulled onto another structure
@@ -241,7 +245,7 @@ def coarse_outlines(
     pitch_px: float,
     noise: np.ndarray,
     mask: np.ndarray | None = None,
-    tolerance: tuple[float, float] = (0.7, 1.25),
+    tolerance: tuple[float, float] = EDGE_RANGE,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Candidate boards of outline ``outline`` (3, 2) pitches (an equilateral triangle about
     its origin) in ``channels`` (H, W, C) float32 (the image along colour axes, smoothed)
@@ -392,9 +396,7 @@ def edge_evidence(gx, gy, vertices, step_unit, sigma_point, blur_px):
         start, end = vertices[k], vertices[(k + 1) % 3]
         length = float(np.linalg.norm(end - start))
         t = np.linspace(0.1, 0.9, max(4, int(length)))
-        points = start[None] + t[:, None] * (end - start)[None]
-        sx, sy = _sampled(gx, gy, points)
-        across = (sx * normals[k][0] + sy * normals[k][1]) @ step_unit
+        across = _across_edge(gx, gy, start, end, normals[k], t) @ step_unit
         effective = max(1.0, 0.8 * length / (2 * blur_px))
         out[k] = float(np.mean(across)) / (sigma_point / np.sqrt(effective))
         share[k] = float(np.mean(across > sigma_point))
@@ -540,16 +542,22 @@ def _refined_and_kept(
     return _grown(found, gx, gy, outline, pitch_map, mask, sigma, blur)
 
 
+def _across_edge(gx, gy, start, end, normal, t: np.ndarray) -> np.ndarray:
+    """(M, C) float32: the gradient along ``normal`` (2,) at the points ``t`` (M,) of the
+    way from ``start`` (2,) to ``end`` (2,) pixels."""
+    points = start[None] + np.asarray(t, float)[:, None] * (end - start)[None]
+    sx, sy = _sampled(gx, gy, points)
+    return sx * normal[0] + sy * normal[1]
+
+
 def _outward_step(gx, gy, vertices: np.ndarray) -> np.ndarray:
     """(C,) float64: the gradient across the edges of the triangle ``vertices`` (3, 2)
     pixels, outward, summed over its three edges' means (their middle 70 %)."""
     normals = _edge_normals(vertices)
+    t = np.linspace(0.15, 0.85, 12)
     step = np.zeros(gx.shape[-1])
     for k in range(3):
-        t = np.linspace(0.15, 0.85, 12)[:, None]
-        points = vertices[k] + t * (vertices[(k + 1) % 3] - vertices[k])
-        sx, sy = _sampled(gx, gy, points)
-        step += (sx * normals[k][0] + sy * normals[k][1]).mean(0)
+        step += _across_edge(gx, gy, vertices[k], vertices[(k + 1) % 3], normals[k], t).mean(0)
     return step
 
 
