@@ -121,6 +121,19 @@ def test_automatic_depth_range_finds_the_near_surface():
     assert low < 0.42 < high < 1.0
 
 
+def test_automatic_depth_range_keeps_skin_at_the_near_end_of_a_slope():
+    # a large box sloping away from 0.43 to 0.65 m, seen more the further it lies (its mode
+    # 10 cm behind its near end), and a patch of skin at 0.44-0.47 m beside its near end
+    depth = np.full((600, 300), 1.5, np.float32)
+    for col, z in enumerate(np.linspace(0.43, 0.65, 200)):
+        depth[: 100 + 2 * col, col] = z
+    depth[500:520, 220:260] = np.linspace(0.44, 0.47, 40)[None, :]
+    low, high = depth_range_auto(depth)
+    skin = depth[500:520, 220:260]
+    assert np.mean((skin >= low) & (skin <= high)) > 0.9
+    assert high < 1.0
+
+
 def test_log_baseline_finds_drawn_disks():
     import cv2
 

@@ -64,8 +64,10 @@ GATES = {"thesis": RGB_THESIS, "hsv": HSV_GREEN, "any": ANY_COLOUR}
 def depth_range_auto(
     depth: np.ndarray, min_m: float = 0.15, max_m: float = 1.2, margin_m: float = 0.08
 ) -> tuple[float, float]:
-    """The nearest strong mode of the depth histogram, +- ``margin_m``: the skin is the
-    surface the camera was pointed at, nearer than the room behind it."""
+    """The nearest strong mode of the depth histogram, +- ``margin_m``, from where it first
+    stands out at the latest: the skin is the surface the camera was pointed at, nearer than
+    the room behind it (and a large surface sloping away beside it, whose mode lies further
+    than the margin from its near end, must not cut the skin off)."""
     valid = depth[(depth > min_m) & (depth < max_m)]
     if valid.size < 100:
         return (min_m, max_m)
@@ -76,7 +78,7 @@ def depth_range_auto(
     while peak + 1 < len(smooth) and smooth[peak + 1] >= smooth[peak]:
         peak += 1
     centre = (edges[peak] + edges[peak + 1]) / 2
-    return (max(min_m, centre - margin_m), centre + margin_m + 0.05)
+    return (max(min_m, min(centre - margin_m, edges[strong[0]])), centre + margin_m + 0.05)
 
 
 def depth_gate(depth: np.ndarray, depth_range: tuple[float, float] | None = None) -> np.ndarray:
