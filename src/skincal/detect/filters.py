@@ -116,10 +116,11 @@ def skin_holes_filled(
         weight = cv2.GaussianBlur(known.astype(np.float32), (0, 0), sigma)
         total = cv2.GaussianBlur(np.where(known, out, 0).astype(np.float32), (0, 0), sigma)
         # a pixel is filled once a tenth of its neighbourhood is known skin
-        new = filled & ~known & (weight > 0.1)
+        missing = filled & ~known
+        new = missing & (weight > 0.1)
         out[new] = total[new] / weight[new]
         known |= new
-        if not (filled & ~known).any() or sigma > span_px:
+        if not (missing & ~new).any() or sigma > span_px:
             break
         sigma *= 2
     filled &= known

@@ -29,7 +29,7 @@ def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
     from skincal.detect.pattern import find_pads
 
     radius_px = None
-    radius_map = squash = skin = surfaces = None
+    radius_map = squash = skin = surfaces = filled_skin = filled = None
     if pad_px is not None:
         radius_px = pad_px / 2
     elif depth is not None and fx is not None and np.any(depth > 0):
@@ -48,7 +48,7 @@ def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
         pitch = radius_map if radius_map is not None else radius_px
         if pitch is None and len(found):
             pitch = found.radius_px
-        if radius_map is not None and filled_skin.sum() > skin.sum():
+        if filled_skin is not None and filled_skin.sum() > skin.sum():
             # the boards are looked for in the skin's holes too, at the depth around them
             # (the pads on the depth measured)
             skin = filled_skin
