@@ -89,3 +89,43 @@ def test_pads_on_a_surface_without_two_filled_modules_are_dropped():
     # no surface holds two filled modules: nothing is dropped
     keep = on_skin_surfaces(uv[10:], surfaces, pattern, radius_map)
     assert keep.all()
+
+
+def _touching_box(contact_rows):
+    # the skin on the left and a box at the same depth on the right, a jump (a 2 cm step)
+    # along their border except over ``contact_rows``, where they touch; a thin rod apart
+    # from both at the bottom
+    h, w = 200, 300
+    depth = np.full((h, w), 0.40, np.float32)
+    depth[:, 150:] = 0.40
+    border = np.zeros((h, w), bool)
+    border[:, 148:152] = True
+    border[contact_rows, 148:152] = False
+    depth[border] = 0.42
+    depth[190:193, 20:280] = 0.40
+    depth[185:190] = 1.5
+    depth[193:] = 1.5
+    skin = depth_gate(depth, (0.2, 0.9))
+    return depth, skin
+
+
+def test_a_box_touching_the_skin_through_a_narrow_neck_is_a_surface_of_its_own():
+    depth, skin = _touching_box(slice(90, 98))
+    joined = skin_surfaces(depth, skin)
+    assert joined[100, 50] == joined[100, 250]
+    labels = skin_surfaces(depth, skin, neck_px=15.0)
+    assert labels[100, 50] > 0 and labels[100, 250] > 0
+    assert labels[100, 50] != labels[100, 250]
+    # every pixel on a surface keeps one (the neck's too); each side keeps one label
+    assert np.array_equal(labels > 0, joined > 0)
+    assert len(np.unique(labels[20:180, 20:140])) == 1
+    assert len(np.unique(labels[20:180, 160:280])) == 1
+    # the rod, thinner than the disc and apart from both, stays apart
+    rod = labels[191, 30:270]
+    assert len(np.unique(rod)) == 1 and rod[0] not in (labels[100, 50], labels[100, 250])
+
+
+def test_skin_touching_wider_than_the_neck_stays_one_surface():
+    depth, skin = _touching_box(slice(60, 140))
+    labels = skin_surfaces(depth, skin, neck_px=15.0)
+    assert labels[100, 50] == labels[100, 250] > 0

@@ -135,12 +135,15 @@ def skin_holes_filled(
 SURFACE_JUMP_M = 0.01
 
 
-def skin_surfaces(depth: np.ndarray, skin: np.ndarray) -> np.ndarray:
+def skin_surfaces(depth: np.ndarray, skin: np.ndarray, neck_px: float = 0.0) -> np.ndarray:
     """(H, W) int32: the connected surfaces of ``skin`` (H, W) bool, labelled 1, 2, ...
     (0 off them): pixels joined where neighbouring depths (``depth`` (H, W) metres) differ
     by less than ``SURFACE_JUMP_M``. The pixels beside a jump are left out, so that a line
     of flying pixels (depths between the two surfaces) joins nothing. A ball or a box at
-    the skin's depth is a surface of its own."""
+    the skin's depth is a surface of its own. With ``neck_px`` > 0 (pixels), surfaces joined
+    only through a neck narrower than that are told apart (a box touching the skin at a
+    corner, where the jump between them stops short): the surfaces are opened by a disc of
+    that diameter, and the pixels the opening took off go to the nearest surface left."""
     import cv2
 
     depth = np.asarray(depth, np.float32)
@@ -154,8 +157,22 @@ def skin_surfaces(depth: np.ndarray, skin: np.ndarray) -> np.ndarray:
     jump[1:] |= jump_y
     jump[:-1] |= jump_y
     beside = cv2.dilate(jump.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
-    _, labels = cv2.connectedComponents((skin & ~beside).astype(np.uint8), connectivity=4)
-    return labels.astype(np.int32)
+    joined = (skin & ~beside).astype(np.uint8)
+    _, whole = cv2.connectedComponents(joined, connectivity=4)
+    diameter = int(round(neck_px))
+    disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (max(diameter, 1),) * 2)
+    opened = cv2.morphologyEx(joined, cv2.MORPH_OPEN, disc)
+    if diameter < 3 or not opened.any():
+        return whole.astype(np.int32)
+    from scipy import ndimage
+
+    count, labels = cv2.connectedComponents(opened, connectivity=4)
+    _, (rows, cols) = ndimage.distance_transform_edt(opened == 0, return_indices=True)
+    nearest = labels[rows, cols]
+    # a part too thin for the disc and apart from every surface left stays on its own
+    apart = whole != whole[rows, cols]
+    nearest[apart] = count + whole[apart]
+    return np.where(joined > 0, nearest, 0).astype(np.int32)
 
 
 def surface_at(labels: np.ndarray, uv: np.ndarray, reach_px: float) -> np.ndarray:

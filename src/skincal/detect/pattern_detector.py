@@ -37,12 +37,15 @@ def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
         # and how obliquely it is seen; its surfaces are told apart where the depth jumps
         skin = depth_gate(depth)
         radius_map, squash = _radius_and_squash(depth, fx, skin, pattern)
-        filled_skin, filled = skin, depth
+        filled_skin, filled, neck_px = skin, depth, 0.0
         if skin.any() and pattern.module_outline is not None:
             # a shiny board saturates the depth camera and leaves a hole of its own shape
             side_px = fx * module_side_m(pattern) / float(np.median(depth[skin]))
             filled_skin, filled = skin_holes_filled(depth, skin, side_px)
-        surfaces = skin_surfaces(filled, filled_skin)
+            # skin holds whole modules: a neck narrower than a module's inscribed circle
+            # seen at 60 degrees (half its width) joins two surfaces, not one
+            neck_px = side_px / np.sqrt(3) / 2
+        surfaces = skin_surfaces(filled, filled_skin, neck_px)
     found = find_pads(color, pattern, radius_px, radius_map=radius_map, squash=squash)
     if pattern.module_outline is not None and len(pattern.module_outline) == 3:
         pitch = radius_map if radius_map is not None else radius_px
