@@ -5,9 +5,11 @@ that holds no module the pads fill are dropped)."""
 
 import cv2
 import numpy as np
+from scipy.spatial import cKDTree
 
 from drawn_pads import MODULE_PADS, PATTERN
 from skincal.detect.filters import depth_gate, skin_holes_filled, skin_surfaces
+from skincal.detect.module_fit import module_support
 from skincal.detect.pattern import PadPattern
 from skincal.detect.pattern_detector import on_skin_surfaces
 
@@ -129,3 +131,24 @@ def test_skin_touching_wider_than_the_neck_stays_one_surface():
     depth, skin = _touching_box(slice(60, 140))
     labels = skin_surfaces(depth, skin, neck_px=15.0)
     assert labels[100, 50] == labels[100, 250] > 0
+
+
+def test_a_texture_that_fills_two_modules_by_chance_among_many_blobs_is_not_skin():
+    pitch = 12.0
+    surfaces = np.zeros((200, 500), np.int32)
+    surfaces[:, :200] = 1
+    surfaces[:, 200:] = 2
+    skin = np.vstack([MODULE_PADS * pitch + [60, 100], MODULE_PADS * pitch + [140, 100]])
+    # a mottled ball: blobs at random, as dense as a texture's, two modules' worth filled
+    # among them
+    rng = np.random.default_rng(3)
+    chance = np.vstack([MODULE_PADS * pitch + [300, 60], MODULE_PADS * pitch + [400, 140]])
+    blobs = rng.uniform([220, 20], [480, 180], size=(400, 2))
+    blobs = blobs[cKDTree(chance).query(blobs)[0] > pitch][:200]
+    uv = np.vstack([skin, blobs, chance])
+    pattern = PadPattern(PATTERN.pitch_m, PATTERN.radius_m, MODULE_PADS)
+    on_ball = module_support(uv[len(skin) :], pitch, MODULE_PADS) >= len(MODULE_PADS) - 1
+    assert on_ball.sum() >= 2 * (len(MODULE_PADS) - 1) and on_ball.mean() < 0.15
+    radius_map = np.full(surfaces.shape, pitch * pattern.radius_pitches)
+    keep = on_skin_surfaces(uv, surfaces, pattern, radius_map)
+    assert keep[: len(skin)].all() and not keep[len(skin) :].any()

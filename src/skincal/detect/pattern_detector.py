@@ -15,6 +15,11 @@ FAR_PITCHES = 6.0
 # textured clutter showed (a dimpled ball: 9 pads on one module, where the skin's surfaces
 # held 40-220)
 SKIN_MODULES = 2
+# ... and where at least this share of its pads lie on modules they fill: most of the skin's
+# pads do (0.37-0.81 of them on the skin's surfaces of the twin's 30 tuning frames), a
+# texture's blobs, dense and at random, fill a module now and then (0.00-0.08 of them on
+# the balls and cones that passed the count)
+SKIN_FILLED_SHARE = 0.2
 
 
 def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
@@ -93,9 +98,9 @@ def on_skin_surfaces(uv, surfaces, pattern, radius_map) -> np.ndarray:
     """(N,) bool: the pads ``uv`` (N, 2) pixels kept, those on the depth's surfaces
     (``surfaces`` (H, W) int, ``filters.skin_surfaces``) that hold ``SKIN_MODULES``
     modules' worth of pads on modules they fill, all places but one
-    (``module_fit.module_support``; a board's places fill it), and those on no labelled
-    surface. A ball or a box at the skin's depth, textured like pads, stands apart in
-    depth. Where no surface holds as many, all stay."""
+    (``module_fit.module_support``; a board's places fill it), ``SKIN_FILLED_SHARE`` of
+    its pads or more, and those on no labelled surface. A ball or a box at the skin's depth,
+    textured like pads, stands apart in depth. Where no surface holds as many, all stay."""
     from skincal.detect.filters import surface_at
     from skincal.detect.module_fit import module_support
 
@@ -106,7 +111,10 @@ def on_skin_surfaces(uv, surfaces, pattern, radius_map) -> np.ndarray:
     at = surface_at(surfaces, uv, pitch)
     counts = np.bincount(at[filled], minlength=int(surfaces.max()) + 1)
     counts[0] = 0
-    skin = np.flatnonzero(counts >= SKIN_MODULES * (len(pattern.module_pads) - 1))
+    share = counts / np.maximum(np.bincount(at, minlength=len(counts)), 1)
+    skin = np.flatnonzero(
+        (counts >= SKIN_MODULES * (len(pattern.module_pads) - 1)) & (share >= SKIN_FILLED_SHARE)
+    )
     if not len(skin):
         return np.ones(len(uv), bool)
     return (at == 0) | np.isin(at, skin)
