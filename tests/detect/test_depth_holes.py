@@ -1,17 +1,18 @@
 """The skin's depth (``detect.filters``): holes filled (a shiny board that the depth camera
 misses becomes skin at the depth around it; the room and a gap at the skin's edge stay
 out), and its surfaces (a ball at the skin's depth is one of its own; pads on a surface
-that holds no module the pads fill are dropped)."""
+that holds no module the pads fill are dropped; a box beside the skin whose blobs outnumber
+its pads does not hide it)."""
 
 import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
-from drawn_pads import MODULE_PADS, PATTERN
-from skincal.detect.filters import depth_gate, skin_holes_filled, skin_surfaces
+from drawn_pads import MODULE_OUTLINE, MODULE_PADS, PATTERN, drawn_tiling, hex_lattice, matched
+from skincal.detect.filters import depth_gate, depth_ranges, skin_holes_filled, skin_surfaces
 from skincal.detect.module_fit import module_support
 from skincal.detect.pattern import PadPattern
-from skincal.detect.pattern_detector import on_skin_surfaces
+from skincal.detect.pattern_detector import on_skin_surfaces, pattern_detections
 
 
 def _scene():
@@ -152,3 +153,54 @@ def test_a_texture_that_fills_two_modules_by_chance_among_many_blobs_is_not_skin
     radius_map = np.full(surfaces.shape, pitch * pattern.radius_pitches)
     keep = on_skin_surfaces(uv, surfaces, pattern, radius_map)
     assert keep[: len(skin)].all() and not keep[len(skin) :].any()
+
+
+def _skin_beside_a_mottled_box(seed, pitch):
+    # a strip of 6 boards with pads (left) and, at the same depth but a surface of its own,
+    # a box mottled with dark blobs of the pads' size, about a pitch apart (right): it
+    # holds 15 times as many blobs as the skin has pads
+    image, places, _ = drawn_tiling(pitch, seed, pads="lighter")
+    rng = np.random.default_rng(seed + 10)
+    h, w = image.shape[:2]
+    box = np.empty_like(image)
+    box[:] = rng.integers(40, 216, 3)
+    blob = np.clip(box[0, 0].astype(int) - 60, 0, 255).tolist()
+    grid = hex_lattice(pitch * 0.95, np.array([10.0, 10.0]), 34, 38, 7.0)
+    grid = grid[(grid[:, 0] > 8) & (grid[:, 0] < w - 8) & (grid[:, 1] > 8) & (grid[:, 1] < h - 8)]
+    grid += rng.normal(0, 0.3 * pitch, grid.shape)
+    radius = PATTERN.radius_pitches * pitch
+    for u, v in grid:
+        size = int(round(radius * rng.uniform(0.8, 1.2)))
+        cv2.circle(box, (int(u), int(v)), size, blob, -1, cv2.LINE_AA)
+    box = np.clip(box + rng.normal(0, 4, box.shape), 0, 255).astype(np.uint8)
+    color = np.hstack([image, cv2.GaussianBlur(box, (0, 0), 0.7)])
+    depth = np.full(color.shape[:2], 0.40, np.float32)
+    depth[:, w - 1 : w + 1] = 0.46
+    return color, depth, places.reshape(-1, 2), w
+
+
+def test_the_skin_beside_a_mottled_box_at_its_depth_is_found_not_the_box():
+    # the box's blobs outnumber the pads and set the typical pad of a first pass, which
+    # then finds no skin; the pass without the box's surface finds it
+    pitch = 13.0
+    pattern = PadPattern(
+        PATTERN.pitch_m, PATTERN.radius_m, MODULE_PADS, module_outline=MODULE_OUTLINE
+    )
+    fx = pitch * 0.40 / PATTERN.pitch_m
+    for seed in (0, 4):
+        color, depth, truth, width = _skin_beside_a_mottled_box(seed, pitch)
+        found = pattern_detections(color, depth, fx, pattern).of_kind("taxel").uv
+        recall, precision, _ = matched(found, truth, pitch)
+        assert recall >= 0.95 and precision >= 0.95, seed
+        assert not (found[:, 0] > width + 2).any(), seed
+
+
+def test_depth_ranges_nearest_first_a_box_then_the_skin_then_the_room():
+    depth = np.full((200, 300), 1.1, np.float32)
+    depth[20:120, 20:140] = 0.30  # a box in front
+    depth[60:180, 150:290] = 0.60  # the skin
+    ranges = depth_ranges(depth, 3)
+    assert len(ranges) == 3
+    inside = [[low <= d <= high for low, high in ranges] for d in (0.30, 0.60, 1.1)]
+    assert inside == [[True, False, False], [False, True, False], [False, False, True]]
+    assert depth_ranges(np.zeros((50, 50), np.float32), 3) == []

@@ -81,6 +81,22 @@ def depth_range_auto(
     return (max(min_m, min(centre - margin_m, edges[strong[0]])), centre + margin_m + 0.05)
 
 
+def depth_ranges(
+    depth: np.ndarray, count: int, min_m: float = 0.15, max_m: float = 1.2
+) -> list[tuple[float, float]]:
+    """Up to ``count`` depth ranges (metres), nearest first: ``depth_range_auto``'s, then
+    that of the depths beyond it, and so on (a box in front of the skin takes the first;
+    the skin is then the next). Fewer where the depths beyond hold too few pixels."""
+    ranges: list[tuple[float, float]] = []
+    low = min_m
+    while len(ranges) < count and low < max_m:
+        if np.count_nonzero((depth > low) & (depth < max_m)) < 100:
+            break
+        ranges.append(depth_range_auto(depth, low, max_m))
+        low = ranges[-1][1]
+    return ranges
+
+
 def depth_gate(depth: np.ndarray, depth_range: tuple[float, float] | None = None) -> np.ndarray:
     """(H, W) bool of pixels inside ``depth_range`` (metres; automatic when None)."""
     low, high = depth_range or depth_range_auto(depth)

@@ -20,6 +20,11 @@ SKIN_MODULES = 2
 # texture's blobs, dense and at random, fill a module now and then (0.00-0.08 of them on
 # the balls and cones that passed the count)
 SKIN_FILLED_SHARE = 0.2
+# Depth ranges tried for the skin, nearest first, until one holds a surface that is skin: a
+# box in front of the skin, then the skin, then the room behind it
+DEPTH_RANGES = 3
+# Passes of the geometry stage at most, over those ranges and the surfaces within them
+SKIN_PASSES = 4
 
 
 def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
@@ -28,8 +33,66 @@ def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
     focal length, else searched over ``PHOTO_RADIUS_RANGE_PX``; where ``pattern`` has a
     triangular board outline, with the pads of the boards seen by it
     (``with_outlined_modules``); with the module's thermal pads in ``pattern``, those the
-    placed modules tell (``detect.module_fit.thermal_pads``)."""
+    placed modules tell (``detect.module_fit.thermal_pads``). With depth, the skin is the
+    nearest surface whose pads fill its modules (``on_skin_surfaces``): the nearest strong
+    depth range first, then, where no surface there is skin, the next ones
+    (``filters.depth_ranges``, ``DEPTH_RANGES`` in all)."""
     from skincal.detect.detector import Detections
+
+    with_depth = pad_px is None and depth is not None and fx is not None and bool(np.any(depth > 0))
+    if not with_depth:
+        found = _pads_in_range(color, depth, fx, pattern, pad_px, None)[0]
+    else:
+        found = _skin_pads(color, depth, fx, pattern)
+    taxels = Detections(
+        found.uv, np.clip(found.likeness, 0.0, 1.0), np.full(len(found.uv), "taxel", dtype="<U7")
+    )
+    if pattern.module_thermal is None or pattern.module_pads is None or not len(found):
+        return taxels
+    from skincal.detect.module_fit import thermal_pads
+
+    thermal_radius = found.radius_px * pattern.thermal_radius_m / pattern.radius_m
+    thermal = thermal_pads(
+        color, found, pattern.module_pads, pattern.module_thermal, thermal_radius
+    )
+    return Detections(
+        np.vstack([taxels.uv, thermal]),
+        np.r_[taxels.score, np.ones(len(thermal))],
+        np.r_[taxels.kind, np.full(len(thermal), "thermal", dtype="<U7")],
+    )
+
+
+def _skin_pads(color, depth, fx, pattern):
+    """``pattern_detections``' pads with depth: those of the first pass that sees a surface
+    of skin, the skin confined to each of ``filters.depth_ranges`` in turn, within one
+    range without the surface that held most pads of a pass that saw none (its texture
+    then set the typical pad, and the skin beside it at the same depth was not found);
+    ``SKIN_PASSES`` at most. None sees skin: the first pass's."""
+    from skincal.detect.filters import depth_ranges
+
+    first, passes = None, 0
+    for depth_range in depth_ranges(depth, DEPTH_RANGES) or [None]:
+        excluded = np.zeros(depth.shape, bool)
+        while passes < SKIN_PASSES:
+            found, skin_seen, busiest = _pads_in_range(
+                color, depth, fx, pattern, None, depth_range, excluded
+            )
+            passes += 1
+            if first is None:
+                first = found
+            if skin_seen:
+                return found
+            if busiest is None:
+                break
+            excluded |= busiest
+    return first
+
+
+def _pads_in_range(color, depth, fx, pattern, pad_px, depth_range, excluded=None):
+    """(``PadCandidates``, whether a surface of the skin was seen: None without depth, the
+    pixels of the surface that held most pads where none was skin, or None):
+    ``pattern_detections``' pads with the skin confined to ``depth_range`` (metres; the
+    automatic one when None), less the pixels ``excluded`` (H, W) bool."""
     from skincal.detect.filters import depth_gate, skin_holes_filled, skin_surfaces
     from skincal.detect.pattern import find_pads
 
@@ -40,7 +103,9 @@ def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
     elif depth is not None and fx is not None and np.any(depth > 0):
         # the skin is the nearest strong surface; there, a pad's radius in pixels is known,
         # and how obliquely it is seen; its surfaces are told apart where the depth jumps
-        skin = depth_gate(depth)
+        skin = depth_gate(depth, depth_range)
+        if excluded is not None:
+            skin &= ~excluded
         radius_map, squash = _radius_and_squash(depth, fx, skin, pattern)
         filled_skin, filled, neck_px = skin, depth, 0.0
         if skin.any() and pattern.module_outline is not None:
@@ -74,24 +139,18 @@ def pattern_detections(color, depth, fx, pattern, pad_px: float | None = None):
                 skin,
                 squash,
             )
+    skin_seen, busiest = (None if surfaces is None else False), None
     if surfaces is not None and pattern.module_pads is not None and len(found):
-        found = found.select(on_skin_surfaces(found.uv, surfaces, pattern, radius_map))
-    taxels = Detections(
-        found.uv, np.clip(found.likeness, 0.0, 1.0), np.full(len(found.uv), "taxel", dtype="<U7")
-    )
-    if pattern.module_thermal is None or pattern.module_pads is None or not len(found):
-        return taxels
-    from skincal.detect.module_fit import thermal_pads
+        keep, skin_seen = _on_skin_surfaces(found.uv, surfaces, pattern, radius_map)
+        if not skin_seen:
+            from skincal.detect.filters import surface_at
 
-    thermal_radius = found.radius_px * pattern.thermal_radius_m / pattern.radius_m
-    thermal = thermal_pads(
-        color, found, pattern.module_pads, pattern.module_thermal, thermal_radius
-    )
-    return Detections(
-        np.vstack([taxels.uv, thermal]),
-        np.r_[taxels.score, np.ones(len(thermal))],
-        np.r_[taxels.kind, np.full(len(thermal), "thermal", dtype="<U7")],
-    )
+            pitch = float(np.median(radius_map[radius_map > 0])) / pattern.radius_pitches
+            at = surface_at(surfaces, found.uv, pitch)
+            if (at > 0).any():
+                busiest = surfaces == np.bincount(at[at > 0]).argmax()
+        found = found.select(keep)
+    return found, skin_seen, busiest
 
 
 def on_skin_surfaces(uv, surfaces, pattern, radius_map) -> np.ndarray:
@@ -101,11 +160,16 @@ def on_skin_surfaces(uv, surfaces, pattern, radius_map) -> np.ndarray:
     (``module_fit.module_support``; a board's places fill it), ``SKIN_FILLED_SHARE`` of
     its pads or more, and those on no labelled surface. A ball or a box at the skin's depth,
     textured like pads, stands apart in depth. Where no surface holds as many, all stay."""
+    return _on_skin_surfaces(uv, surfaces, pattern, radius_map)[0]
+
+
+def _on_skin_surfaces(uv, surfaces, pattern, radius_map) -> tuple[np.ndarray, bool]:
+    """``on_skin_surfaces``' pads kept, and whether a surface held them as skin does."""
     from skincal.detect.filters import surface_at
     from skincal.detect.module_fit import module_support
 
     if not (radius_map > 0).any():
-        return np.ones(len(uv), bool)
+        return np.ones(len(uv), bool), False
     pitch = float(np.median(radius_map[radius_map > 0])) / pattern.radius_pitches
     filled = module_support(uv, pitch, pattern.module_pads) >= len(pattern.module_pads) - 1
     at = surface_at(surfaces, uv, pitch)
@@ -116,8 +180,8 @@ def on_skin_surfaces(uv, surfaces, pattern, radius_map) -> np.ndarray:
         (counts >= SKIN_MODULES * (len(pattern.module_pads) - 1)) & (share >= SKIN_FILLED_SHARE)
     )
     if not len(skin):
-        return np.ones(len(uv), bool)
-    return (at == 0) | np.isin(at, skin)
+        return np.ones(len(uv), bool), False
+    return (at == 0) | np.isin(at, skin), True
 
 
 def _radius_and_squash(depth, fx, skin, pattern):
