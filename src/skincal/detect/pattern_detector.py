@@ -80,7 +80,8 @@ def _skin_pads(color, depth, fx, pattern):
             passes += 1
             if first is None:
                 first = found
-            if skin_seen:
+            if skin_seen is not False:
+                # skin, or a pattern without modules to tell skin by
                 return found
             if busiest is None:
                 break
@@ -89,10 +90,11 @@ def _skin_pads(color, depth, fx, pattern):
 
 
 def _pads_in_range(color, depth, fx, pattern, pad_px, depth_range, excluded=None):
-    """(``PadCandidates``, whether a surface of the skin was seen: None without depth, the
-    pixels of the surface that held most pads where none was skin, or None):
-    ``pattern_detections``' pads with the skin confined to ``depth_range`` (metres; the
-    automatic one when None), less the pixels ``excluded`` (H, W) bool."""
+    """(``PadCandidates``, whether a surface of the skin was seen (None without depth or
+    without the module's layout to tell it by), the pixels of the surface that held most
+    pads where none was skin, or None): ``pattern_detections``' pads with the skin confined
+    to ``depth_range`` (metres; the automatic one when None), less the pixels ``excluded``
+    (H, W) bool."""
     from skincal.detect.filters import depth_gate, skin_holes_filled, skin_surfaces
     from skincal.detect.pattern import find_pads
 
@@ -139,8 +141,9 @@ def _pads_in_range(color, depth, fx, pattern, pad_px, depth_range, excluded=None
                 skin,
                 squash,
             )
-    skin_seen, busiest = (None if surfaces is None else False), None
-    if surfaces is not None and pattern.module_pads is not None and len(found):
+    told = surfaces is not None and pattern.module_pads is not None
+    skin_seen, busiest = (False if told else None), None
+    if told and len(found):
         keep, skin_seen = _on_skin_surfaces(found.uv, surfaces, pattern, radius_map)
         if not skin_seen:
             from skincal.detect.filters import surface_at
