@@ -121,11 +121,7 @@ def _pads_in_range(color, depth, fx, pattern, pad_px, depth_range, excluded=None
     found = find_pads(color, pattern, radius_px, radius_map=radius_map, squash=squash)
     if pattern.module_outline is not None and len(pattern.module_outline) == 3:
         pitch = radius_map if radius_map is not None else radius_px
-        if radius_map is None and found.pitch_px > 0:
-            # without depth the boards' size is the pads' own pitch, measured between them
-            # (a diameter measured by eye is seldom better than a fifth)
-            pitch = found.pitch_px * pattern.radius_pitches
-        elif pitch is None and len(found):
+        if pitch is None and len(found):
             pitch = found.radius_px
         if filled_skin is not None and filled_skin.sum() > skin.sum():
             # the boards are looked for in the skin's holes too, at the depth around them
