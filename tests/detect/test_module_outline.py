@@ -118,6 +118,18 @@ def test_found_pads_on_places_stay_a_stray_inside_goes_missing_places_come():
     assert cKDTree(everything).query(true)[0].max() < 0.8
 
 
+def test_a_pad_on_the_shell_between_two_boards_goes_a_neighbours_pad_stays():
+    boards, places = _boards(drawn_tiling(PITCH_PX, 0))
+    centres = places.mean(axis=1)
+    # blobs on the strip of shell between boards 0-1, 1-2 and 2-3 (half-way between their
+    # centres), and board 5 unseen: its pads, one strip beyond board 4, are found
+    gaps = (centres[:3] + centres[1:4]) / 2
+    seen = boards.select(np.arange(5))
+    uv = np.vstack([places[:5].reshape(-1, 2), places[5], gaps])
+    kept, _, _, _ = pads_with_outlined(uv, seen, MODULE_OUTLINE, MODULE_PADS)
+    assert set(kept) == set(range(60))
+
+
 def test_a_board_whose_places_miss_its_pads_is_dropped():
     boards, places = _boards(drawn_tiling(PITCH_PX, 0))
     # the first board's outline a third of a pitch off the pads found on it

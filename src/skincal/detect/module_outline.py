@@ -109,6 +109,11 @@ MIN_TILING = 3
 # Two boards whose centres lie closer than this share of a pitch are one (modules' centres
 # lie 2.9 pitches apart or more)
 SAME_BOARD_PITCHES = 1.2
+# A pad found outside the boards this share of a pitch or less from two boards' outlines
+# lies on the strip of shell between them, where no pad is: the strip is 0.3-0.5 pitch wide
+# on iCub (module centres 18-19.5 mm apart, two inradii 16.2 mm), and a board's pads stand
+# 0.36 pitch inside its outline, a neighbour's 0.36 pitch beyond the strip
+GAP_PITCHES = 0.3
 
 
 @dataclass(frozen=True)
@@ -748,6 +753,20 @@ def _in_triangles(uv: np.ndarray, corners: np.ndarray, grown: float) -> np.ndarr
     return inside
 
 
+def _near_outlines(uv: np.ndarray, corners: np.ndarray, reach: np.ndarray) -> np.ndarray:
+    """(N,) int: for each of ``uv`` (N, 2) pixels, how many of the triangles ``corners`` (B,
+    3, 2) pixels have their outline within ``reach`` (B,) pixels of it."""
+    count = np.zeros(len(uv), int)
+    for triangle, limit in zip(corners, reach, strict=True):
+        nearest = np.full(len(uv), np.inf)
+        for a, b in zip(triangle, np.roll(triangle, -1, axis=0), strict=True):
+            side = b - a
+            t = np.clip((uv - a) @ side / max(float(side @ side), 1e-12), 0.0, 1.0)
+            nearest = np.minimum(nearest, np.linalg.norm(uv - (a + t[:, None] * side), axis=1))
+        count += nearest <= limit
+    return count
+
+
 def board_inset(
     outlined: OutlinedModules,
     module_pads: np.ndarray,
@@ -850,7 +869,8 @@ def pads_with_outlined(
     ``board_inset``; checked against the pads found, ``on_found_pads``, ``pads_show`` passed
     on) that holds no found pad within ``ON_PLACE_PITCHES`` gets its predicted place; a found pad
     inside a board but on none of its places is dropped (a via, a print, the gap between
-    pads: no pad lies there). Returns the rows of ``found_uv`` kept, (n,) int, which of them
+    pads: no pad lies there), and so is one outside the boards on the strip of shell between
+    two (``GAP_PITCHES``). Returns the rows of ``found_uv`` kept, (n,) int, which of them
     lie on a board's place, (n,) bool, the places added, (M, 2) float64 pixels, and the
     boards as checked and corrected."""
     from scipy.spatial import cKDTree
@@ -879,8 +899,10 @@ def pads_with_outlined(
     else:
         held = np.zeros(len(flat), bool)
         on_place = np.zeros(0, bool)
-    inside = _in_triangles(found_uv, boards.placed(outline), 0.05)
-    kept = np.flatnonzero(on_place | ~inside)
+    corners = boards.placed(outline)
+    inside = _in_triangles(found_uv, corners, 0.05)
+    in_gap = ~inside & (_near_outlines(found_uv, corners, GAP_PITCHES * pitch) >= 2)
+    kept = np.flatnonzero((on_place | ~inside) & ~in_gap)
     added, added_reach = flat[~held], reach[~held]
     # places of two boards within reach of each other are one pad
     keep = np.ones(len(added), bool)
