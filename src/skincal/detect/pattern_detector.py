@@ -103,8 +103,9 @@ def _pads_in_range(color, depth, fx, pattern, pad_px, depth_range, excluded=None
     if pad_px is not None:
         radius_px = pad_px / 2
     elif depth is not None and fx is not None and np.any(depth > 0):
-        # the skin is the nearest strong surface; there, a pad's radius in pixels is known,
-        # and how obliquely it is seen; its surfaces are told apart where the depth jumps
+        # the skin is a surface of the depth range; there, a pad's radius in pixels is
+        # known, and how obliquely it is seen; its surfaces are told apart where the depth
+        # jumps
         skin = depth_gate(depth, depth_range)
         if excluded is not None:
             skin &= ~excluded
@@ -141,7 +142,7 @@ def _pads_in_range(color, depth, fx, pattern, pad_px, depth_range, excluded=None
     skin_seen, busiest = (False if told else None), None
     if told and len(found):
         keep, skin_seen = _on_skin_surfaces(found.uv, surfaces, pattern, radius_map)
-        if not skin_seen:
+        if not skin_seen and (radius_map > 0).any():
             from skincal.detect.filters import surface_at
 
             pitch = float(np.median(radius_map[radius_map > 0])) / pattern.radius_pitches
