@@ -756,14 +756,15 @@ def _in_triangles(uv: np.ndarray, corners: np.ndarray, grown: float) -> np.ndarr
 def _near_outlines(uv: np.ndarray, corners: np.ndarray, reach: np.ndarray) -> np.ndarray:
     """(N,) int: for each of ``uv`` (N, 2) pixels, how many of the triangles ``corners`` (B,
     3, 2) pixels have their outline within ``reach`` (B,) pixels of it."""
+    import cv2
+
     count = np.zeros(len(uv), int)
+    points = [(float(u), float(v)) for u, v in uv]
     for triangle, limit in zip(corners, reach, strict=True):
-        nearest = np.full(len(uv), np.inf)
-        for a, b in zip(triangle, np.roll(triangle, -1, axis=0), strict=True):
-            side = b - a
-            t = np.clip((uv - a) @ side / max(float(side @ side), 1e-12), 0.0, 1.0)
-            nearest = np.minimum(nearest, np.linalg.norm(uv - (a + t[:, None] * side), axis=1))
-        count += nearest <= limit
+        contour = np.asarray(triangle, np.float32).reshape(-1, 1, 2)
+        # the signed distance to the outline (inside positive)
+        distance = np.abs([cv2.pointPolygonTest(contour, p, True) for p in points])
+        count += distance <= limit
     return count
 
 
