@@ -141,14 +141,9 @@ def _pads_in_range(color, depth, fx, pattern, pad_px, depth_range, excluded=None
     told = surfaces is not None and pattern.module_pads is not None
     skin_seen, busiest = (False if told else None), None
     if told and len(found):
-        keep, skin_seen = _on_skin_surfaces(found.uv, surfaces, pattern, radius_map)
-        if not skin_seen and (radius_map > 0).any():
-            from skincal.detect.filters import surface_at
-
-            pitch = float(np.median(radius_map[radius_map > 0])) / pattern.radius_pitches
-            at = surface_at(surfaces, found.uv, pitch)
-            if (at > 0).any():
-                busiest = surfaces == np.bincount(at[at > 0]).argmax()
+        keep, skin_seen, at = _on_skin_surfaces(found.uv, surfaces, pattern, radius_map)
+        if not skin_seen and (at > 0).any():
+            busiest = surfaces == np.bincount(at[at > 0]).argmax()
         found = found.select(keep)
     return found, skin_seen, busiest
 
@@ -163,13 +158,15 @@ def on_skin_surfaces(uv, surfaces, pattern, radius_map) -> np.ndarray:
     return _on_skin_surfaces(uv, surfaces, pattern, radius_map)[0]
 
 
-def _on_skin_surfaces(uv, surfaces, pattern, radius_map) -> tuple[np.ndarray, bool]:
-    """``on_skin_surfaces``' pads kept, and whether a surface held them as skin does."""
+def _on_skin_surfaces(uv, surfaces, pattern, radius_map):
+    """``on_skin_surfaces``' pads kept (N,) bool, whether a surface held them as skin does,
+    and the surface each pad lies on (N,) int (``filters.surface_at``; 0 where none is, or
+    where no pad radius is known)."""
     from skincal.detect.filters import surface_at
     from skincal.detect.module_fit import module_support
 
     if not (radius_map > 0).any():
-        return np.ones(len(uv), bool), False
+        return np.ones(len(uv), bool), False, np.zeros(len(uv), np.int32)
     pitch = float(np.median(radius_map[radius_map > 0])) / pattern.radius_pitches
     filled = module_support(uv, pitch, pattern.module_pads) >= len(pattern.module_pads) - 1
     at = surface_at(surfaces, uv, pitch)
@@ -180,8 +177,8 @@ def _on_skin_surfaces(uv, surfaces, pattern, radius_map) -> tuple[np.ndarray, bo
         (counts >= SKIN_MODULES * (len(pattern.module_pads) - 1)) & (share >= SKIN_FILLED_SHARE)
     )
     if not len(skin):
-        return np.ones(len(uv), bool), False
-    return (at == 0) | np.isin(at, skin), True
+        return np.ones(len(uv), bool), False, at
+    return (at == 0) | np.isin(at, skin), True, at
 
 
 def _radius_and_squash(depth, fx, skin, pattern):
